@@ -1,0 +1,74 @@
+"""The ``uavhitch`` command line.
+
+Each subcommand lives in its own module of this package and exposes
+``register(subparsers)``, which adds its parser and sets ``func`` to a callable
+``(args) -> int``. Modules are discovered in name order, so adding a command means
+adding one file. Only the CLI attaches logging handlers and prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+from uavhitch import __version__
+from uavhitch.errors import InvalidInputError, UavHitchError
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser with every subcommand module of this package."""
+    parser = argparse.ArgumentParser(
+        prog="uavhitch",
+        description="Plan UAV package deliveries with rides on crowdsourced ground vehicles.",
+    )
+    parser.add_argument("--version", action="version", version=f"uavhitch {__version__}")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more log output (-v info, -vv debug)"
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the process exit code.
+
+    Errors that uavhitch raises on purpose (bad input, infeasible problems, invalid
+    plans) print one clear message and exit with status 2 (bad input) or 1 (other),
+    without a traceback.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = {0: logging.WARNING, 1: logging.INFO}.get(args.verbose, logging.DEBUG)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args))
+    except InvalidInputError as exc:
+        print(f"uavhitch {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except UavHitchError as exc:
+        print(f"uavhitch {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"uavhitch {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"uavhitch {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""The exception tree of uavhitch.
+
+Every error that the library raises on purpose derives from :class:`UavHitchError`,
+so a caller can catch the whole family at once. Invalid input is also a
+:class:`ValueError` and a missing path is also a :class:`LookupError`, so code that
+already handles the built-in families keeps working.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+__all__ = [
+    "DataUnavailableError",
+    "InfeasibleError",
+    "InvalidGraphError",
+    "InvalidInputError",
+    "InvalidScenarioError",
+    "NoPathError",
+    "PlanInvalidError",
+    "SearchTimeoutError",
+    "UavHitchError",
+]
+
+
+class UavHitchError(Exception):
+    """Root of every error raised on purpose by uavhitch."""
+
+
+class InvalidInputError(UavHitchError, ValueError):
+    """An argument, parameter or file is not valid; the message names the problem."""
+
+
+class InvalidGraphError(InvalidInputError):
+    """A road graph breaks the attribute contract; lists every problem found."""
+
+    def __init__(self, problems: Iterable[str]) -> None:
+        self.problems: tuple[str, ...] = tuple(problems)
+        if len(self.problems) == 1:
+            message = f"invalid road graph: {self.problems[0]}"
+        else:
+            lines = "\n".join(f"  - {p}" for p in self.problems)
+            message = f"invalid road graph ({len(self.problems)} problems):\n{lines}"
+        super().__init__(message)
+
+
+class InvalidScenarioError(InvalidInputError):
+    """A scenario (or its TOML file) is not valid; the message names the field."""
+
+
+class InfeasibleError(UavHitchError):
+    """The problem has no solution under its constraints (e.g. budgets, capacity)."""
+
+
+class NoPathError(UavHitchError, LookupError):
+    """No path between two points satisfies the resource budgets."""
+
+
+class SearchTimeoutError(UavHitchError, TimeoutError):
+    """A search passed its time limit before it could prove a result."""
+
+
+class PlanInvalidError(UavHitchError):
+    """A plan breaks the rules of the plan format; ``violations`` lists them all."""
+
+    def __init__(self, violations: Iterable[str]) -> None:
+        self.violations: tuple[str, ...] = tuple(violations)
+        n = len(self.violations)
+        head = f"plan is invalid ({n} violation{'s' if n != 1 else ''})"
+        shown = "\n".join(f"  - {v}" for v in self.violations[:50])
+        more = f"\n  ... and {n - 50} more" if n > 50 else ""
+        super().__init__(f"{head}:\n{shown}{more}" if n else head)
+
+
+class DataUnavailableError(UavHitchError):
+    """Data or an optional dependency needed for this call is not installed."""

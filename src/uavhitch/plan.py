@@ -1,0 +1,473 @@
+"""The plan: every UAV's timed legs, and every package that could not be served.
+
+A :class:`Plan` is self-contained: node positions, speeds, budgets and their mode,
+capacities, waiting times and each leg's times are all in it, so that
+:mod:`uavhitch.verify` can recompute every claim without the road network. Its JSON
+form is the ``uavhitch-plan`` format, version 1 (``plan-format.md`` in the project's
+design notes; the JSON Schema ships as ``uavhitch/data/plan.schema.json``).
+
+Floats are written with Python's shortest round-trip ``repr``, never rounded, so a
+plan read back is equal to the plan written, and the same plan always gives the same
+bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeAlias
+
+from uavhitch.errors import InvalidInputError
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "Failure",
+    "FlyLeg",
+    "HoldLeg",
+    "Leg",
+    "Plan",
+    "PlanNode",
+    "PlanParams",
+    "PlanRoute",
+    "RideLeg",
+    "Subtask",
+    "UavSchedule",
+    "read_plan",
+    "write_plan",
+]
+
+FORMAT = "uavhitch-plan"
+VERSION = 1
+
+BudgetMode: TypeAlias = Literal["per_leg", "round_trip"]
+NodeKind: TypeAlias = Literal["depot", "package", "interchange"]
+
+
+@dataclass(frozen=True)
+class PlanParams:
+    """UAV and interchange parameters that the plan was made under."""
+
+    uav_speed: float
+    flight_budget: float
+    budget_mode: BudgetMode
+    capacity: int
+
+
+@dataclass(frozen=True)
+class PlanNode:
+    """A depot, package or interchange at projected coordinates (metres)."""
+
+    kind: NodeKind
+    x: float
+    y: float
+    wait: float | None = None
+    """Expected waiting time W_i (s) for a vehicle; interchanges only."""
+
+
+@dataclass(frozen=True)
+class PlanRoute:
+    """An interchange route: its stops in order and the vehicle's time at each (s)."""
+
+    stops: tuple[str, ...]
+    times: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class FlyLeg:
+    """Straight-line flight ``from_`` → ``to``."""
+
+    from_: str
+    to: str
+    depart: float
+    arrive: float
+    kind: Literal["fly"] = field(default="fly", init=False)
+
+    @property
+    def begin(self) -> float:
+        return self.depart
+
+    @property
+    def finish(self) -> float:
+        return self.arrive
+
+
+@dataclass(frozen=True)
+class HoldLeg:
+    """Waiting at interchange ``at`` for a free slot: occupies nothing, uses no flight."""
+
+    at: str
+    start: float
+    end: float
+    kind: Literal["hold"] = field(default="hold", init=False)
+
+    @property
+    def begin(self) -> float:
+        return self.start
+
+    @property
+    def finish(self) -> float:
+        return self.end
+
+
+@dataclass(frozen=True)
+class RideLeg:
+    """A ride on ``route`` from stop ``from_`` to a later stop ``to``.
+
+    The UAV occupies ``from_`` during ``[board, depart)`` while it waits for a vehicle
+    (``depart - board >= wait(from_)``), then rides until ``arrive``.
+    """
+
+    route: str
+    from_: str
+    to: str
+    board: float
+    depart: float
+    arrive: float
+    kind: Literal["ride"] = field(default="ride", init=False)
+
+    @property
+    def begin(self) -> float:
+        return self.board
+
+    @property
+    def finish(self) -> float:
+        return self.arrive
+
+
+Leg: TypeAlias = FlyLeg | HoldLeg | RideLeg
+
+
+@dataclass(frozen=True)
+class Subtask:
+    """One delivery ``depot_from`` → ``package`` → ``depot_to`` (or a reposition)."""
+
+    depot_from: str
+    package: str | None
+    depot_to: str
+    start: float
+    end: float
+    legs: tuple[Leg, ...]
+
+    @property
+    def is_reposition(self) -> bool:
+        return self.package is None
+
+
+@dataclass(frozen=True)
+class UavSchedule:
+    """The subtasks of one UAV, in time order."""
+
+    id: str
+    subtasks: tuple[Subtask, ...]
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A package that was not delivered, with the reason and the UAV it was given to."""
+
+    package: str
+    uav: str | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A complete delivery plan in the ``uavhitch-plan`` v1 model.
+
+    ``metrics`` always holds ``makespan``, ``delivered`` and ``failed`` (recomputed
+    from the content by :meth:`build`); planners may add further deterministic
+    metrics (never wall-clock times, which would break byte-identical output).
+    """
+
+    planner: str
+    params: PlanParams
+    nodes: Mapping[str, PlanNode]
+    routes: Mapping[str, PlanRoute]
+    uavs: tuple[UavSchedule, ...]
+    failed: tuple[Failure, ...]
+    metrics: Mapping[str, float | int]
+
+    @classmethod
+    def build(
+        cls,
+        *,
+        planner: str,
+        params: PlanParams,
+        nodes: Mapping[str, PlanNode],
+        routes: Mapping[str, PlanRoute],
+        uavs: Sequence[UavSchedule],
+        failed: Sequence[Failure],
+        extra_metrics: Mapping[str, float | int] | None = None,
+    ) -> Plan:
+        """Assemble a plan and compute its required metrics from its content."""
+        ends = [s.end for u in uavs for s in u.subtasks]
+        delivered = sum(1 for u in uavs for s in u.subtasks if s.package is not None)
+        metrics: dict[str, float | int] = {
+            "makespan": float(max(ends)) if ends else 0.0,
+            "delivered": delivered,
+            "failed": len(failed),
+        }
+        for key, value in (extra_metrics or {}).items():
+            if key in metrics:
+                raise InvalidInputError(f"extra metric {key!r} would overwrite a required one")
+            metrics[key] = value
+        return cls(
+            planner=planner,
+            params=params,
+            nodes=dict(nodes),
+            routes=dict(routes),
+            uavs=tuple(uavs),
+            failed=tuple(failed),
+            metrics=metrics,
+        )
+
+    # ----------------------------------------------------------------- queries
+    @property
+    def makespan(self) -> float:
+        return float(self.metrics["makespan"])
+
+    @property
+    def delivered(self) -> int:
+        return int(self.metrics["delivered"])
+
+    def subtasks(self) -> list[tuple[str, Subtask]]:
+        """All ``(uav id, subtask)`` pairs in UAV order."""
+        return [(u.id, s) for u in self.uavs for s in u.subtasks]
+
+    def summary(self) -> str:
+        """A few readable lines: planner, delivered / failed, makespan, rides."""
+        rides = sum(isinstance(leg, RideLeg) for _, s in self.subtasks() for leg in s.legs)
+        n_pkg = self.delivered + len(self.failed)
+        lines = [
+            f"planner    {self.planner}",
+            f"packages   {n_pkg}: {self.delivered} delivered, {len(self.failed)} failed",
+            f"UAVs       {len(self.uavs)}",
+            f"makespan   {self.makespan:.1f} s",
+            f"rides      {rides}",
+        ]
+        return "\n".join(lines)
+
+    # ----------------------------------------------------------- serialization
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready form of the plan, keys in the order of the format."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "planner": self.planner,
+            "params": {
+                "uav_speed": self.params.uav_speed,
+                "flight_budget": self.params.flight_budget,
+                "budget_mode": self.params.budget_mode,
+                "capacity": self.params.capacity,
+            },
+            "nodes": {nid: _node_to_dict(n) for nid, n in self.nodes.items()},
+            "routes": {
+                rid: {"stops": list(r.stops), "times": list(r.times)}
+                for rid, r in self.routes.items()
+            },
+            "uavs": [
+                {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]}
+                for u in self.uavs
+            ],
+            "failed": [{"package": f.package, "uav": f.uav, "reason": f.reason} for f in self.failed],
+            "metrics": dict(self.metrics),
+        }
+
+    def to_json(self) -> str:
+        """The plan as JSON text (deterministic: same plan, same bytes)."""
+        return json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Plan:
+        """Read a plan from its JSON form; raise :class:`InvalidInputError` naming the field.
+
+        This checks structure and types only; :func:`uavhitch.verify.verify_plan` checks
+        the rules (timelines, flights, budgets, capacity).
+        """
+        r = _Reader(data, "plan")
+        fmt = r.get("format", str)
+        if fmt != FORMAT:
+            raise InvalidInputError(f"plan.format must be {FORMAT!r}, got {fmt!r}")
+        version = r.get("version", int)
+        if version != VERSION:
+            raise InvalidInputError(f"plan.version {version} is not supported (only {VERSION})")
+        p = r.sub("params")
+        mode = p.get("budget_mode", str)
+        if mode not in ("per_leg", "round_trip"):
+            raise InvalidInputError(
+                f"plan.params.budget_mode must be 'per_leg' or 'round_trip', got {mode!r}"
+            )
+        params = PlanParams(
+            uav_speed=p.number("uav_speed"),
+            flight_budget=p.number("flight_budget"),
+            budget_mode=mode,  # type: ignore[arg-type]
+            capacity=p.get("capacity", int),
+        )
+        nodes: dict[str, PlanNode] = {}
+        for nid, nr in r.sub("nodes").items():
+            kind = nr.get("kind", str)
+            if kind not in ("depot", "package", "interchange"):
+                raise InvalidInputError(f"{nr.where}.kind must be depot, package or interchange")
+            wait = nr.number("wait") if "wait" in nr.data else None
+            nodes[nid] = PlanNode(kind, nr.number("x"), nr.number("y"), wait)  # type: ignore[arg-type]
+        routes: dict[str, PlanRoute] = {}
+        for rid, rr in r.sub("routes").items():
+            stops = tuple(rr.items_of("stops", str))
+            times = tuple(float(t) for t in rr.items_of("times", (int, float)))
+            routes[rid] = PlanRoute(stops, times)
+        uavs = []
+        for ur in r.list_of("uavs"):
+            subtasks = []
+            for sr in ur.list_of("subtasks"):
+                package = sr.get("package", (str, type(None)))
+                legs = tuple(_leg_from(lr) for lr in sr.list_of("legs"))
+                subtasks.append(
+                    Subtask(
+                        depot_from=sr.get("depot_from", str),
+                        package=package,
+                        depot_to=sr.get("depot_to", str),
+                        start=sr.number("start"),
+                        end=sr.number("end"),
+                        legs=legs,
+                    )
+                )
+            uavs.append(UavSchedule(ur.get("id", str), tuple(subtasks)))
+        failed = tuple(
+            Failure(
+                fr.get("package", str),
+                fr.get("uav", (str, type(None))) if "uav" in fr.data else None,
+                fr.get("reason", str),
+            )
+            for fr in r.list_of("failed")
+        )
+        mr = r.sub("metrics")
+        metrics: dict[str, float | int] = {}
+        for key in mr.data:
+            value = mr.data[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InvalidInputError(f"plan.metrics.{key} must be a number")
+            metrics[key] = value
+        for key in ("makespan", "delivered", "failed"):
+            if key not in metrics:
+                raise InvalidInputError(f"plan.metrics.{key} is missing")
+        return cls(
+            planner=r.get("planner", str),
+            params=params,
+            nodes=nodes,
+            routes=routes,
+            uavs=tuple(uavs),
+            failed=failed,
+            metrics=metrics,
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> Plan:
+        """Parse JSON text; malformed JSON raises :class:`InvalidInputError`."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InvalidInputError(f"plan is not valid JSON: {exc}") from None
+        if not isinstance(data, dict):
+            raise InvalidInputError("plan must be a JSON object")
+        return cls.from_dict(data)
+
+
+def write_plan(plan: Plan, path: str | Path) -> None:
+    """Write ``plan`` as JSON to ``path``."""
+    Path(path).write_text(plan.to_json(), encoding="utf-8")
+
+
+def read_plan(path: str | Path) -> Plan:
+    """Read a plan file; structural problems raise :class:`InvalidInputError`."""
+    return Plan.from_json(Path(path).read_text(encoding="utf-8"))
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def _node_to_dict(n: PlanNode) -> dict[str, Any]:
+    d: dict[str, Any] = {"kind": n.kind, "x": n.x, "y": n.y}
+    if n.wait is not None:
+        d["wait"] = n.wait
+    return d
+
+
+def _leg_to_dict(leg: Leg) -> dict[str, Any]:
+    if isinstance(leg, FlyLeg):
+        return {"kind": "fly", "from": leg.from_, "to": leg.to, "depart": leg.depart,
+                "arrive": leg.arrive}
+    if isinstance(leg, HoldLeg):
+        return {"kind": "hold", "at": leg.at, "start": leg.start, "end": leg.end}
+    return {"kind": "ride", "route": leg.route, "from": leg.from_, "to": leg.to,
+            "board": leg.board, "depart": leg.depart, "arrive": leg.arrive}
+
+
+def _subtask_to_dict(s: Subtask) -> dict[str, Any]:
+    return {
+        "depot_from": s.depot_from,
+        "package": s.package,
+        "depot_to": s.depot_to,
+        "start": s.start,
+        "end": s.end,
+        "legs": [_leg_to_dict(leg) for leg in s.legs],
+    }
+
+
+def _leg_from(r: _Reader) -> Leg:
+    kind = r.get("kind", str)
+    if kind == "fly":
+        return FlyLeg(r.get("from", str), r.get("to", str), r.number("depart"), r.number("arrive"))
+    if kind == "hold":
+        return HoldLeg(r.get("at", str), r.number("start"), r.number("end"))
+    if kind == "ride":
+        return RideLeg(
+            r.get("route", str), r.get("from", str), r.get("to", str),
+            r.number("board"), r.number("depart"), r.number("arrive"),
+        )
+    raise InvalidInputError(f"{r.where}.kind must be fly, hold or ride, got {kind!r}")
+
+
+class _Reader:
+    """Typed access to a JSON object that names the failing field in its errors."""
+
+    def __init__(self, data: Any, where: str) -> None:
+        if not isinstance(data, dict):
+            raise InvalidInputError(f"{where} must be an object")
+        self.data: dict[str, Any] = data
+        self.where = where
+
+    def get(self, key: str, types: type | tuple[type, ...]) -> Any:
+        if key not in self.data:
+            raise InvalidInputError(f"{self.where}.{key} is missing")
+        value = self.data[key]
+        # bool is an int in Python but never a valid number or id here
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise InvalidInputError(f"{self.where}.{key} has the wrong type ({type(value).__name__})")
+        return value
+
+    def number(self, key: str) -> float:
+        value = float(self.get(key, (int, float)))
+        if not math.isfinite(value):
+            raise InvalidInputError(f"{self.where}.{key} must be finite")
+        return value
+
+    def sub(self, key: str) -> _Reader:
+        return _Reader(self.get(key, dict), f"{self.where}.{key}")
+
+    def items(self) -> list[tuple[str, _Reader]]:
+        return [(k, _Reader(v, f"{self.where}.{k}")) for k, v in self.data.items()]
+
+    def list_of(self, key: str) -> list[_Reader]:
+        values = self.get(key, list)
+        return [_Reader(v, f"{self.where}.{key}[{i}]") for i, v in enumerate(values)]
+
+    def items_of(self, key: str, types: type | tuple[type, ...]) -> list[Any]:
+        values = self.get(key, list)
+        for i, v in enumerate(values):
+            if isinstance(v, bool) or not isinstance(v, types):
+                raise InvalidInputError(f"{self.where}.{key}[{i}] has the wrong type")
+        return values
