@@ -1,0 +1,165 @@
+"""Project lon/lat (WGS 84) to metres with numpy: Universal Transverse Mercator.
+
+pyproj is not a dependency, so the forward and inverse transverse Mercator maps are
+implemented here with the series of Snyder, *Map Projections — A Working Manual*
+(USGS PP 1395, 1987), eqs. 8-9 to 8-25 (forward) and 8-17 to 8-25 inverse, on the
+WGS 84 ellipsoid with the UTM conventions: scale k0 = 0.9996, false easting
+500 000 m, false northing 10 000 000 m south of the equator. Within a zone (and a few
+degrees beyond) the error is far below a metre, which is plenty for city networks.
+
+The zone of a data set is taken from the mean longitude of its points, so a city is
+projected into the zone a GIS would use (Coquimbo: zone 19 south, EPSG:32719).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uavhitch.errors import InvalidInputError
+
+__all__ = ["UtmProjection", "parse_crs", "utm_for"]
+
+_A = 6378137.0  # WGS 84 semi-major axis (m)
+_F = 1.0 / 298.257223563
+_E2 = _F * (2.0 - _F)  # first eccentricity squared
+_EP2 = _E2 / (1.0 - _E2)  # second eccentricity squared
+_K0 = 0.9996
+
+
+def _meridian_arc(phi: np.ndarray) -> np.ndarray:
+    e2, e4, e6 = _E2, _E2**2, _E2**3
+    return _A * (
+        (1 - e2 / 4 - 3 * e4 / 64 - 5 * e6 / 256) * phi
+        - (3 * e2 / 8 + 3 * e4 / 32 + 45 * e6 / 1024) * np.sin(2 * phi)
+        + (15 * e4 / 256 + 45 * e6 / 1024) * np.sin(4 * phi)
+        - (35 * e6 / 3072) * np.sin(6 * phi)
+    )
+
+
+@dataclass(frozen=True)
+class UtmProjection:
+    """One UTM zone: ``forward(lon, lat) -> (x, y)`` metres and ``inverse``.
+
+    Examples
+    --------
+    >>> proj = UtmProjection(zone=19, south=True)
+    >>> proj.epsg
+    'EPSG:32719'
+    >>> x, y = proj.forward([-69.0], [0.0])  # central meridian on the equator
+    >>> round(float(x[0]), 3), round(float(y[0]), 3)
+    (500000.0, 10000000.0)
+    """
+
+    zone: int
+    south: bool
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.zone <= 60:
+            raise InvalidInputError(f"zone: UTM zone must be 1..60, got {self.zone}")
+
+    @property
+    def epsg(self) -> str:
+        """The EPSG code of this zone, e.g. ``"EPSG:32719"``."""
+        return f"EPSG:{32700 if self.south else 32600}{self.zone:02d}"
+
+    @property
+    def central_meridian(self) -> float:
+        """Longitude of the zone's central meridian (degrees)."""
+        return -183.0 + 6.0 * self.zone
+
+    def forward(self, lon: ArrayLike, lat: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Project degrees to UTM metres (Snyder eqs. 8-9 to 8-15)."""
+        lam = np.radians(np.asarray(lon, dtype=np.float64) - self.central_meridian)
+        phi = np.radians(np.asarray(lat, dtype=np.float64))
+        sin, cos, tan = np.sin(phi), np.cos(phi), np.tan(phi)
+        n = _A / np.sqrt(1 - _E2 * sin**2)
+        t = tan**2
+        c = _EP2 * cos**2
+        a = cos * lam
+        m = _meridian_arc(phi)
+        x = _K0 * n * (
+            a + (1 - t + c) * a**3 / 6 + (5 - 18 * t + t**2 + 72 * c - 58 * _EP2) * a**5 / 120
+        )
+        y = _K0 * (
+            m
+            + n
+            * tan
+            * (
+                a**2 / 2
+                + (5 - t + 9 * c + 4 * c**2) * a**4 / 24
+                + (61 - 58 * t + t**2 + 600 * c - 330 * _EP2) * a**6 / 720
+            )
+        )
+        return x + 500000.0, y + (10000000.0 if self.south else 0.0)
+
+    def inverse(self, x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """UTM metres back to degrees (Snyder eqs. 8-17 to 8-25, 3-26)."""
+        xx = np.asarray(x, dtype=np.float64) - 500000.0
+        yy = np.asarray(y, dtype=np.float64) - (10000000.0 if self.south else 0.0)
+        m = yy / _K0
+        mu = m / (_A * (1 - _E2 / 4 - 3 * _E2**2 / 64 - 5 * _E2**3 / 256))
+        e1 = (1 - math.sqrt(1 - _E2)) / (1 + math.sqrt(1 - _E2))
+        phi1 = (
+            mu
+            + (3 * e1 / 2 - 27 * e1**3 / 32) * np.sin(2 * mu)
+            + (21 * e1**2 / 16 - 55 * e1**4 / 32) * np.sin(4 * mu)
+            + (151 * e1**3 / 96) * np.sin(6 * mu)
+            + (1097 * e1**4 / 512) * np.sin(8 * mu)
+        )
+        sin, cos, tan = np.sin(phi1), np.cos(phi1), np.tan(phi1)
+        c1 = _EP2 * cos**2
+        t1 = tan**2
+        n1 = _A / np.sqrt(1 - _E2 * sin**2)
+        r1 = _A * (1 - _E2) / (1 - _E2 * sin**2) ** 1.5
+        d = xx / (n1 * _K0)
+        phi = phi1 - (n1 * tan / r1) * (
+            d**2 / 2
+            - (5 + 3 * t1 + 10 * c1 - 4 * c1**2 - 9 * _EP2) * d**4 / 24
+            + (61 + 90 * t1 + 298 * c1 + 45 * t1**2 - 252 * _EP2 - 3 * c1**2) * d**6 / 720
+        )
+        lam = (
+            d
+            - (1 + 2 * t1 + c1) * d**3 / 6
+            + (5 - 2 * c1 + 28 * t1 - 3 * c1**2 + 8 * _EP2 + 24 * t1**2) * d**5 / 120
+        ) / cos
+        return np.degrees(lam) + self.central_meridian, np.degrees(phi)
+
+
+def utm_for(lon: ArrayLike, lat: ArrayLike) -> UtmProjection:
+    """The UTM zone of a set of points (from their mean longitude and latitude)."""
+    lon_a = np.asarray(lon, dtype=np.float64)
+    lat_a = np.asarray(lat, dtype=np.float64)
+    if lon_a.size == 0:
+        raise InvalidInputError("cannot choose a projection for zero points")
+    mean_lon = float(np.mean(lon_a))
+    zone = min(60, max(1, int(math.floor((mean_lon + 180.0) / 6.0)) + 1))
+    return UtmProjection(zone=zone, south=bool(np.mean(lat_a) < 0))
+
+
+_EPSG_UTM = re.compile(r"epsg:(32[67])(\d\d)$")
+_PROJ_UTM = re.compile(r"\+proj=utm\b")
+_PROJ_ZONE = re.compile(r"\+zone=(\d+)")
+
+
+def parse_crs(crs: object) -> UtmProjection | None:
+    """Recognise a UTM CRS (``"EPSG:327zz"``, ``"epsg:326zz"`` or a proj string).
+
+    Returns ``None`` when the CRS is not a WGS 84 UTM zone (then lon/lat input
+    cannot be projected into the graph's frame).
+    """
+    if not isinstance(crs, str):
+        return None
+    text = crs.strip().lower()
+    match = _EPSG_UTM.match(text)
+    if match:
+        return UtmProjection(zone=int(match.group(2)), south=match.group(1) == "327")
+    if _PROJ_UTM.search(text):
+        zone = _PROJ_ZONE.search(text)
+        if zone:
+            return UtmProjection(zone=int(zone.group(1)), south="+south" in text)
+    return None
