@@ -1,0 +1,1128 @@
+"""The independent checker of ``uavhitch-plan`` files (version 1).
+
+:func:`verify_plan` recomputes every claim of a plan from the plan alone — distances
+from the node coordinates, flight times from the UAV speed, ride times from the route
+timetables, interchange occupancy from the ride legs — and lists every rule that the
+plan breaks. It works on the raw JSON object on its own code path: it never calls a
+planner, the road network or :meth:`uavhitch.plan.Plan.from_dict`, so a bug in one of
+them cannot hide a bad plan. Missing or ill-typed fields are reported like any other
+violation (the structural rules of ``uavhitch/data/plan.schema.json``, plus finite
+numbers), never raised.
+
+The rules, numbered as in the plan format's description (``plan-format.md``):
+
+1. Every package node is delivered by exactly one subtask or listed once in
+   ``failed`` with a non-empty reason; every package a subtask or failure names is a
+   package node (constraint P2:3 of the paper: one path per ``dg`` and ``gd'``).
+2. A UAV's subtasks are in time order, do not overlap, start at the depot where the
+   previous one ended; ``depot_from``/``depot_to`` are depot nodes; ``start <= end``;
+   no time is before t = 0.
+3. Legs chain: each leg begins where, and no earlier than, the previous one ended; the
+   first departs ``depot_from`` at or after ``start``; the last arrives at ``depot_to``
+   at ``end``; a delivery has a leg that arrives at its package.
+4. Flights: ``arrive − depart = distance / uav_speed`` (straight line in the plane).
+5. Holds are at interchanges and ``end >= start``; they occupy nothing.
+6. Rides: ``from`` and a later ``to`` are stops of the route; ``depart − board >=
+   wait(from)``; ``arrive − depart = times[to] − times[from]``. Routes have as many
+   times as stops, non-decreasing, and their stops are interchange nodes.
+7. Flight budget T̄ (constraint P2:4; Algorithm 3, line 4): in ``per_leg`` mode the
+   flight time d → g and g → d' are each at most T̄/2, in ``round_trip`` mode their sum
+   is at most T̄; a reposition flies at most T̄ in both modes. Flight time is recomputed
+   from distances, not read from the leg times.
+8. Capacity C̄ (constraint P2:2): at no instant do more than C̄ distinct UAVs occupy one
+   interchange, a ride occupying ``from`` during the half-open ``[board, depart)``.
+9. Metrics: ``makespan`` is the latest ``end`` of any subtask (0 without subtasks);
+   ``delivered`` counts the delivering subtasks, ``failed`` the entries of ``failed``.
+
+Beyond the format's page it also checks that UAV ids are unique and that a failure's
+``uav``, when given, is one of the plan's UAVs.
+
+Decisions taken where the format is silent:
+
+- A subtask without legs is valid only as a no-op reposition: ``package`` null,
+  ``depot_from == depot_to`` and ``start == end``. Any other subtask needs legs.
+- A leg may begin later than the previous one ended (the UAV waits where it is); a
+  subtask may begin later than the previous subtask ended.
+- Tolerances: durations (flights, rides, waits, budgets, makespan) may differ from the
+  recomputed value by ``max(rel_tol * |expected|, abs_tol)``; time stamps (chaining,
+  ordering, ``end``) by ``abs_tol`` (a relative tolerance on a time stamp would depend
+  on the arbitrary time origin). Occupancy overlaps shorter than ``abs_tol`` are not
+  counted, so that two intervals that touch up to rounding do not conflict.
+- A route may visit a stop more than once; a ride is then valid if any occurrence of
+  ``from`` precedes an occurrence of ``to`` with the matching ride time.
+- Indices in messages count from 0: ``uavs[2] (u2) subtask 3 leg 1`` is the second leg
+  of the fourth subtask of the third UAV, whose id is ``u2``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uavhitch.errors import InvalidInputError, PlanInvalidError
+from uavhitch.plan import Plan
+
+__all__ = [
+    "VerificationReport",
+    "check_plan",
+    "load_plan_data",
+    "verify_plan",
+    "verify_report",
+]
+
+logger = logging.getLogger(__name__)
+
+_FORMAT = "uavhitch-plan"
+_VERSION = 1
+_TOP_KEYS = (
+    "format",
+    "version",
+    "planner",
+    "params",
+    "nodes",
+    "routes",
+    "uavs",
+    "failed",
+    "metrics",
+)
+_NODE_KINDS = ("depot", "package", "interchange")
+_BUDGET_MODES = ("per_leg", "round_trip")
+_LEG_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # kind: (string fields, number fields)
+    "fly": (("from", "to"), ("depart", "arrive")),
+    "hold": (("at",), ("start", "end")),
+    "ride": (("route", "from", "to"), ("board", "depart", "arrive")),
+}
+
+PlanSource = Plan | Mapping[str, Any] | str | Path
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """What :func:`verify_report` found: the violations and the recomputed metrics.
+
+    ``delivered``, ``failed`` and ``makespan`` are recomputed from the plan's content
+    (the number of delivering subtasks, of ``failed`` entries, and the latest subtask
+    end), not copied from its ``metrics``.
+    """
+
+    violations: tuple[str, ...]
+    delivered: int
+    failed: int
+    makespan: float
+
+    @property
+    def valid(self) -> bool:
+        """True when the plan breaks no rule."""
+        return not self.violations
+
+    def summary(self) -> str:
+        """One line: ``valid: N delivered, F failed, makespan X s`` or the violation count."""
+        if self.valid:
+            return (
+                f"valid: {self.delivered} delivered, {self.failed} failed, "
+                f"makespan {_fmt(self.makespan)} s"
+            )
+        n = len(self.violations)
+        return f"invalid: {n} violation{'s' if n != 1 else ''}"
+
+
+def verify_plan(plan: PlanSource, *, rel_tol: float = 1e-6, abs_tol: float = 1e-6) -> list[str]:
+    """List every rule of the plan format that ``plan`` breaks (empty list: valid).
+
+    Parameters
+    ----------
+    plan
+        A :class:`~uavhitch.plan.Plan`, its JSON object (a mapping), JSON text, or the
+        path of a plan file. A ``str`` that starts with ``{`` is JSON text, any other
+        ``str`` a path.
+    rel_tol
+        Relative tolerance on durations (flights, rides, waits, budgets, makespan).
+    abs_tol
+        Absolute tolerance on time stamps, and the floor of the tolerance on durations
+        (so that zero-length flights have one).
+
+    Returns
+    -------
+    list[str]
+        One message per violation, each naming the place, e.g.
+        ``uavs[2] (u2) subtask 3 leg 1 (fly i4→g7): arrive − depart = 12.0 s but
+        distance/speed = 13.5 s``.
+
+    Raises
+    ------
+    InvalidInputError
+        When ``plan`` cannot be read, is not JSON, or is not a ``uavhitch-plan`` object
+        at all (top level not an object, ``format`` missing or different); also for
+        negative or non-finite tolerances.
+
+    Examples
+    --------
+    >>> verify_plan('{"format": "uavhitch-plan"}')[:2]
+    ["plan: 'version' is missing", "plan: 'planner' is missing"]
+    """
+    return list(verify_report(plan, rel_tol=rel_tol, abs_tol=abs_tol).violations)
+
+
+def check_plan(plan: PlanSource, *, rel_tol: float = 1e-6, abs_tol: float = 1e-6) -> None:
+    """Raise :class:`~uavhitch.errors.PlanInvalidError` listing every violation, if any.
+
+    Parameters are those of :func:`verify_plan`, which this wraps.
+
+    Raises
+    ------
+    PlanInvalidError
+        When the plan breaks at least one rule; ``violations`` holds the messages.
+    InvalidInputError
+        When ``plan`` is not a readable ``uavhitch-plan`` object at all.
+    """
+    violations = verify_plan(plan, rel_tol=rel_tol, abs_tol=abs_tol)
+    if violations:
+        raise PlanInvalidError(violations)
+
+
+def verify_report(
+    plan: PlanSource, *, rel_tol: float = 1e-6, abs_tol: float = 1e-6
+) -> VerificationReport:
+    """Verify ``plan`` and also return the recomputed delivered / failed / makespan.
+
+    Parameters and errors are those of :func:`verify_plan`.
+    """
+    for name, value in (("rel_tol", rel_tol), ("abs_tol", abs_tol)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+            or value < 0
+        ):
+            raise InvalidInputError(f"{name} must be a finite number >= 0, got {value!r}")
+    data = load_plan_data(plan)
+    report = _Checker(data, float(rel_tol), float(abs_tol)).run()
+    logger.debug("verified plan: %d violations", len(report.violations))
+    return report
+
+
+def load_plan_data(plan: PlanSource) -> Mapping[str, Any]:
+    """The raw JSON object of a plan given as a Plan, mapping, JSON text or path.
+
+    Only checks that the result is an object whose ``format`` is ``uavhitch-plan``;
+    everything else is left to :func:`verify_plan`.
+
+    Raises
+    ------
+    InvalidInputError
+        The file cannot be read, is not JSON, or is not a ``uavhitch-plan`` object.
+    """
+    source: str
+    data: Any
+    if isinstance(plan, Plan):
+        data, source = plan.to_dict(), "plan"
+    elif isinstance(plan, Mapping):
+        data, source = plan, "plan"
+    elif isinstance(plan, Path) or (isinstance(plan, str) and not plan.lstrip().startswith("{")):
+        path = Path(plan)
+        source = str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise InvalidInputError(f"{source} is not a plan: it is not UTF-8 text") from None
+        except OSError as exc:
+            raise InvalidInputError(
+                f"cannot read plan file {source}: {exc.strerror or exc}"
+            ) from None
+        data = _parse_json(text, source)
+    elif isinstance(plan, str):
+        source = "plan text"
+        data = _parse_json(plan, source)
+    else:
+        raise InvalidInputError(
+            f"cannot verify a {type(plan).__name__}: give a Plan, a mapping, JSON text or a path"
+        )
+    if not isinstance(data, Mapping):
+        raise InvalidInputError(
+            f"{source} is not a uavhitch plan: its top level is {_json_type(data)}, not an object"
+        )
+    if "format" not in data:
+        raise InvalidInputError(f"{source} is not a uavhitch plan: it has no 'format' field")
+    if data["format"] != _FORMAT:
+        raise InvalidInputError(
+            f"{source} is not a uavhitch plan: format is {_show(data['format'])}, "
+            f"expected {_FORMAT!r}"
+        )
+    return data
+
+
+# --------------------------------------------------------------------- helpers
+
+
+def _parse_json(text: str, source: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidInputError(
+            f"{source} is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
+    except RecursionError:
+        raise InvalidInputError(f"{source} is not a plan: JSON nested too deeply") from None
+
+
+def _fmt(x: float) -> str:
+    """A number for messages: up to 10 significant digits, always with a decimal point."""
+    s = f"{x:.10g}"
+    if s.lstrip("-").isdigit():
+        s += ".0"
+    return s
+
+
+def _json_type(x: Any) -> str:
+    if x is None:
+        return "null"
+    if isinstance(x, bool):
+        return "a boolean"
+    if isinstance(x, (int, float)):
+        return "a number"
+    if isinstance(x, str):
+        return "a string"
+    if isinstance(x, Mapping):
+        return "an object"
+    if isinstance(x, (list, tuple)):
+        return "an array"
+    return f"a {type(x).__name__}"
+
+
+def _show(x: Any) -> str:
+    """A short description of a JSON value for messages."""
+    if x is None:
+        return "null"
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, str):
+        r = repr(x)
+        return r if len(r) <= 40 else r[:37] + "...'"
+    if isinstance(x, (int, float)):
+        return repr(x)
+    return _json_type(x)
+
+
+def _is_num(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _is_array(x: Any) -> bool:
+    return isinstance(x, (list, tuple))
+
+
+@dataclass
+class _Params:
+    speed: float | None = None
+    budget: float | None = None
+    mode: str | None = None
+    capacity: int | None = None
+
+
+@dataclass
+class _Node:
+    kind: str | None
+    x: float | None
+    y: float | None
+    wait: float | None
+
+
+@dataclass
+class _Route:
+    stops: list[str] | None
+    times: list[float] | None
+
+
+@dataclass
+class _Leg:
+    kind: str | None
+    label: str
+    fields: dict[str, Any]  # well-formed fields only (strings and finite floats)
+
+    def s(self, key: str) -> str | None:
+        value = self.fields.get(key)
+        return value if isinstance(value, str) else None
+
+    def t(self, key: str) -> float | None:
+        value = self.fields.get(key)
+        return value if isinstance(value, float) else None
+
+    @property
+    def begin_at(self) -> str | None:
+        return self.s("at") if self.kind == "hold" else self.s("from")
+
+    @property
+    def end_at(self) -> str | None:
+        return self.s("at") if self.kind == "hold" else self.s("to")
+
+    @property
+    def begin(self) -> float | None:
+        key = {"fly": "depart", "hold": "start", "ride": "board"}.get(self.kind or "")
+        return self.t(key) if key else None
+
+    @property
+    def finish(self) -> float | None:
+        key = {"fly": "arrive", "hold": "end", "ride": "arrive"}.get(self.kind or "")
+        return self.t(key) if key else None
+
+
+@dataclass
+class _Subtask:
+    label: str
+    depot_from: str | None
+    package: str | None
+    package_ok: bool  # the field is present and is a string or null
+    depot_to: str | None
+    start: float | None
+    end: float | None
+    legs: list[_Leg] | None  # None when "legs" is not an array
+
+
+@dataclass
+class _Uav:
+    index: int
+    id: str | None
+    label: str
+    subtasks: list[_Subtask] | None  # None when "subtasks" is not an array
+
+
+class _Checker:
+    """One verification run over a raw plan object; collects violations in order."""
+
+    def __init__(self, data: Mapping[str, Any], rel_tol: float, abs_tol: float) -> None:
+        self.data = data
+        self.rel = rel_tol
+        self.abs = abs_tol
+        self.v: list[str] = []
+
+    # ------------------------------------------------------------ primitives
+    def add(self, message: str) -> None:
+        self.v.append(message)
+
+    def dur_tol(self, expected: float) -> float:
+        return max(self.rel * abs(expected), self.abs)
+
+    def number(
+        self, obj: Mapping[str, Any], key: str, where: str, *, required: bool = True
+    ) -> float | None:
+        """A finite number field, or None after reporting why it is not one."""
+        if key not in obj:
+            if required:
+                self.add(f"{where}: '{key}' is missing")
+            return None
+        value = obj[key]
+        if not _is_num(value):
+            self.add(f"{where}: {key} must be a number, got {_show(value)}")
+            return None
+        try:
+            x = float(value)
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x):
+            self.add(f"{where}: {key} must be a finite number, got {_show(value)}")
+            return None
+        return x
+
+    def string(self, obj: Mapping[str, Any], key: str, where: str) -> str | None:
+        if key not in obj:
+            self.add(f"{where}: '{key}' is missing")
+            return None
+        value = obj[key]
+        if not isinstance(value, str):
+            self.add(f"{where}: {key} must be a string, got {_show(value)}")
+            return None
+        return value
+
+    def obj(self, parent: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any] | None:
+        """An object field (missing is reported by the caller's required-keys check)."""
+        if key not in parent:
+            return None
+        value = parent[key]
+        if not isinstance(value, Mapping):
+            self.add(f"{where}: {key} must be an object, got {_show(value)}")
+            return None
+        return value
+
+    def array(self, parent: Mapping[str, Any], key: str, where: str) -> Sequence[Any] | None:
+        if key not in parent:
+            self.add(f"{where}: '{key}' is missing")
+            return None
+        value = parent[key]
+        if not _is_array(value):
+            self.add(f"{where}: {key} must be an array, got {_show(value)}")
+            return None
+        return value
+
+    # --------------------------------------------------------------- driver
+    def run(self) -> VerificationReport:
+        d = self.data
+        for key in _TOP_KEYS:
+            if key not in d:
+                self.add(f"plan: '{key}' is missing")
+        if "version" in d and (not _is_num(d["version"]) or d["version"] != _VERSION):
+            self.add(f"plan: version must be {_VERSION}, got {_show(d['version'])}")
+        if "planner" in d and not isinstance(d["planner"], str):
+            self.add(f"plan: planner must be a string, got {_show(d['planner'])}")
+
+        params = self.read_params()
+        nodes = self.read_nodes()
+        routes = self.read_routes(nodes)
+        uavs = self.read_uavs()
+        failed = self.read_failed()
+
+        self.check_uav_ids(uavs)
+        self.check_packages(nodes, uavs, failed)
+        uav_ids = {u.id for u in uavs if u.id is not None}
+        self.check_failed_uavs(failed, uav_ids)
+        for u in uavs:
+            self.check_timeline(u, nodes)
+            for sub in u.subtasks or ():
+                self.check_subtask(sub, nodes, routes, params)
+        self.check_capacity(uavs, params)
+        delivered, n_failed, makespan = self.check_metrics(uavs, failed)
+        return VerificationReport(tuple(self.v), delivered, n_failed, makespan)
+
+    # -------------------------------------------------------------- reading
+    def read_params(self) -> _Params:
+        p = _Params()
+        raw = self.obj(self.data, "params", "plan")
+        if raw is None:
+            return p
+        w = "params"
+        for key in ("uav_speed", "flight_budget", "budget_mode", "capacity"):
+            if key not in raw:
+                self.add(f"{w}: '{key}' is missing")
+        for key in ("uav_speed", "flight_budget"):
+            if key in raw:
+                x = self.number(raw, key, w)
+                if x is not None and x <= 0:
+                    self.add(f"{w}: {key} must be > 0, got {_fmt(x)}")
+                    x = None
+                if key == "uav_speed":
+                    p.speed = x
+                else:
+                    p.budget = x
+        if "budget_mode" in raw:
+            mode = raw["budget_mode"]
+            if mode in _BUDGET_MODES and isinstance(mode, str):
+                p.mode = mode
+            else:
+                self.add(f"{w}: budget_mode must be 'per_leg' or 'round_trip', got {_show(mode)}")
+        if "capacity" in raw:
+            cap = raw["capacity"]
+            if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
+                self.add(f"{w}: capacity must be an integer >= 1, got {_show(cap)}")
+            else:
+                p.capacity = cap
+        return p
+
+    def read_nodes(self) -> dict[str, _Node]:
+        nodes: dict[str, _Node] = {}
+        raw = self.obj(self.data, "nodes", "plan")
+        if raw is None:
+            return nodes
+        for nid, nd in raw.items():
+            w = f"nodes.{nid}"
+            if not isinstance(nd, Mapping):
+                self.add(f"{w} must be an object, got {_show(nd)}")
+                nodes[nid] = _Node(None, None, None, None)
+                continue
+            kind = nd.get("kind")
+            if "kind" not in nd:
+                self.add(f"{w}: 'kind' is missing")
+                kind = None
+            elif kind not in _NODE_KINDS or not isinstance(kind, str):
+                self.add(f"{w}: kind must be depot, package or interchange, got {_show(kind)}")
+                kind = None
+            x = self.number(nd, "x", w)
+            y = self.number(nd, "y", w)
+            wait = self.number(nd, "wait", w, required=False)
+            if wait is not None and wait < 0:
+                self.add(f"{w}: wait must be >= 0, got {_fmt(wait)}")
+                wait = None
+            nodes[nid] = _Node(kind, x, y, wait)
+        return nodes
+
+    def read_routes(self, nodes: Mapping[str, _Node]) -> dict[str, _Route]:
+        routes: dict[str, _Route] = {}
+        raw = self.obj(self.data, "routes", "plan")
+        if raw is None:
+            return routes
+        for rid, rd in raw.items():
+            w = f"routes.{rid}"
+            if not isinstance(rd, Mapping):
+                self.add(f"{w} must be an object, got {_show(rd)}")
+                routes[rid] = _Route(None, None)
+                continue
+            stops: list[str] | None = None
+            raw_stops = self.array(rd, "stops", w)
+            if raw_stops is not None:
+                stops = []
+                for k, s in enumerate(raw_stops):
+                    if not isinstance(s, str):
+                        self.add(f"{w}: stops[{k}] must be a string, got {_show(s)}")
+                        stops = None
+                        break
+                    stops.append(s)
+            times: list[float] | None = None
+            raw_times = self.array(rd, "times", w)
+            if raw_times is not None:
+                times = []
+                for k in range(len(raw_times)):
+                    t = self.number({"t": raw_times[k]}, "t", f"{w}.times[{k}]")
+                    if t is None:
+                        times = None
+                        break
+                    times.append(t)
+            if stops is not None:
+                if len(stops) < 2:
+                    self.add(f"{w}: has {len(stops)} stop(s), a route needs at least 2")
+                for s in stops:
+                    node = nodes.get(s)
+                    if node is None:
+                        self.add(f"{w}: stop {s} is not a node")
+                    elif node.kind is not None and node.kind != "interchange":
+                        self.add(f"{w}: stop {s} is a {node.kind}, not an interchange")
+            if times is not None:
+                for k, t in enumerate(times):
+                    if t < 0:
+                        self.add(f"{w}: times[{k}] = {_fmt(t)} s is negative")
+                for k in range(1, len(times)):
+                    if times[k] < times[k - 1]:
+                        self.add(
+                            f"{w}: times decrease from times[{k - 1}] = {_fmt(times[k - 1])} s "
+                            f"to times[{k}] = {_fmt(times[k])} s"
+                        )
+            if stops is not None and times is not None and len(stops) != len(times):
+                self.add(f"{w}: {len(stops)} stops but {len(times)} times")
+            routes[rid] = _Route(stops, times)
+        return routes
+
+    def read_uavs(self) -> list[_Uav]:
+        uavs: list[_Uav] = []
+        if "uavs" not in self.data:
+            return uavs
+        raw = self.data["uavs"]
+        if not _is_array(raw):
+            self.add(f"plan: uavs must be an array, got {_show(raw)}")
+            return uavs
+        for k, ud in enumerate(raw):
+            w = f"uavs[{k}]"
+            if not isinstance(ud, Mapping):
+                self.add(f"{w} must be an object, got {_show(ud)}")
+                continue
+            uid = self.string(ud, "id", w)
+            label = f"{w} ({uid})" if uid is not None else w
+            raw_subs = self.array(ud, "subtasks", label)
+            subs: list[_Subtask] | None = None
+            if raw_subs is not None:
+                subs = []
+                for j, sd in enumerate(raw_subs):
+                    sub = self.read_subtask(sd, f"{label} subtask {j}")
+                    if sub is not None:
+                        subs.append(sub)
+            uavs.append(_Uav(k, uid, label, subs))
+        return uavs
+
+    def read_subtask(self, sd: Any, w: str) -> _Subtask | None:
+        if not isinstance(sd, Mapping):
+            self.add(f"{w} must be an object, got {_show(sd)}")
+            return None
+        depot_from = self.string(sd, "depot_from", w)
+        depot_to = self.string(sd, "depot_to", w)
+        package: str | None = None
+        package_ok = False
+        if "package" not in sd:
+            self.add(f"{w}: 'package' is missing (use null for a reposition)")
+        elif sd["package"] is not None and not isinstance(sd["package"], str):
+            self.add(f"{w}: package must be a string or null, got {_show(sd['package'])}")
+        else:
+            package, package_ok = sd["package"], True
+        start = self.number(sd, "start", w)
+        end = self.number(sd, "end", w)
+        raw_legs = self.array(sd, "legs", w)
+        legs: list[_Leg] | None = None
+        if raw_legs is not None:
+            legs = [self.read_leg(ld, f"{w} leg {i}") for i, ld in enumerate(raw_legs)]
+        return _Subtask(w, depot_from, package, package_ok, depot_to, start, end, legs)
+
+    def read_leg(self, ld: Any, w: str) -> _Leg:
+        if not isinstance(ld, Mapping):
+            self.add(f"{w} must be an object, got {_show(ld)}")
+            return _Leg(None, w, {})
+        kind = ld.get("kind")
+        if kind not in _LEG_FIELDS or not isinstance(kind, str):
+            got = _show(kind) if "kind" in ld else "nothing"
+            self.add(f"{w}: kind must be fly, hold or ride, got {got}")
+            return _Leg(None, w, {})
+
+        def name(key: str) -> str:
+            value = ld.get(key)
+            return value if isinstance(value, str) else "?"
+
+        if kind == "fly":
+            label = f"{w} (fly {name('from')}→{name('to')})"
+        elif kind == "hold":
+            label = f"{w} (hold at {name('at')})"
+        else:
+            label = f"{w} (ride {name('route')} {name('from')}→{name('to')})"
+        fields: dict[str, Any] = {}
+        str_keys, num_keys = _LEG_FIELDS[kind]
+        for key in str_keys:
+            s = self.string(ld, key, label)
+            if s is not None:
+                fields[key] = s
+        for key in num_keys:
+            x = self.number(ld, key, label)
+            if x is not None:
+                fields[key] = x
+        return _Leg(kind, label, fields)
+
+    def read_failed(self) -> list[tuple[str, str | None, str | None, bool]] | None:
+        """Entries of ``failed`` as (where, package, uav, uav_ok); None if not an array."""
+        if "failed" not in self.data:
+            return None
+        raw = self.data["failed"]
+        if not _is_array(raw):
+            self.add(f"plan: failed must be an array, got {_show(raw)}")
+            return None
+        out: list[tuple[str, str | None, str | None, bool]] = []
+        for k, fd in enumerate(raw):
+            w = f"failed[{k}]"
+            if not isinstance(fd, Mapping):
+                self.add(f"{w} must be an object, got {_show(fd)}")
+                out.append((w, None, None, False))
+                continue
+            package = self.string(fd, "package", w)
+            reason = self.string(fd, "reason", w)
+            if reason is not None and not reason.strip():
+                self.add(f"{w}: reason is empty")
+            uav: str | None = None
+            uav_ok = True
+            if "uav" in fd and fd["uav"] is not None:
+                if isinstance(fd["uav"], str):
+                    uav = fd["uav"]
+                else:
+                    self.add(f"{w}: uav must be a string or null, got {_show(fd['uav'])}")
+                    uav_ok = False
+            if package is not None:
+                w = f"{w} ({package})"
+            out.append((w, package, uav, uav_ok))
+        return out
+
+    # ---------------------------------------------------------------- rules
+    def check_uav_ids(self, uavs: Sequence[_Uav]) -> None:
+        first: dict[str, int] = {}
+        for u in uavs:
+            if u.id is None:
+                continue
+            if u.id in first:
+                self.add(f"{u.label}: id {u.id} is used again (first by uavs[{first[u.id]}])")
+            else:
+                first[u.id] = u.index
+
+    def check_packages(
+        self,
+        nodes: Mapping[str, _Node],
+        uavs: Sequence[_Uav],
+        failed: Sequence[tuple[str, str | None, str | None, bool]] | None,
+    ) -> None:
+        """Rule 1: every package node delivered once or failed once, never both."""
+        delivered_at: dict[str, list[str]] = {}
+        failed_at: dict[str, list[str]] = {}
+        for u in uavs:
+            for sub in u.subtasks or ():
+                if sub.package is None:
+                    continue
+                if self.is_package(sub.package, nodes, sub.label):
+                    delivered_at.setdefault(sub.package, []).append(sub.label)
+        for w, package, _, _ in failed or ():
+            if package is not None and self.is_package(package, nodes, w):
+                failed_at.setdefault(package, []).append(w)
+        complete = failed is not None and all(u.subtasks is not None for u in uavs)
+        for pid, node in nodes.items():
+            if node.kind != "package":
+                continue
+            d = delivered_at.get(pid, [])
+            f = failed_at.get(pid, [])
+            if d and f:
+                self.add(
+                    f"package {pid} is both delivered ({'; '.join(d)}) and failed ({'; '.join(f)})"
+                )
+            elif len(d) > 1:
+                self.add(f"package {pid} is delivered {len(d)} times: {'; '.join(d)}")
+            elif len(f) > 1:
+                self.add(f"package {pid} is listed as failed {len(f)} times: {'; '.join(f)}")
+            elif not d and not f and complete:
+                self.add(f"package {pid} is neither delivered nor failed")
+
+    def is_package(self, pid: str, nodes: Mapping[str, _Node], where: str) -> bool:
+        node = nodes.get(pid)
+        if node is None:
+            self.add(f"{where}: package {pid} is not a node")
+            return False
+        if node.kind is not None and node.kind != "package":
+            self.add(f"{where}: package {pid} is a {node.kind} node, not a package")
+            return False
+        return node.kind == "package"
+
+    def check_failed_uavs(
+        self,
+        failed: Sequence[tuple[str, str | None, str | None, bool]] | None,
+        uav_ids: set[str],
+    ) -> None:
+        for w, _, uav, _ in failed or ():
+            if uav is not None and uav not in uav_ids:
+                self.add(f"{w}: uav {uav} is not one of the plan's UAVs")
+
+    def check_timeline(self, u: _Uav, nodes: Mapping[str, _Node]) -> None:
+        """Rule 2: depots, start <= end, time order, no overlap, depot continuity."""
+        subs = u.subtasks or []
+        for sub in subs:
+            for key, depot in (("depot_from", sub.depot_from), ("depot_to", sub.depot_to)):
+                if depot is None:
+                    continue
+                node = nodes.get(depot)
+                if node is None:
+                    self.add(f"{sub.label}: {key} {depot} is not a node")
+                elif node.kind is not None and node.kind != "depot":
+                    self.add(f"{sub.label}: {key} {depot} is a {node.kind}, not a depot")
+            if sub.start is not None and sub.start < -self.abs:
+                self.add(f"{sub.label}: starts at t = {_fmt(sub.start)} s, before t = 0")
+            if sub.start is not None and sub.end is not None and sub.end < sub.start - self.abs:
+                self.add(
+                    f"{sub.label}: ends at t = {_fmt(sub.end)} s, before it starts at "
+                    f"t = {_fmt(sub.start)} s"
+                )
+        for j in range(1, len(subs)):
+            prev, cur = subs[j - 1], subs[j]
+            if prev.end is not None and cur.start is not None and cur.start < prev.end - self.abs:
+                self.add(
+                    f"{cur.label}: starts at t = {_fmt(cur.start)} s, before the previous "
+                    f"subtask ends at t = {_fmt(prev.end)} s (overlap or out of time order)"
+                )
+            if (
+                prev.depot_to is not None
+                and cur.depot_from is not None
+                and cur.depot_from != prev.depot_to
+            ):
+                self.add(
+                    f"{cur.label}: departs from {cur.depot_from} but the previous subtask "
+                    f"ended at {prev.depot_to}"
+                )
+
+    def flight_time(
+        self, a: str | None, b: str | None, nodes: Mapping[str, _Node], params: _Params
+    ) -> float | None:
+        """Straight-line distance / speed, or None when it cannot be computed."""
+        if a is None or b is None or params.speed is None:
+            return None
+        na, nb = nodes.get(a), nodes.get(b)
+        if na is None or nb is None:
+            return None
+        xa, ya, xb, yb = na.x, na.y, nb.x, nb.y
+        if xa is None or ya is None or xb is None or yb is None:
+            return None
+        return math.hypot(xb - xa, yb - ya) / params.speed
+
+    def check_subtask(
+        self,
+        sub: _Subtask,
+        nodes: Mapping[str, _Node],
+        routes: Mapping[str, _Route],
+        params: _Params,
+    ) -> None:
+        """Rules 3–7 for one subtask."""
+        if sub.legs is None:
+            return
+        legs = sub.legs
+        if not legs:
+            noop = (
+                sub.package_ok
+                and sub.package is None
+                and sub.depot_from is not None
+                and sub.depot_from == sub.depot_to
+                and sub.start is not None
+                and sub.end is not None
+                and abs(sub.end - sub.start) <= self.abs
+            )
+            if not noop:
+                self.add(
+                    f"{sub.label}: has no legs; only a reposition with depot_from == depot_to "
+                    "and start == end may have none"
+                )
+            return
+        # rule 3: chain
+        pos, t = sub.depot_from, sub.start
+        reached: int | None = None
+        for j, leg in enumerate(legs):
+            a, t0 = leg.begin_at, leg.begin
+            if j == 0:
+                if a is not None and pos is not None and a != pos:
+                    self.add(f"{leg.label}: departs from {a} but the subtask starts at {pos}")
+                if t0 is not None and t is not None and t0 < t - self.abs:
+                    self.add(
+                        f"{leg.label}: departs at t = {_fmt(t0)} s, before the subtask starts "
+                        f"at t = {_fmt(t)} s"
+                    )
+            else:
+                if a is not None and pos is not None and a != pos:
+                    self.add(f"{leg.label}: begins at {a} but leg {j - 1} ended at {pos}")
+                if t0 is not None and t is not None and t0 < t - self.abs:
+                    self.add(
+                        f"{leg.label}: begins at t = {_fmt(t0)} s, before leg {j - 1} ended at "
+                        f"t = {_fmt(t)} s"
+                    )
+            pos, t = leg.end_at, leg.finish
+            if sub.package is not None and reached is None and pos == sub.package:
+                reached = j
+            self.check_leg(leg, nodes, routes, params)
+        if pos is not None and sub.depot_to is not None and pos != sub.depot_to:
+            self.add(f"{sub.label}: the last leg arrives at {pos}, not at depot_to {sub.depot_to}")
+        if t is not None and sub.end is not None and abs(t - sub.end) > self.abs:
+            self.add(
+                f"{sub.label}: the last leg arrives at t = {_fmt(t)} s but the subtask ends at "
+                f"t = {_fmt(sub.end)} s"
+            )
+        if sub.package is not None and reached is None:
+            self.add(f"{sub.label}: no leg arrives at its package {sub.package}")
+        self.check_budget(sub, reached, nodes, params)
+
+    def check_leg(
+        self,
+        leg: _Leg,
+        nodes: Mapping[str, _Node],
+        routes: Mapping[str, _Route],
+        params: _Params,
+    ) -> None:
+        """Rules 4 (flights), 5 (holds) and 6 (rides) for one leg."""
+        if leg.kind == "fly":
+            for key in ("from", "to"):
+                n = leg.s(key)
+                if n is not None and n not in nodes:
+                    self.add(f"{leg.label}: {key} {n} is not a node")
+            expected = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
+            depart, arrive = leg.t("depart"), leg.t("arrive")
+            if expected is not None and depart is not None and arrive is not None:
+                got = arrive - depart
+                if abs(got - expected) > self.dur_tol(expected):
+                    self.add(
+                        f"{leg.label}: arrive − depart = {_fmt(got)} s but distance/speed = "
+                        f"{_fmt(expected)} s"
+                    )
+        elif leg.kind == "hold":
+            at = leg.s("at")
+            if at is not None:
+                node = nodes.get(at)
+                if node is None:
+                    self.add(f"{leg.label}: {at} is not a node")
+                elif node.kind is not None and node.kind != "interchange":
+                    self.add(f"{leg.label}: holds at a {node.kind}, not at an interchange")
+            start, end = leg.t("start"), leg.t("end")
+            if start is not None and end is not None and end < start - self.abs:
+                self.add(
+                    f"{leg.label}: ends at t = {_fmt(end)} s, before it starts at "
+                    f"t = {_fmt(start)} s"
+                )
+        elif leg.kind == "ride":
+            self.check_ride(leg, nodes, routes)
+
+    def check_ride(
+        self, leg: _Leg, nodes: Mapping[str, _Node], routes: Mapping[str, _Route]
+    ) -> None:
+        rid, a, b = leg.s("route"), leg.s("from"), leg.s("to")
+        board, depart, arrive = leg.t("board"), leg.t("depart"), leg.t("arrive")
+        # waiting for the vehicle at `from`
+        if a is not None:
+            node = nodes.get(a)
+            wait = node.wait if node is not None and node.kind == "interchange" else None
+            if node is None:
+                self.add(f"{leg.label}: from {a} is not a node")
+            elif node.kind == "interchange" and node.wait is None:
+                self.add(f"{leg.label}: interchange {a} has no wait, so the ride cannot be checked")
+            if board is not None and depart is not None:
+                if wait is not None:
+                    if depart - board < wait - self.dur_tol(wait):
+                        self.add(
+                            f"{leg.label}: depart − board = {_fmt(depart - board)} s but "
+                            f"wait({a}) = {_fmt(wait)} s"
+                        )
+                elif depart < board - self.abs:
+                    self.add(
+                        f"{leg.label}: departs at t = {_fmt(depart)} s, before boarding at "
+                        f"t = {_fmt(board)} s"
+                    )
+        if rid is None:
+            return
+        route = routes.get(rid)
+        if route is None:
+            self.add(f"{leg.label}: route {rid} is not in routes")
+            return
+        if route.stops is None or a is None or b is None:
+            return
+        ia = [k for k, s in enumerate(route.stops) if s == a]
+        ib = [k for k, s in enumerate(route.stops) if s == b]
+        if not ia:
+            self.add(f"{leg.label}: {a} is not a stop of route {rid}")
+        if not ib:
+            self.add(f"{leg.label}: {b} is not a stop of route {rid}")
+        if not ia or not ib:
+            return
+        pairs = [(i, k) for i in ia for k in ib if i < k]
+        if not pairs:
+            self.add(f"{leg.label}: {b} does not come after {a} on route {rid}")
+            return
+        times = route.times
+        if times is None or depart is None or arrive is None:
+            return
+        expected = [times[k] - times[i] for i, k in pairs if k < len(times)]
+        if not expected:
+            return
+        got = arrive - depart
+        if not any(abs(got - e) <= self.dur_tol(e) for e in expected):
+            self.add(
+                f"{leg.label}: arrive − depart = {_fmt(got)} s but times[{b}] − times[{a}] = "
+                f"{_fmt(expected[0])} s on route {rid}"
+            )
+
+    def check_budget(
+        self, sub: _Subtask, reached: int | None, nodes: Mapping[str, _Node], params: _Params
+    ) -> None:
+        """Rule 7: per_leg / round_trip flight budget; repositions within T̄."""
+        if params.budget is None or params.mode is None or not sub.package_ok or sub.legs is None:
+            return
+        flights: list[float] = []
+        for leg in sub.legs:
+            if leg.kind is None:
+                return
+            if leg.kind == "fly":
+                ft = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
+                if ft is None:
+                    return
+                flights.append(ft)
+            else:
+                flights.append(0.0)
+        budget = params.budget
+        if sub.package is None:
+            total = sum(flights)
+            if total > budget + self.dur_tol(budget):
+                self.add(
+                    f"{sub.label} (reposition {sub.depot_from}→{sub.depot_to}): flight time "
+                    f"{_fmt(total)} s exceeds flight_budget = {_fmt(budget)} s"
+                )
+            return
+        if reached is None:
+            return
+        out, back = sum(flights[: reached + 1]), sum(flights[reached + 1 :])
+        route = f"{sub.depot_from}→{sub.package}→{sub.depot_to}"
+        if params.mode == "per_leg":
+            half = budget / 2
+            for what, value in (
+                (f"from {sub.depot_from} to package {sub.package}", out),
+                (f"from package {sub.package} to {sub.depot_to}", back),
+            ):
+                if value > half + self.dur_tol(half):
+                    self.add(
+                        f"{sub.label} ({route}): flight time {what} is {_fmt(value)} s, more "
+                        f"than flight_budget/2 = {_fmt(half)} s (per_leg)"
+                    )
+        elif out + back > budget + self.dur_tol(budget):
+            self.add(
+                f"{sub.label} ({route}): flight time {_fmt(out)} s + {_fmt(back)} s = "
+                f"{_fmt(out + back)} s, more than flight_budget = {_fmt(budget)} s (round_trip)"
+            )
+
+    def check_capacity(self, uavs: Sequence[_Uav], params: _Params) -> None:
+        """Rule 8: sweep over the half-open occupancy intervals [board, depart) per interchange."""
+        if params.capacity is None:
+            return
+        cap = params.capacity
+        names = {u.index: u.id if u.id is not None else f"uavs[{u.index}]" for u in uavs}
+        # interchange -> events (time, 0 = leave / 1 = arrive, uav index)
+        events: dict[str, list[tuple[float, int, int]]] = {}
+        for u in uavs:
+            for sub in u.subtasks or ():
+                for leg in sub.legs or ():
+                    if leg.kind != "ride":
+                        continue
+                    at, board, depart = leg.s("from"), leg.t("board"), leg.t("depart")
+                    if at is None or board is None or depart is None:
+                        continue
+                    leave = depart - self.abs  # overlaps shorter than abs_tol do not count
+                    if leave <= board:
+                        continue  # empty interval: occupies nothing
+                    ev = events.setdefault(at, [])
+                    ev.append((board, 1, u.index))
+                    ev.append((leave, 0, u.index))
+        for at in sorted(events):
+            ev = sorted(events[at], key=lambda e: (e[0], e[1]))  # leaves before arrivals
+            active: dict[int, int] = {}
+            over = False
+            for time, kind, ui in ev:
+                if kind == 1:
+                    active[ui] = active.get(ui, 0) + 1
+                    if len(active) > cap and not over:
+                        who = ", ".join(names[k] for k in sorted(active))
+                        self.add(
+                            f"capacity: interchange {at} is occupied by {len(active)} UAVs "
+                            f"({who}) at t = {_fmt(time)} s, more than capacity {cap}"
+                        )
+                        over = True
+                else:
+                    active[ui] -= 1
+                    if active[ui] == 0:
+                        del active[ui]
+                    if len(active) <= cap:
+                        over = False
+
+    def check_metrics(
+        self,
+        uavs: Sequence[_Uav],
+        failed: Sequence[tuple[str, str | None, str | None, bool]] | None,
+    ) -> tuple[int, int, float]:
+        """Rule 9; returns the recomputed (delivered, failed, makespan)."""
+        subs = [s for u in uavs for s in (u.subtasks or ())]
+        ends = [s.end for s in subs if s.end is not None]
+        makespan = max(ends) if ends else 0.0
+        delivered = sum(1 for s in subs if s.package is not None)
+        n_failed = len(failed) if failed is not None else 0
+        complete_subs = all(u.subtasks is not None for u in uavs) and "uavs" in self.data
+        raw = self.obj(self.data, "metrics", "plan")
+        if raw is None:
+            return delivered, n_failed, makespan
+        w = "metrics"
+        if "makespan" not in raw:
+            self.add(f"{w}: 'makespan' is missing")
+        else:
+            m = self.number(raw, "makespan", w)
+            if m is not None and m < 0:
+                self.add(f"{w}: makespan must be >= 0, got {_fmt(m)}")
+            elif (
+                m is not None
+                and complete_subs
+                and len(ends) == len(subs)
+                and abs(m - makespan) > self.dur_tol(makespan)
+            ):
+                self.add(
+                    f"{w}: makespan = {_fmt(m)} s but the latest subtask end is {_fmt(makespan)} s"
+                )
+        for key, value, known in (
+            ("delivered", delivered, complete_subs and all(s.package_ok for s in subs)),
+            ("failed", n_failed, failed is not None),
+        ):
+            if key not in raw:
+                self.add(f"{w}: '{key}' is missing")
+                continue
+            x = raw[key]
+            if isinstance(x, bool) or not isinstance(x, int) or x < 0:
+                self.add(f"{w}: {key} must be an integer >= 0, got {_show(x)}")
+            elif known and x != value:
+                what = "delivering subtasks" if key == "delivered" else "entries in failed"
+                self.add(f"{w}: {key} = {x} but the plan has {value} {what}")
+        return delivered, n_failed, makespan
