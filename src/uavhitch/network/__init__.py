@@ -1,0 +1,51 @@
+"""The multimodal traffic network: road graphs, interchanges, interchange routes.
+
+Public API (see each module):
+
+- :func:`load_city` — bundled real cities offline (``"coquimbo"``, ``"coquimbo-full"``).
+- :func:`read_graphml`, :func:`read_osm_xml` — users' own road graphs.
+- :func:`validate_road_graph`, :func:`prepare_road_graph` — the road-graph contract.
+- :func:`select_interchanges` — interchange points spread over the city.
+- :class:`Route` — an interchange route with the paper's ride-edge semantics.
+- :class:`MultimodalNetwork`, :func:`build_multimodal_network` — the network G_T.
+"""
+
+from uavhitch.network.cities import CITIES, City, cache_dir, load_city
+from uavhitch.network.gtfs import BusPattern, read_gtfs_patterns
+from uavhitch.network.interchanges import FLOW_VEH_PER_HOUR, select_interchanges
+from uavhitch.network.multimodal import MultimodalNetwork, build_multimodal_network, road_csr
+from uavhitch.network.projection import UtmProjection, parse_crs, utm_for
+from uavhitch.network.readers import read_graphml, read_osm_xml
+from uavhitch.network.roads import (
+    DEFAULT_SPEED_KPH,
+    RoadGraphReport,
+    prepare_road_graph,
+    simplify_graph,
+    validate_road_graph,
+)
+from uavhitch.network.routes import Route
+
+__all__ = [
+    "CITIES",
+    "DEFAULT_SPEED_KPH",
+    "FLOW_VEH_PER_HOUR",
+    "BusPattern",
+    "City",
+    "MultimodalNetwork",
+    "RoadGraphReport",
+    "Route",
+    "UtmProjection",
+    "build_multimodal_network",
+    "cache_dir",
+    "load_city",
+    "parse_crs",
+    "prepare_road_graph",
+    "read_graphml",
+    "read_gtfs_patterns",
+    "read_osm_xml",
+    "road_csr",
+    "select_interchanges",
+    "simplify_graph",
+    "utm_for",
+    "validate_road_graph",
+]

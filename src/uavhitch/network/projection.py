@@ -65,7 +65,7 @@ class UtmProjection:
     @property
     def epsg(self) -> str:
         """The EPSG code of this zone, e.g. ``"EPSG:32719"``."""
-        return f"EPSG:{32700 if self.south else 32600}{self.zone:02d}"
+        return f"EPSG:{(32700 if self.south else 32600) + self.zone}"
 
     @property
     def central_meridian(self) -> float:

@@ -1,0 +1,393 @@
+"""The multimodal traffic network G_T of the paper (Sec. II; Definition in Sec. V).
+
+:class:`MultimodalNetwork` holds the road graph, the interchange points V_I with
+their traffic probability alpha_i and expected waiting time W_i (Stage I,
+:func:`uavhitch.pricing.waiting_time_seconds`), and the interchange routes. Flight
+edges are not stored: any two points are joined by a straight flight of
+``distance / UAV speed`` (Definition, cases (i) and (iii)). Ride edges follow
+:class:`~uavhitch.network.routes.Route`. The vehicle-only baseline (paper Fig. 8) is
+:meth:`MultimodalNetwork.road_times`.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import networkx as nx
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from uavhitch.errors import InvalidInputError
+from uavhitch.network.cities import City
+from uavhitch.network.gtfs import BusPattern
+from uavhitch.network.interchanges import (
+    FLOW_VEH_PER_HOUR,
+    node_road_class,
+    node_xy,
+    select_interchanges,
+)
+from uavhitch.network.projection import parse_crs
+from uavhitch.network.roads import prepare_road_graph
+from uavhitch.network.routes import Route, bus_routes, path_from_predecessors, road_routes, snap_points
+from uavhitch.pricing import PricingParams, alpha_from_flow, waiting_time_seconds
+
+__all__ = ["MultimodalNetwork", "build_multimodal_network", "road_csr"]
+
+logger = logging.getLogger(__name__)
+
+
+def road_csr(graph: nx.MultiDiGraph) -> tuple[csr_matrix, tuple[Hashable, ...]]:
+    """CSR matrix of edge travel times (least over parallel edges) and the node order.
+
+    Node order is ``sorted(graph.nodes)`` (by ``str`` when ids are not comparable).
+    """
+    try:
+        nodes = tuple(sorted(graph.nodes))
+    except TypeError:
+        nodes = tuple(sorted(graph.nodes, key=str))
+    index = {node: i for i, node in enumerate(nodes)}
+    rows, cols, weights = [], [], []
+    for u, v, data in graph.edges(data=True):
+        rows.append(index[u])
+        cols.append(index[v])
+        weights.append(float(data["travel_time"]))
+    r = np.array(rows, dtype=np.int64)
+    c = np.array(cols, dtype=np.int64)
+    w = np.array(weights, dtype=np.float64)
+    order = np.lexsort((w, c, r))
+    r, c, w = r[order], c[order], w[order]
+    first = np.ones(r.size, dtype=bool)
+    first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])  # least weight of each (u, v) first
+    n = len(nodes)
+    return csr_matrix((w[first], (r[first], c[first])), shape=(n, n)), nodes
+
+
+@dataclass(frozen=True, eq=False)
+class MultimodalNetwork:
+    """Road graph + interchanges (alpha_i, W_i) + interchange routes.
+
+    Attributes
+    ----------
+    city
+        Name of the city or graph file.
+    road
+        Validated road graph (largest strongly connected part).
+    interchange_nodes
+        Road node id of each interchange ``i0..``.
+    interchange_xy
+        ``(I, 2)`` metres.
+    alpha
+        ``(I,)`` per-slot probability that a suitable vehicle passes.
+    wait
+        ``(I,)`` W_i in seconds (Stage I).
+    routes
+        Interchange routes (road and bus).
+    pricing
+        The Stage I parameters that gave ``wait``.
+    interchange_class
+        Road class each interchange's alpha came from (``"given"`` for user alphas).
+    """
+
+    city: str
+    road: nx.MultiDiGraph
+    interchange_nodes: tuple
+    interchange_xy: np.ndarray
+    alpha: np.ndarray
+    wait: np.ndarray
+    routes: tuple[Route, ...]
+    pricing: PricingParams = field(default_factory=PricingParams)
+    interchange_class: tuple[str, ...] = ()
+    _csr: csr_matrix = field(init=False, repr=False)
+    _nodes: tuple = field(init=False, repr=False)
+    _index: dict = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        count = len(self.interchange_nodes)
+        problems = []
+        for name in ("interchange_xy", "alpha", "wait"):
+            object.__setattr__(self, name, np.array(getattr(self, name), dtype=np.float64))
+        if self.interchange_xy.shape != (count, 2):
+            problems.append(f"interchange_xy: shape {self.interchange_xy.shape} != ({count}, 2)")
+        if self.alpha.shape != (count,) or np.any(~(self.alpha > 0)) or np.any(self.alpha > 1):
+            problems.append("alpha: need one value in (0, 1] per interchange")
+        if self.wait.shape != (count,) or np.any(~np.isfinite(self.wait)) or np.any(self.wait < 0):
+            problems.append("wait: need one finite value >= 0 per interchange")
+        if len(set(self.interchange_nodes)) != count:
+            problems.append("interchange_nodes: repeated road node")
+        missing = [n for n in self.interchange_nodes if n not in self.road]
+        if missing:
+            problems.append(f"interchange_nodes: not road nodes: {missing[:3]}")
+        for route in self.routes:
+            if any(s >= count for s in route.stops):
+                problems.append(f"routes: {route.id} names an interchange >= {count}")
+        if len({r.id for r in self.routes}) != len(self.routes):
+            problems.append("routes: repeated route id")
+        if self.interchange_class and len(self.interchange_class) != count:
+            problems.append("interchange_class: one per interchange")
+        if problems:
+            raise InvalidInputError("invalid multimodal network: " + "; ".join(problems))
+        for name in ("interchange_xy", "alpha", "wait"):
+            getattr(self, name).setflags(write=False)
+        csr, nodes = road_csr(self.road)
+        object.__setattr__(self, "_csr", csr)
+        object.__setattr__(self, "_nodes", nodes)
+        object.__setattr__(self, "_index", {n: i for i, n in enumerate(nodes)})
+
+    @property
+    def n_interchanges(self) -> int:
+        """I, the number of interchanges."""
+        return len(self.interchange_nodes)
+
+    @property
+    def csr(self) -> csr_matrix:
+        """Road travel-time CSR matrix (rows/cols in :attr:`node_order`)."""
+        return self._csr
+
+    @property
+    def node_order(self) -> tuple:
+        """Road node ids in CSR index order."""
+        return self._nodes
+
+    def node_index(self, nodes: Sequence[Hashable]) -> np.ndarray:
+        """CSR indices of road node ids (InvalidInputError names unknown ids)."""
+        unknown = [n for n in nodes if n not in self._index]
+        if unknown:
+            raise InvalidInputError(f"not road nodes of {self.city}: {unknown[:5]}")
+        return np.array([self._index[n] for n in nodes], dtype=np.int64)
+
+    def node_xy(self, nodes: Sequence[Hashable]) -> np.ndarray:
+        """``(len(nodes), 2)`` coordinates of road nodes (m)."""
+        self.node_index(nodes)
+        return node_xy(self.road, list(nodes))
+
+    def road_times(self, sources: Sequence[Hashable], targets: Sequence[Hashable]) -> np.ndarray:
+        """Vehicle-only shortest road times (s), shape ``(len(sources), len(targets))``.
+
+        One scipy ``dijkstra`` from the distinct sources only (never all pairs);
+        unreachable pairs are ``inf`` (impossible inside one strong component).
+        """
+        src = self.node_index(sources)
+        dst = self.node_index(targets)
+        if src.size == 0 or dst.size == 0:
+            return np.zeros((src.size, dst.size), dtype=np.float64)
+        unique, inverse = np.unique(src, return_inverse=True)
+        dist = dijkstra(self._csr, directed=True, indices=unique)
+        return np.asarray(dist[np.ix_(inverse.ravel(), dst)], dtype=np.float64)
+
+    def road_path(self, source: Hashable, target: Hashable) -> tuple[list[Hashable], float]:
+        """Shortest road path (node ids) and its travel time (s)."""
+        s, t = (int(i) for i in self.node_index([source, target]))
+        dist, pred = dijkstra(self._csr, directed=True, indices=s, return_predecessors=True)
+        path = path_from_predecessors(pred, s, t)
+        return [self._nodes[i] for i in path], float(dist[t])
+
+    def ride_edges(self) -> list[tuple[int, int, float, str]]:
+        """Every ride edge ``(i, k, passage time W_i + road time, route id)``."""
+        return [(a, b, t, r.id) for r in self.routes for a, b, t in r.ride_edges(self.wait)]
+
+    def bbox_lonlat(self) -> tuple[float, float, float, float] | None:
+        """``(min lon, min lat, max lon, max lat)`` of the road nodes, if they carry lon/lat."""
+        data = self.road.nodes(data=True)
+        try:
+            lon = np.array([d["lon"] for _, d in data], dtype=np.float64)
+            lat = np.array([d["lat"] for _, d in data], dtype=np.float64)
+        except KeyError:
+            return None
+        return (float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max()))
+
+    def summary(self) -> dict[str, object]:
+        """A JSON-ready summary (nodes, edges, interchanges, routes, waits...)."""
+        bbox = self.bbox_lonlat()
+        stops = [len(r.stops) for r in self.routes]
+        return {
+            "city": self.city,
+            "nodes": self.road.number_of_nodes(),
+            "edges": self.road.number_of_edges(),
+            "interchanges": self.n_interchanges,
+            "routes": len(self.routes),
+            "bus_routes": sum(r.kind == "bus" for r in self.routes),
+            "mean_stops_per_route": float(np.mean(stops)) if stops else 0.0,
+            "ride_edges": sum(s * (s - 1) // 2 for s in stops),
+            "bbox_lonlat": list(bbox) if bbox else None,
+            "mean_alpha": float(np.mean(self.alpha)) if self.alpha.size else 0.0,
+            "mean_wait_s": float(np.mean(self.wait)) if self.wait.size else 0.0,
+            "wait_model": self.pricing.wait_model,
+        }
+
+
+def interchange_alpha(
+    graph: nx.MultiDiGraph,
+    nodes: Sequence[Hashable],
+    *,
+    vehicle_share: float,
+    slot_seconds: float,
+) -> tuple[np.ndarray, tuple[str, ...]]:
+    """alpha_i from the busiest road class at each node (:data:`FLOW_VEH_PER_HOUR`)."""
+    classes = tuple(node_road_class(graph, n) for n in nodes)
+    flows = np.array([FLOW_VEH_PER_HOUR[c] for c in classes], dtype=np.float64)
+    alpha = np.asarray(
+        alpha_from_flow(flows, share=vehicle_share, slot_seconds=slot_seconds), dtype=np.float64
+    )
+    return alpha, classes
+
+
+def build_multimodal_network(
+    road: nx.MultiDiGraph | City,
+    *,
+    city: str | None = None,
+    n_interchanges: int = 60,
+    interchange_nodes: Sequence[Hashable] | None = None,
+    interchange_method: Literal["farthest", "kmeans++"] = "farthest",
+    alpha: Sequence[float] | None = None,
+    vehicle_share: float = 0.05,
+    n_routes: int = 60,
+    min_waypoints: int = 3,
+    max_waypoints: int = 6,
+    snap_m: float = 0.0,
+    bus: bool = True,
+    bus_patterns: Sequence[BusPattern] | None = None,
+    bus_times: Literal["road", "gtfs"] = "road",
+    max_bus_snap_m: float = 500.0,
+    seed: int = 0,
+    pricing: PricingParams | None = None,
+) -> MultimodalNetwork:
+    """Build the multimodal network on a road graph or bundled city.
+
+    Parameters
+    ----------
+    road
+        A road graph (validated and reduced to its largest strong part here) or a
+        :class:`~uavhitch.network.cities.City` (which brings its bus patterns).
+    city
+        Name stored in the network (default: the City's name or ``graph.graph["name"]``).
+    n_interchanges
+        Interchanges spread over the city by :func:`select_interchanges` (ignored when
+        ``interchange_nodes`` is given). Bus-stop interchanges come on top.
+    interchange_nodes
+        Road node ids to use as the (non-bus) interchanges instead.
+    interchange_method
+        ``"farthest"`` or ``"kmeans++"``.
+    alpha
+        Per-interchange alphas for ``interchange_nodes`` (default: from road class,
+        ``vehicle_share`` of the class flow; see
+        :mod:`uavhitch.network.interchanges`). Bus-stop interchanges always use the
+        road-class rule.
+    n_routes
+        L generated road routes ``r0..`` (:func:`~uavhitch.network.routes.road_routes`).
+    min_waypoints, max_waypoints, snap_m
+        Route generation options.
+    bus
+        Add the bus routes of ``bus_patterns`` (or of the City): each stop snaps to
+        its nearest road node, which becomes an interchange.
+    bus_times
+        ``"road"`` (shortest road times between stops) or ``"gtfs"`` (schedule).
+    max_bus_snap_m
+        A bus stop farther than this from every road node is an error.
+    seed
+        Seeds interchange choice and route generation.
+    pricing
+        Stage I parameters for W_i (default ``PricingParams()``).
+    """
+    pricing = PricingParams() if pricing is None else pricing
+    if isinstance(road, City):
+        name = city or road.name
+        patterns = tuple(road.bus_patterns) if bus_patterns is None else tuple(bus_patterns)
+        graph = road.road
+    else:
+        graph, report = prepare_road_graph(road)
+        if report.nodes_dropped:
+            logger.info("road graph: %d node(s) outside the largest strong part dropped", report.nodes_dropped)
+        name = city or str(graph.graph.get("name", "road graph"))
+        patterns = tuple(bus_patterns or ())
+    if not 0 < vehicle_share <= 1:
+        raise InvalidInputError(f"vehicle_share must be in (0, 1], got {vehicle_share}")
+    if interchange_nodes is None:
+        chosen = list(select_interchanges(graph, n_interchanges, seed=seed, method=interchange_method))
+    else:
+        chosen = list(interchange_nodes)
+        unknown = [n for n in chosen if n not in graph]
+        if unknown:
+            raise InvalidInputError(f"interchange_nodes: not road nodes: {unknown[:5]}")
+        if len(set(chosen)) != len(chosen):
+            raise InvalidInputError("interchange_nodes: a node is given twice")
+        if not chosen:
+            raise InvalidInputError("interchange_nodes: empty")
+    if alpha is not None:
+        if interchange_nodes is None:
+            raise InvalidInputError("alpha may only be given together with interchange_nodes")
+        given = np.asarray(alpha, dtype=np.float64)
+        if given.shape != (len(chosen),) or np.any(~(given > 0)) or np.any(given > 1):
+            raise InvalidInputError(f"alpha: need {len(chosen)} values in (0, 1]")
+        alphas = given
+        classes = tuple("given" for _ in chosen)
+    else:
+        alphas, classes = interchange_alpha(
+            graph, chosen, vehicle_share=vehicle_share, slot_seconds=pricing.slot_seconds
+        )
+    csr, nodes = road_csr(graph)
+    index = {n: i for i, n in enumerate(nodes)}
+    xy_all = node_xy(graph, list(nodes))
+
+    stop_indices: list[np.ndarray] = []
+    if bus and patterns:
+        projection = parse_crs(graph.graph.get("crs"))
+        if projection is None:
+            raise InvalidInputError(
+                "bus stops are lon/lat but the road graph has no UTM 'crs'; pass bus=False"
+            )
+        extra: list[Hashable] = []
+        for pattern in patterns:
+            x, y = projection.forward(pattern.lon, pattern.lat)
+            idx, dist = snap_points(xy_all, np.column_stack([x, y]))
+            far = np.flatnonzero(dist > max_bus_snap_m)
+            if far.size:
+                raise InvalidInputError(
+                    f"bus {pattern.id}: stops {[pattern.stop_ids[i] for i in far[:5]]} are more "
+                    f"than max_bus_snap_m={max_bus_snap_m} m from every road node"
+                )
+            logger.info(
+                "bus %s: %d stops snapped, median %.0f m, max %.0f m",
+                pattern.id,
+                idx.size,
+                float(np.median(dist)),
+                float(dist.max()),
+            )
+            stop_indices.append(idx)
+            extra.extend(nodes[i] for i in idx.tolist() if nodes[i] not in chosen and nodes[i] not in extra)
+        if extra:
+            bus_alpha, bus_classes = interchange_alpha(
+                graph, extra, vehicle_share=vehicle_share, slot_seconds=pricing.slot_seconds
+            )
+            chosen.extend(extra)
+            alphas = np.concatenate([alphas, bus_alpha])
+            classes = classes + bus_classes
+    interchange_index = np.array([index[n] for n in chosen], dtype=np.int64)
+    routes = road_routes(
+        csr,
+        xy_all,
+        interchange_index,
+        n_routes,
+        seed=seed,
+        min_waypoints=min_waypoints,
+        max_waypoints=max_waypoints,
+        snap_m=snap_m,
+    )
+    if stop_indices:
+        of_index = {int(i): k for k, i in enumerate(interchange_index.tolist())}
+        routes = routes + bus_routes(csr, patterns, stop_indices, of_index, times=bus_times)
+    wait = np.asarray(waiting_time_seconds(alphas, pricing), dtype=np.float64)
+    return MultimodalNetwork(
+        city=name,
+        road=graph,
+        interchange_nodes=tuple(chosen),
+        interchange_xy=xy_all[interchange_index],
+        alpha=alphas,
+        wait=wait,
+        routes=routes,
+        pricing=pricing,
+        interchange_class=classes,
+    )

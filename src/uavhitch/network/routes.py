@@ -1,0 +1,334 @@
+"""Interchange routes (paper Sec. II and the Definition of Sec. V).
+
+A :class:`Route` is a directed vehicle line through interchanges. Ride-edge
+semantics: a UAV boarding route r at stop a may alight at any later stop b; the
+passage time is ``W[stops[a]] + times[b] - times[a]`` and the flight consumption 0
+(Definition, case (ii)).
+
+Generated road routes (:func:`road_routes`): each route chains a few *waypoint*
+interchanges — a seeded random start, then each next waypoint drawn among the
+``neighbours`` interchanges nearest (straight line) to the current one that keep
+heading the same way (positive dot product with the previous hop) — and drives the
+shortest road path (by travel time) between consecutive waypoints. Its stops are
+every interchange whose road node lies on that path (first visit only), or within
+``snap_m`` metres of a path node (default 0: on the path only), in driving order;
+``times`` is the cumulative road travel time along the path.
+
+Bus routes (:func:`bus_routes`): the GTFS stops snap to their nearest road node,
+which is made an interchange; times are either the shortest road times between
+consecutive stops (``"road"``, the default, consistent with the road graph) or the
+median GTFS schedule (``"gtfs"``).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+
+from uavhitch.errors import InvalidInputError, NoPathError
+from uavhitch.network.gtfs import BusPattern
+
+__all__ = ["Route", "bus_routes", "path_from_predecessors", "road_routes"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A directed interchange route.
+
+    Attributes
+    ----------
+    id
+        ``"r0"``.. for generated routes, ``"bus-<route>-<dir>"`` for GTFS ones.
+    stops
+        Indices into the network's interchanges, in driving order, no repeats, >= 2.
+    times
+        Vehicle road time from the first stop (s); ``times[0] == 0``, strictly increasing.
+    kind
+        ``"road"`` or ``"bus"``.
+    """
+
+    id: str
+    stops: tuple[int, ...]
+    times: np.ndarray
+    kind: str
+
+    def __post_init__(self) -> None:
+        stops = tuple(int(s) for s in self.stops)
+        times = np.array(self.times, dtype=np.float64)
+        problems = []
+        if len(stops) < 2:
+            problems.append("stops: a route needs at least 2 stops")
+        if len(set(stops)) != len(stops):
+            problems.append("stops: a route may not repeat a stop")
+        if any(s < 0 for s in stops):
+            problems.append("stops: indices must be >= 0")
+        if times.shape != (len(stops),):
+            problems.append(f"times: shape {times.shape} != ({len(stops)},)")
+        elif times.size:
+            if times[0] != 0.0:
+                problems.append("times: times[0] must be 0")
+            if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+                problems.append("times: must be finite and strictly increasing")
+        if self.kind not in ("road", "bus"):
+            problems.append(f"kind: must be 'road' or 'bus', got {self.kind!r}")
+        if problems:
+            raise InvalidInputError(f"route {self.id!r}: " + "; ".join(problems))
+        times.setflags(write=False)
+        object.__setattr__(self, "stops", stops)
+        object.__setattr__(self, "times", times)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Route):
+            return NotImplemented
+        return (
+            self.id == other.id
+            and self.stops == other.stops
+            and self.kind == other.kind
+            and np.array_equal(self.times, other.times)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def ride_edges(self, wait: np.ndarray) -> list[tuple[int, int, float]]:
+        """All ride edges ``(interchange a, interchange b, passage time)`` of this route.
+
+        Boarding at stop position p and alighting at any later q gives passage time
+        ``wait[stops[p]] + times[q] - times[p]``.
+        """
+        edges = []
+        for p, a in enumerate(self.stops):
+            for q in range(p + 1, len(self.stops)):
+                edges.append(
+                    (a, self.stops[q], float(wait[a] + self.times[q] - self.times[p]))
+                )
+        return edges
+
+
+def path_from_predecessors(predecessors: np.ndarray, source: int, target: int) -> list[int]:
+    """Node indices of the shortest path ``source -> target`` from a dijkstra row."""
+    path = [target]
+    while path[-1] != source:
+        previous = int(predecessors[path[-1]])
+        if previous < 0:
+            raise NoPathError(f"no road path from node index {source} to {target}")
+        path.append(previous)
+    return path[::-1]
+
+
+def _stops_along(
+    path: Sequence[int],
+    elapsed: Sequence[float],
+    stop_of_index: dict[int, list[int]],
+) -> tuple[list[int], list[float]]:
+    """Interchanges served along a node-index path (first visits) and their times."""
+    stops: list[int] = []
+    times: list[float] = []
+    seen: set[int] = set()
+    for node, time in zip(path, elapsed, strict=True):
+        for interchange in stop_of_index.get(node, ()):
+            if interchange not in seen:
+                seen.add(interchange)
+                stops.append(interchange)
+                times.append(time)
+    return stops, times
+
+
+def _served_by_index(
+    node_xy: np.ndarray, interchange_index: np.ndarray, snap_m: float
+) -> dict[int, list[int]]:
+    """Map node index -> interchanges it serves (itself, plus those within snap_m)."""
+    served: dict[int, list[int]] = {}
+    for k, index in enumerate(interchange_index.tolist()):
+        served.setdefault(index, []).append(k)
+    if snap_m > 0:
+        tree = cKDTree(node_xy)
+        for k, nearby in enumerate(tree.query_ball_point(node_xy[interchange_index], r=snap_m)):
+            for index in nearby:
+                if k not in served.setdefault(int(index), []):
+                    served[int(index)].append(k)
+    for value in served.values():
+        value.sort()
+    return served
+
+
+def road_routes(
+    csr: csr_matrix,
+    node_xy: np.ndarray,
+    interchange_index: np.ndarray,
+    n_routes: int,
+    *,
+    seed: int = 0,
+    min_waypoints: int = 3,
+    max_waypoints: int = 6,
+    neighbours: int = 8,
+    snap_m: float = 0.0,
+    max_attempts: int = 20,
+) -> tuple[Route, ...]:
+    """Generate ``n_routes`` road routes ``"r0"..`` (see the module docstring).
+
+    Parameters
+    ----------
+    csr
+        Road graph as a CSR matrix of travel times (node index space).
+    node_xy
+        ``(n, 2)`` node coordinates (m).
+    interchange_index
+        ``(I,)`` node index of each interchange.
+    n_routes
+        L, the number of routes.
+    seed
+        Seeds ``numpy.random.default_rng``; same seed, same routes.
+    min_waypoints, max_waypoints
+        Waypoints per route drawn uniformly in this range (a route may end early when
+        no neighbour keeps the heading).
+    neighbours
+        Candidate next waypoints: this many nearest interchanges.
+    snap_m
+        An interchange within this distance of a path node is served there.
+    max_attempts
+        Draws per route before accepting a route whose stops repeat an earlier one.
+    """
+    count = int(interchange_index.size)
+    if n_routes < 0:
+        raise InvalidInputError(f"n_routes must be >= 0, got {n_routes}")
+    if n_routes and count < 2:
+        raise InvalidInputError("road routes need at least 2 interchanges")
+    if not 2 <= min_waypoints <= max_waypoints:
+        raise InvalidInputError("need 2 <= min_waypoints <= max_waypoints")
+    if neighbours < 1 or snap_m < 0 or max_attempts < 1:
+        raise InvalidInputError("neighbours and max_attempts must be >= 1, snap_m >= 0")
+    rng = np.random.default_rng(seed)
+    ixy = node_xy[interchange_index]
+    tree = cKDTree(ixy)
+    k_query = min(count, neighbours + 1)
+    served = _served_by_index(node_xy, interchange_index, snap_m)
+    trees: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def shortest_from(source: int) -> tuple[np.ndarray, np.ndarray]:
+        if source not in trees:
+            trees[source] = dijkstra(csr, directed=True, indices=source, return_predecessors=True)
+        return trees[source]
+
+    routes: list[Route] = []
+    seen_stops: set[tuple[int, ...]] = set()
+    for r in range(n_routes):
+        best: tuple[list[int], list[float]] | None = None
+        for _ in range(max_attempts):
+            waypoints = [int(rng.integers(count))]
+            wanted = int(rng.integers(min_waypoints, max_waypoints + 1))
+            heading: np.ndarray | None = None
+            while len(waypoints) < wanted:
+                current = waypoints[-1]
+                _, near = tree.query(ixy[current], k=k_query)
+                candidates = [int(c) for c in np.atleast_1d(near) if int(c) not in waypoints]
+                if heading is not None:
+                    candidates = [c for c in candidates if float((ixy[c] - ixy[current]) @ heading) > 0]
+                if not candidates:
+                    break
+                nxt = candidates[int(rng.integers(len(candidates)))]
+                heading = ixy[nxt] - ixy[current]
+                waypoints.append(nxt)
+            if len(waypoints) < 2:
+                continue
+            path: list[int] = [int(interchange_index[waypoints[0]])]
+            elapsed: list[float] = [0.0]
+            for a, b in zip(waypoints, waypoints[1:], strict=False):
+                source, target = int(interchange_index[a]), int(interchange_index[b])
+                dist, pred = shortest_from(source)
+                leg = path_from_predecessors(pred, source, target)[1:]
+                offset = elapsed[-1]
+                path.extend(leg)
+                elapsed.extend(offset + float(dist[node]) for node in leg)
+            stops, times = _stops_along(path, elapsed, served)
+            if len(stops) < 2:
+                continue
+            best = (stops, times)
+            if tuple(stops) not in seen_stops:
+                break
+        if best is None:
+            raise InvalidInputError(f"could not build road route r{r}: interchanges too isolated")
+        seen_stops.add(tuple(best[0]))
+        routes.append(Route(id=f"r{r}", stops=tuple(best[0]), times=np.array(best[1]), kind="road"))
+    return tuple(routes)
+
+
+def snap_points(node_xy: np.ndarray, points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest road node index of each point and the distance to it (m)."""
+    distance, index = cKDTree(node_xy).query(points_xy)
+    return np.asarray(index, dtype=np.int64), np.asarray(distance, dtype=np.float64)
+
+
+def bus_routes(
+    csr: csr_matrix,
+    patterns: Sequence[BusPattern],
+    stop_node_index: Sequence[np.ndarray],
+    interchange_of_index: dict[int, int],
+    *,
+    times: Literal["road", "gtfs"] = "road",
+) -> tuple[Route, ...]:
+    """Routes of the GTFS patterns over interchanges placed at their snapped stops.
+
+    Parameters
+    ----------
+    csr
+        Road travel-time matrix (node index space).
+    patterns
+        The GTFS patterns.
+    stop_node_index
+        Per pattern, the road node index each stop snapped to.
+    interchange_of_index
+        Node index -> interchange index (every snapped stop must be present).
+    times
+        ``"road"``: cumulative shortest road time between consecutive stops;
+        ``"gtfs"``: median scheduled time after the first stop (a hop whose schedule
+        does not advance falls back to the road time and is logged).
+    """
+    if times not in ("road", "gtfs"):
+        raise InvalidInputError(f"bus_times must be 'road' or 'gtfs', got {times!r}")
+    routes = []
+    for pattern, indices in zip(patterns, stop_node_index, strict=True):
+        stops: list[int] = []
+        nodes: list[int] = []
+        schedule: list[float] = []
+        for position, node in enumerate(indices.tolist()):
+            k = interchange_of_index[int(node)]
+            if k in stops:  # consecutive stops on one node, or a loop back: keep the first
+                continue
+            stops.append(k)
+            nodes.append(int(node))
+            schedule.append(pattern.scheduled_s[position])
+        if len(stops) < 2:
+            logger.warning("bus pattern %s has < 2 distinct snapped stops; left out", pattern.id)
+            continue
+        road = dijkstra(csr, directed=True, indices=nodes[:-1])
+        hops = np.array([road[i, nodes[i + 1]] for i in range(len(nodes) - 1)])
+        if not np.all(np.isfinite(hops)):
+            raise NoPathError(f"bus pattern {pattern.id}: consecutive stops not connected by road")
+        if times == "gtfs":
+            scheduled = np.diff(np.array(schedule))
+            fallback = scheduled <= 0
+            if np.any(fallback):
+                logger.info(
+                    "bus %s: %d hop(s) without schedule advance use the road time",
+                    pattern.id,
+                    int(fallback.sum()),
+                )
+            hops = np.where(fallback, hops, scheduled)
+        routes.append(
+            Route(
+                id=pattern.id,
+                stops=tuple(stops),
+                times=np.concatenate([[0.0], np.cumsum(hops)]),
+                kind="bus",
+            )
+        )
+    return tuple(routes)
