@@ -1,0 +1,312 @@
+"""Layer 1: task allocation -- minimum connecting tours (paper, Sec. IV, Algorithm 2).
+
+:func:`allocate` turns a matrix of estimated passage times between depots and packages
+into one ordered list of subtasks ``(d, g, d')`` per UAV, minimising the largest UAV
+cost (makespan), and reports a provable lower bound and the optimality gap.
+
+Methods (registry :data:`METHODS`; ``method=`` takes a name or a function):
+
+``"mct"`` (default)
+    Algorithm 2 (min-cost circulation P1, merge, Euler tour) followed by an optimal
+    split of the tour, depot re-choice and local search; never worse than the paper's
+    split.
+``"mct_paper"``
+    Algorithm 2 as the paper describes it (split: fill each UAV to ``|T|/N``).
+``"routing"``
+    OR-Tools routing with a global-span objective (time-limited baseline).
+``"exact"``
+    Dynamic programming, exact, for tiny instances (``M <= 10``).
+
+The problem solved is defined in :mod:`uavhitch.allocation.bounds`: every UAV may start
+at any depot and end at any depot; an empty UAV costs 0.
+
+Examples
+--------
+>>> import numpy as np
+>>> from uavhitch.allocation import allocate
+>>> t = np.array([[0, 5, 1, 9], [5, 0, 9, 1], [1, 9, 0, 9], [9, 1, 9, 0]], float)
+>>> a = allocate(t, depots=[0, 1], packages=[2, 3], n_uavs=2)
+>>> a.tours
+(((0, 2, 0),), ((1, 3, 1),))
+>>> a.makespan, a.lower_bound
+(2.0, 2.0)
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Protocol
+
+import numpy as np
+
+from uavhitch.allocation._model import Subtask, WalkModel
+from uavhitch.allocation._validate import Instance, validate_instance
+from uavhitch.allocation.bounds import PaperBound, lower_bound, paper_bound
+from uavhitch.allocation.circulation import min_cost_circulation
+from uavhitch.allocation.exact import solve_exact
+from uavhitch.allocation.mct import MethodResult, solve_mct, solve_mct_paper
+from uavhitch.errors import InvalidInputError
+
+__all__ = [
+    "METHODS",
+    "Allocation",
+    "AllocationMethod",
+    "AllocationStatus",
+    "allocate",
+    "tour_cost",
+]
+
+logger = logging.getLogger(__name__)
+
+Tour = tuple[Subtask, ...]
+
+
+class AllocationStatus(enum.Enum):
+    """How good an :class:`Allocation` is known to be."""
+
+    OPTIMAL = "optimal"  # proved: exact solver, or makespan == lower bound
+    FEASIBLE = "feasible"  # valid, with the optimality gap reported
+
+
+class AllocationMethod(Protocol):
+    """Signature shared by the allocation methods of :data:`METHODS`."""
+
+    def __call__(
+        self, model: WalkModel, *, seed: int = 0, time_limit: float | None = None
+    ) -> MethodResult: ...
+
+
+def _exact_method(
+    model: WalkModel, *, seed: int = 0, time_limit: float | None = None
+) -> MethodResult:
+    res = solve_exact(model)
+    tours = [model.subtasks(list(o)) for o in res.orders]
+    return MethodResult(tours=tours, stats={"exact_makespan": res.makespan}, proven_optimal=True)
+
+
+def _routing_method(
+    model: WalkModel, *, seed: int = 0, time_limit: float | None = None
+) -> MethodResult:
+    from uavhitch.allocation.routing import solve_routing
+
+    return solve_routing(model, seed=seed, time_limit=time_limit)
+
+
+METHODS: Mapping[str, AllocationMethod] = MappingProxyType(
+    {
+        "mct": solve_mct,
+        "mct_paper": solve_mct_paper,
+        "routing": _routing_method,
+        "exact": _exact_method,
+    }
+)
+
+
+def tour_cost(times: np.ndarray, tour: Sequence[Subtask]) -> float:
+    """Cost of one UAV's subtasks: ``sum times[d,g] + times[g,d']`` (``times[d,d']`` if empty)."""
+    total = 0.0
+    for d, g, d2 in tour:
+        total += float(times[d, d2]) if g is None else float(times[d, g] + times[g, d2])
+    return total
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """Result of :func:`allocate`.
+
+    Attributes
+    ----------
+    tours
+        Exactly ``n_uavs`` tuples (some possibly empty) of subtasks ``(d, g, d')`` in the
+        caller's indices; ``g is None`` marks an empty move ``d -> d'``. Consecutive
+        subtasks are continuous (``d`` of the next is ``d'`` of the previous).
+    costs
+        Cost of each UAV, recomputed from ``times``.
+    makespan
+        ``max(costs)``.
+    lower_bound
+        Provable lower bound on the optimal makespan (:mod:`uavhitch.allocation.bounds`).
+    gap
+        ``(makespan - lower_bound) / lower_bound`` (0 if both are 0).
+    status
+        :class:`AllocationStatus`.
+    method
+        Name of the method used.
+    runtime
+        Wall-clock seconds of the whole call.
+    unreachable
+        Packages (caller's indices) with no finite round trip from any depot; excluded.
+    paper_bound
+        ``alpha``, ``beta``, ``gamma`` of the paper's bound (MCT methods), else ``None``.
+    stats
+        Method counters (circulation cost, split makespans, moves, ...).
+    """
+
+    tours: tuple[Tour, ...]
+    costs: tuple[float, ...]
+    makespan: float
+    lower_bound: float
+    gap: float
+    status: AllocationStatus
+    method: str
+    runtime: float
+    unreachable: tuple[int, ...] = ()
+    paper_bound: PaperBound | None = None
+    stats: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self) -> None:
+        if len(self.costs) != len(self.tours):
+            raise InvalidInputError("Allocation needs one cost per tour")
+        if self.tours and not math.isclose(
+            self.makespan, max(self.costs), rel_tol=1e-12, abs_tol=1e-12
+        ):
+            raise InvalidInputError("Allocation.makespan must equal max(costs)")
+        if self.lower_bound < 0 or math.isnan(self.lower_bound):
+            raise InvalidInputError("Allocation.lower_bound must be >= 0")
+        for n, tour in enumerate(self.tours):
+            for a, b in zip(tour, tour[1:], strict=False):
+                if a[2] != b[0]:
+                    raise InvalidInputError(f"tour {n} is not continuous at {a} -> {b}")
+
+    @property
+    def n_uavs(self) -> int:
+        """Number of UAVs (tours, some possibly empty)."""
+        return len(self.tours)
+
+    @property
+    def total_cost(self) -> float:
+        """Sum of the UAV costs."""
+        return float(sum(self.costs))
+
+    def summary(self) -> str:
+        """A short human-readable report."""
+        served = sum(1 for t in self.tours for s in t if s[1] is not None)
+        used = sum(1 for t in self.tours if t)
+        lines = [
+            f"allocation ({self.method}): {self.status.value}",
+            f"  packages served: {served}, unreachable: {len(self.unreachable)}",
+            f"  UAVs used: {used} of {self.n_uavs}",
+            f"  makespan: {self.makespan:.6g}   lower bound: {self.lower_bound:.6g}   "
+            f"gap: {100 * self.gap:.3f} %",
+            f"  total cost: {self.total_cost:.6g}   runtime: {self.runtime:.4f} s",
+        ]
+        if self.paper_bound is not None:
+            pb = self.paper_bound
+            lines.append(
+                f"  paper bound terms: alpha={pb.alpha} beta={pb.beta:.6g} gamma={pb.gamma:.6g}"
+            )
+        return "\n".join(lines)
+
+
+def _to_global(inst: Instance, tour: list[Subtask]) -> Tour:
+    dep, pkg = inst.depots, inst.packages
+    return tuple(
+        (int(dep[a]), None if g is None else int(pkg[g]), int(dep[b])) for a, g, b in tour
+    )
+
+
+def allocate(
+    times: np.ndarray,
+    depots: Sequence[int],
+    packages: Sequence[int],
+    n_uavs: int,
+    *,
+    method: str | AllocationMethod = "mct",
+    seed: int = 0,
+    time_limit: float | None = None,
+) -> Allocation:
+    """Allocate packages to UAVs minimising the makespan (paper, Algorithm 2).
+
+    Parameters
+    ----------
+    times
+        Square matrix of estimated passage times between allocation-graph points
+        (need not be symmetric; ``inf`` where there is no way; ``>= 0``).
+    depots, packages
+        Disjoint lists of distinct indices into ``times``.
+    n_uavs
+        Number of UAVs ``N >= 1``.
+    method
+        A name from :data:`METHODS` or a function with the :class:`AllocationMethod`
+        signature.
+    seed
+        Seed for methods with randomness (the MCT methods are deterministic).
+    time_limit
+        Seconds for time-limited methods (``"routing"``); ignored by the others.
+
+    Returns
+    -------
+    Allocation
+
+    Raises
+    ------
+    InvalidInputError
+        For bad input (the message names every problem) or an unknown method.
+    InfeasibleError
+        If no package is reachable, or the reachable ones cannot be served.
+    """
+    t0 = time.perf_counter()
+    if isinstance(method, str):
+        if method not in METHODS:
+            raise InvalidInputError(
+                f"unknown allocation method {method!r}; choose one of {sorted(METHODS)}"
+            )
+        name, func = method, METHODS[method]
+    elif callable(method):
+        name, func = getattr(method, "__name__", "custom"), method
+    else:
+        raise InvalidInputError(f"method must be a name or a function, got {method!r}")
+    inst = validate_instance(times, depots, packages, n_uavs)
+    model = WalkModel.build(inst)
+    res = func(model, seed=seed, time_limit=time_limit)
+    tours = [_to_global(inst, t) for t in res.tours]
+    if len(tours) > inst.n_uavs:
+        raise InvalidInputError(f"method {name!r} returned {len(tours)} tours for {n_uavs} UAVs")
+    tours += [() for _ in range(inst.n_uavs - len(tours))]
+    costs = tuple(tour_cost(inst.times, t) for t in tours)
+    makespan = max(costs)
+    hub = min_cost_circulation(inst, model.dist, hub_capacity=inst.n_uavs, rounding="floor")
+    lb, flow_lb, trip_lb = lower_bound(inst, hub)
+    lb = min(lb, makespan) if res.proven_optimal else lb
+    gap = (makespan - lb) / lb if lb > 0 else (0.0 if makespan == 0 else math.inf)
+    status = (
+        AllocationStatus.OPTIMAL
+        if res.proven_optimal or makespan <= lb * (1 + 1e-9)
+        else AllocationStatus.FEASIBLE
+    )
+    pb = paper_bound(inst, model.dist, res.n_merges) if res.n_merges is not None else None
+    stats = dict(res.stats)
+    stats.update({"flow_lower_bound": flow_lb, "trip_lower_bound": trip_lb})
+    runtime = time.perf_counter() - t0
+    logger.info(
+        "allocate(%s): M=%d K=%d N=%d makespan %.6g lb %.6g gap %.3f%% in %.4f s",
+        name,
+        inst.n_packages,
+        inst.n_depots,
+        inst.n_uavs,
+        makespan,
+        lb,
+        100 * gap,
+        runtime,
+    )
+    return Allocation(
+        tours=tuple(tours),
+        costs=costs,
+        makespan=makespan,
+        lower_bound=lb,
+        gap=gap,
+        status=status,
+        method=name,
+        runtime=runtime,
+        unreachable=inst.unreachable,
+        paper_bound=pb,
+        stats=MappingProxyType(stats),
+    )
+
+

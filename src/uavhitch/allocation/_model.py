@@ -1,0 +1,148 @@
+"""The free-depot UAV walk model shared by the Layer 1 algorithms.
+
+A UAV's task list ``P_n = d_1 g_1 d_2 g_2 ... d_k g_k d_{k+1}`` (paper, Sec. IV) costs
+``sum_i w[d_i, g_i] + w[g_i, d_{i+1}]`` plus the empty moves between depots it makes.
+Each UAV may start at any depot and end at any depot. For a fixed *order* of packages
+the best depots are independent choices, so the cost of an order is
+
+``start[g_1] + sum_i link(g_i, g_{i+1}) + end[g_k]``
+
+with ``start[g] = min_d w[d, g]``, ``end[g] = min_d w[g, d]`` and
+``link(g, h) = min_{d, d'} w[g, d] + D[d, d'] + w[d', h]``, ``D`` being the shortest
+empty-move times between depots (Floyd-Warshall closure of the depot block of ``w``).
+:class:`WalkModel` evaluates these costs (vectorised over many candidate links) and
+turns an order back into subtasks ``(d, g, d')`` and empty moves ``(d, None, d')``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavhitch.allocation._validate import Instance
+
+__all__ = ["Subtask", "WalkModel", "depot_closure"]
+
+Subtask = tuple[int, int | None, int]
+
+
+def depot_closure(t_dd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shortest empty-move times between depots and the next hop on each path.
+
+    Parameters
+    ----------
+    t_dd
+        ``(K, K)`` direct depot-to-depot times (``inf`` where there is no move).
+
+    Returns
+    -------
+    dist, nxt
+        ``dist[a, b]`` the shortest chain of empty moves from ``a`` to ``b`` (0 on the
+        diagonal) and ``nxt[a, b]`` the first depot after ``a`` on it (-1 if none).
+    """
+    k = t_dd.shape[0]
+    dist = np.array(t_dd, dtype=np.float64, copy=True)
+    np.fill_diagonal(dist, 0.0)
+    nxt = np.where(np.isfinite(dist), np.arange(k)[None, :], -1).astype(np.int64)
+    for via in range(k):
+        cand = dist[:, via : via + 1] + dist[via : via + 1, :]
+        better = cand < dist
+        if better.any():
+            dist = np.where(better, cand, dist)
+            nxt = np.where(better, nxt[:, via : via + 1], nxt)
+    return dist, nxt
+
+
+@dataclass(frozen=True, eq=False)
+class WalkModel:
+    """Costs of package orders with free depot choice (see the module docstring).
+
+    Local package ``M`` doubles as the START sentinel in ``a_ext`` rows and as the END
+    sentinel in ``b_ext`` columns, so ``link(M, g) = start[g]``, ``link(g, M) = end[g]``
+    and ``link(M, M) = 0``.
+    """
+
+    inst: Instance
+    dist: np.ndarray  # (K, K) empty-move closure
+    nxt: np.ndarray  # (K, K) next hop
+    a_ext: np.ndarray  # (M+1, K): a[g, d] = min_d0 w[g, d0] + D[d0, d]; row M = 0
+    a_arg: np.ndarray  # (M, K): the return depot d0 realising a[g, d]
+    b_ext: np.ndarray  # (K, M+1): w[d, g]; column M = 0
+
+    @classmethod
+    def build(cls, inst: Instance) -> WalkModel:
+        """Precompute the closure and the link tables of ``inst``."""
+        dist, nxt = depot_closure(inst.t_dd)
+        m, k = inst.t_gd.shape
+        # a[g, d] = min_d0 t_gd[g, d0] + dist[d0, d]  -- (M, K, K) in chunks
+        a = np.empty((m, k))
+        a_arg = np.empty((m, k), dtype=np.int64)
+        chunk = max(1, 2_000_000 // max(1, k * k))
+        for s in range(0, m, chunk):
+            blk = inst.t_gd[s : s + chunk, :, None] + dist[None, :, :]
+            a_arg[s : s + chunk] = np.argmin(blk, axis=1)
+            a[s : s + chunk] = np.take_along_axis(blk, a_arg[s : s + chunk, None, :], 1)[:, 0]
+        a_ext = np.vstack([a, np.zeros((1, k))])
+        b_ext = np.hstack([inst.t_dg, np.zeros((k, 1))])
+        for x in (dist, nxt, a_ext, a_arg, b_ext):
+            x.setflags(write=False)
+        return cls(inst=inst, dist=dist, nxt=nxt, a_ext=a_ext, a_arg=a_arg, b_ext=b_ext)
+
+    @property
+    def sentinel(self) -> int:
+        """The START/END sentinel index (``M``)."""
+        return self.inst.n_packages
+
+    def links(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``link(p[i], q[i])`` for paired arrays (sentinel ``M`` allowed)."""
+        return np.min(self.a_ext[p] + self.b_ext[:, q].T, axis=1)
+
+    def link_matrix(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``link(p[i], q[j])`` for all pairs, shape ``(len(p), len(q))``."""
+        out = np.empty((len(p), len(q)))
+        k = self.a_ext.shape[1]
+        chunk = max(1, 1_000_000 // max(1, k * max(1, len(q))))
+        bq = self.b_ext[:, q]
+        for s in range(0, len(p), chunk):
+            out[s : s + chunk] = np.min(self.a_ext[p[s : s + chunk], :, None] + bq[None], axis=1)
+        return out
+
+    def order_cost(self, order: Sequence[int]) -> float:
+        """Cost of one UAV serving ``order`` with the best depots (0 if empty)."""
+        if len(order) == 0:
+            return 0.0
+        s = self.sentinel
+        seq = np.concatenate([[s], np.asarray(order, dtype=np.int64), [s]])
+        return float(self.links(seq[:-1], seq[1:]).sum())
+
+    def empty_chain(self, a: int, b: int) -> list[Subtask]:
+        """Empty moves along the shortest chain of depots from ``a`` to ``b``."""
+        moves: list[Subtask] = []
+        while a != b:
+            h = int(self.nxt[a, b])
+            moves.append((a, None, h))
+            a = h
+        return moves
+
+    def subtasks(self, order: Sequence[int]) -> list[Subtask]:
+        """Subtasks (local depot and package indices) of ``order`` with the best depots."""
+        if len(order) == 0:
+            return []
+        inst = self.inst
+        out: list[Subtask] = []
+        g0 = int(order[0])
+        d = int(np.argmin(inst.t_dg[:, g0]))
+        for i, g in enumerate(order):
+            g = int(g)
+            if i + 1 < len(order):
+                h = int(order[i + 1])
+                d_next = int(np.argmin(self.a_ext[g] + inst.t_dg[:, h]))
+                ret = int(self.a_arg[g, d_next])
+            else:
+                ret = d_next = int(np.argmin(inst.t_gd[g]))
+            out.append((d, g, ret))
+            out.extend(self.empty_chain(ret, d_next))
+            d = d_next
+        return out

@@ -1,0 +1,210 @@
+"""Problem P1 as a minimum-cost circulation (paper, Sec. IV, eqs. P1:1-P1:5).
+
+Every package ``g`` is split into an entry node (demand 1) and an exit node (supply 1):
+the arcs ``d -> g_in`` (cost ``w[d, g]``, capacity 1) and ``g_out -> d`` (cost
+``w[g, d]``, capacity 1) make constraints P1:2 and P1:4; depots conserve flow (P1:3,
+read as "in = out", which is what the paper's circulation argument needs); the depot
+arcs ``d -> d'`` are uncapacitated with cost ``D[d, d']``, the shortest chain of empty
+moves (P1:5). The network matrix is totally unimodular, so the LP relaxation the paper
+speaks of has an integral optimum, found here by OR-Tools ``SimpleMinCostFlow``.
+
+With ``hub_capacity=N`` a hub node ``S`` joins: arcs ``S -> d`` and ``d -> S`` of cost
+0 through one arc of capacity ``N``. That is the relaxation of ``N`` *open* walks (each
+UAV starts and ends at any depot): closing each walk through the hub turns the union of
+the walks of any solution into a feasible flow, so its optimum is ``<=`` the sum of the
+``N`` walk costs of every solution (:mod:`uavhitch.allocation.bounds`).
+
+Integer costs
+-------------
+Times are multiplied by ``scale`` and rounded (to nearest for the heuristic, *down* for
+the lower bound, so that the integer optimum divided by ``scale`` can never exceed the
+real optimum). ``scale`` is 1000 per time unit (milliseconds when times are seconds)
+unless that risks overflow in OR-Tools' cost scaling, in which case it shrinks so that
+``max_cost * scale * (n_nodes + 1) * (total_flow_bound + 1) <= 2**62``. The reported
+``cost`` is recomputed from the real times of the arcs used.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from ortools.graph.python import min_cost_flow
+
+from uavhitch.allocation._validate import Instance
+from uavhitch.errors import InfeasibleError
+
+__all__ = ["Circulation", "cost_scale", "min_cost_circulation", "to_integer_costs"]
+
+logger = logging.getLogger(__name__)
+
+SCALE = 1000.0
+_LIMIT = 2**62
+
+
+@dataclass(frozen=True, eq=False)
+class Circulation:
+    """An optimal integral solution of P1 (or of its hub relaxation).
+
+    Attributes
+    ----------
+    source, sink
+        ``(M,)`` local depot each package is flown from / returned to.
+    empty
+        ``(K, K)`` number of empty moves (each along the closure ``D``) ``d -> d'``.
+    starts, ends
+        ``(K,)`` hub flow ``S -> d`` / ``d -> S`` (walk starts / ends); zeros without hub.
+    cost
+        Real cost ``sum w x`` of the arcs used (hub arcs cost 0).
+    integer_cost
+        The optimum of the integer (scaled) problem solved.
+    scale
+        Multiplier applied before rounding.
+    """
+
+    source: np.ndarray
+    sink: np.ndarray
+    empty: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    cost: float
+    integer_cost: int
+    scale: float
+
+    def __post_init__(self) -> None:
+        if self.source.shape != self.sink.shape:
+            raise ValueError("source and sink must have the same shape")
+
+
+def cost_scale(max_cost: float, n_nodes: int, flow_bound: int) -> float:
+    """The scale factor of the integer-cost rule stated in the module docstring."""
+    if not np.isfinite(max_cost) or max_cost <= 0:
+        return SCALE
+    allowed = _LIMIT / ((n_nodes + 1) * (flow_bound + 1))
+    return float(min(SCALE, allowed / max_cost))
+
+
+def to_integer_costs(
+    values: np.ndarray, scale: float, rounding: Literal["nearest", "floor"]
+) -> np.ndarray:
+    """Scale and round ``values`` to int64 (``nearest`` or ``floor``)."""
+    x = np.asarray(values, dtype=np.float64) * scale
+    return (np.rint(x) if rounding == "nearest" else np.floor(x)).astype(np.int64)
+
+
+def min_cost_circulation(
+    inst: Instance,
+    dist: np.ndarray,
+    *,
+    hub_capacity: int | None = None,
+    rounding: Literal["nearest", "floor"] = "nearest",
+) -> Circulation:
+    """Solve P1 (or its hub relaxation) exactly with OR-Tools ``SimpleMinCostFlow``.
+
+    Parameters
+    ----------
+    inst
+        The validated instance.
+    dist
+        ``(K, K)`` shortest empty-move times (:func:`uavhitch.allocation._model.depot_closure`).
+    hub_capacity
+        ``None`` for the closed circulation P1; ``N`` for the open-walk relaxation.
+    rounding
+        Integer rounding of the scaled costs: ``"nearest"`` or ``"floor"``.
+
+    Returns
+    -------
+    Circulation
+
+    Raises
+    ------
+    InfeasibleError
+        If no circulation exists (some package's only return depots cannot reach its
+        only start depots by empty moves).
+    """
+    k, m = inst.t_dg.shape
+    n_nodes = k + 2 * m + (2 if hub_capacity is not None else 0)
+    dd_t, dd_h = np.nonzero(np.isfinite(dist) & ~np.eye(k, dtype=bool))
+    dg_d, dg_g = np.nonzero(np.isfinite(inst.t_dg))
+    gd_g, gd_d = np.nonzero(np.isfinite(inst.t_gd))
+    c_dg = inst.t_dg[dg_d, dg_g]
+    c_gd = inst.t_gd[gd_g, gd_d]
+    c_dd = dist[dd_t, dd_h]
+    max_cost = max(
+        float(c.max()) if c.size else 0.0 for c in (c_dg, c_gd, c_dd)
+    )
+    hub_n = 0 if hub_capacity is None else int(hub_capacity)
+    scale = cost_scale(max_cost, n_nodes, 3 * m + 2 * hub_n)
+
+    tails = [dg_d, k + m + gd_g, dd_t]
+    heads = [k + dg_g, gd_d, dd_h]
+    caps = [np.ones(dg_d.size, np.int64), np.ones(gd_g.size, np.int64), np.full(dd_t.size, m)]
+    costs = [to_integer_costs(c, scale, rounding) for c in (c_dg, c_gd, c_dd)]
+    if hub_capacity is not None:
+        s_in, s_out = k + 2 * m, k + 2 * m + 1
+        dep = np.arange(k)
+        tails += [np.array([s_in]), np.full(k, s_out), dep]
+        heads += [np.array([s_out]), dep, np.full(k, s_in)]
+        caps += [np.array([hub_n]), np.full(k, hub_n), np.full(k, hub_n)]
+        costs += [np.zeros(1, np.int64), np.zeros(k, np.int64), np.zeros(k, np.int64)]
+    tail = np.concatenate(tails).astype(np.int32)
+    head = np.concatenate(heads).astype(np.int32)
+    cap = np.concatenate(caps).astype(np.int64)
+    cost = np.concatenate(costs).astype(np.int64)
+
+    smcf = min_cost_flow.SimpleMinCostFlow()
+    smcf.add_arcs_with_capacity_and_unit_cost(tail, head, cap, cost)
+    supplies = np.zeros(n_nodes, dtype=np.int64)
+    supplies[k : k + m] = -1
+    supplies[k + m : k + 2 * m] = 1
+    smcf.set_nodes_supplies(np.arange(n_nodes, dtype=np.int32), supplies)
+    status = smcf.solve()
+    if status != smcf.OPTIMAL:
+        what = "circulation P1" if hub_capacity is None else "open-walk relaxation"
+        raise InfeasibleError(
+            f"the {what} has no solution (OR-Tools status {status}): some package's "
+            "return depots cannot reach its start depots by empty moves"
+        )
+    flows = np.asarray(smcf.flows(np.arange(tail.size, dtype=np.int32)))
+    n_dg, n_gd, n_dd = dg_d.size, gd_g.size, dd_t.size
+    f_dg = flows[:n_dg]
+    f_gd = flows[n_dg : n_dg + n_gd]
+    f_dd = flows[n_dg + n_gd : n_dg + n_gd + n_dd]
+    source = np.full(m, -1, dtype=np.int64)
+    sink = np.full(m, -1, dtype=np.int64)
+    source[dg_g[f_dg > 0]] = dg_d[f_dg > 0]
+    sink[gd_g[f_gd > 0]] = gd_d[f_gd > 0]
+    empty = np.zeros((k, k), dtype=np.int64)
+    np.add.at(empty, (dd_t, dd_h), f_dd)
+    starts = np.zeros(k, dtype=np.int64)
+    ends = np.zeros(k, dtype=np.int64)
+    if hub_capacity is not None:
+        off = n_dg + n_gd + n_dd + 1
+        starts = flows[off : off + k].astype(np.int64)
+        ends = flows[off + k : off + 2 * k].astype(np.int64)
+    real = float(
+        inst.t_dg[source, np.arange(m)].sum()
+        + inst.t_gd[np.arange(m), sink].sum()
+        + (empty * np.where(empty > 0, dist, 0.0)).sum()
+    )
+    logger.debug(
+        "min-cost %s: cost %.6g (integer %d at scale %g)",
+        "circulation" if hub_capacity is None else "hub relaxation",
+        real,
+        smcf.optimal_cost(),
+        scale,
+    )
+    for x in (source, sink, empty, starts, ends):
+        x.setflags(write=False)
+    return Circulation(
+        source=source,
+        sink=sink,
+        empty=empty,
+        starts=starts,
+        ends=ends,
+        cost=real,
+        integer_cost=int(smcf.optimal_cost()),
+        scale=scale,
+    )

@@ -1,0 +1,189 @@
+"""Local search on the UAV task lists (our addition to Algorithm 2).
+
+Works on package orders with free depot choice (:mod:`uavhitch.allocation._model`):
+re-choosing the depots of a piece never raises its cost, so the split of the tour is
+first "re-depoted", then improved by moves that involve the longest UAV ``L``:
+
+* relocate a package inside ``L`` (or-opt of one package);
+* relocate a package of ``L`` to the best position of another UAV ``T``;
+* swap a package of ``L`` with one of ``T`` (each takes the other's position).
+
+Every move is evaluated exactly (vectorised over all packages and positions) and the
+one giving the smallest ``max(new cost of L, new cost of T)`` is applied if that is
+below the cost of ``L``; so the makespan never increases and the search stops at a
+local optimum or when its deterministic work budget (counted link evaluations) is used
+up. Candidate receivers ``T`` are the ``n_receivers`` cheapest other UAVs.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavhitch.allocation._model import WalkModel
+
+__all__ = ["LocalSearchStats", "local_search"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class LocalSearchStats:
+    """Counters of one :func:`local_search` run."""
+
+    moves: int
+    iterations: int
+    link_evaluations: int
+    budget_exhausted: bool
+
+
+def _padded(model: WalkModel, order: list[int]) -> np.ndarray:
+    s = model.sentinel
+    return np.asarray([s, *order, s], dtype=np.int64)
+
+
+def local_search(
+    model: WalkModel,
+    orders: list[list[int]],
+    *,
+    n_receivers: int = 4,
+    work_budget: float = 5e7,
+) -> tuple[list[list[int]], np.ndarray, LocalSearchStats]:
+    """Lower the makespan of ``orders`` (one package order per UAV) by local moves.
+
+    Parameters
+    ----------
+    model
+        Cost model of the instance.
+    orders
+        One list of local package indices per UAV (lists may be empty); not modified.
+    n_receivers
+        How many of the cheapest other UAVs are tried as receivers per iteration.
+    work_budget
+        Maximum number of elementary link evaluations (each ``O(K)``) spent.
+
+    Returns
+    -------
+    orders, costs, stats
+        The improved orders, their costs and the search counters.
+    """
+    orders = [list(o) for o in orders]
+    costs = np.array([model.order_cost(o) for o in orders])
+    work = 0.0
+    moves = 0
+    it = 0
+    exhausted = False
+    while True:
+        it += 1
+        li = int(np.argmax(costs))
+        cl = float(costs[li])
+        ol = orders[li]
+        n = len(ol)
+        if n == 0 or cl <= 0:
+            break
+        pl = _padded(model, ol)
+        g = pl[1:-1]
+        xl, yl = pl[:-1], pl[1:]
+        # removal saving of each package of L
+        base_l = model.links(xl, yl)  # link(P[j], P[j+1]) for gaps j = 0..n
+        skip = model.links(pl[:-2], pl[2:])
+        rem = base_l[:-1] + base_l[1:] - skip  # saving when removing g[i]
+        new_l_rem = cl - rem
+        best_val = cl * (1.0 - 1e-12)
+        best: tuple[str, int, int, int, float, float] | None = None
+
+        # 1. or-opt inside L
+        lx = model.link_matrix(xl, g)  # (n+1, n): link(x_j, g_i) -> [j, i]
+        ly = model.link_matrix(g, yl)  # (n, n+1): link(g_i, y_j)
+        work += 2 * n * (n + 1)
+        ins = lx.T + ly - base_l[None, :]  # [i, j]
+        ar = np.arange(n)
+        ins[ar, ar] = np.inf
+        ins[ar, ar + 1] = np.inf
+        val = new_l_rem[:, None] + ins
+        i, j = np.unravel_index(int(np.argmin(val)), val.shape)
+        if val[i, j] < best_val:
+            best_val = float(val[i, j])
+            best = ("intra", int(i), li, int(j), best_val, 0.0)
+
+        # 2./3. relocate and swap with the cheapest other UAVs
+        others = [t for t in np.argsort(costs, kind="stable").tolist() if t != li]
+        for ti in others[:n_receivers]:
+            ot = orders[ti]
+            ct = float(costs[ti])
+            pt = _padded(model, ot)
+            xt, yt = pt[:-1], pt[1:]
+            base_t = model.links(xt, yt)
+            tx = model.link_matrix(xt, g)  # (|T|+1, n)
+            ty = model.link_matrix(g, yt)  # (n, |T|+1)
+            work += 2 * n * (len(ot) + 1)
+            ins_t = tx.T + ty - base_t[None, :]  # [i, j]
+            new_t = ct + ins_t
+            val = np.maximum(new_l_rem[:, None], new_t)
+            tie = new_l_rem[:, None] + new_t
+            flat = np.lexsort((tie.ravel(), val.ravel()))[0]
+            i, j = np.unravel_index(int(flat), val.shape)
+            if val[i, j] < best_val:
+                best_val = float(val[i, j])
+                best = ("move", int(i), ti, int(j), float(new_l_rem[i]), float(new_t[i, j]))
+            if ot:
+                h = pt[1:-1]
+                m_t = len(ot)
+                lh = model.link_matrix(xl, h)  # (n+1, m_t): link(x_i, h_j)
+                hl = model.link_matrix(h, yl)  # (m_t, n+1): link(h_j, y_{i+1})
+                work += 2 * m_t * (n + 1)
+                # L with h_j at position i: cost_l - base_l[i] - base_l[i+1] + lh[i,j] + hl[j,i+1]
+                sw_l = cl - (base_l[:-1] + base_l[1:])[:, None] + lh[:-1, :] + hl[:, 1:].T
+                # T with g_i at position j: uses tx[j, i] and ty[i, j+1]
+                sw_t = (
+                    ct
+                    - (base_t[:-1] + base_t[1:])[None, :]
+                    + tx[:-1, :].T
+                    + ty[:, 1:]
+                )
+                val = np.maximum(sw_l, sw_t)
+                i, j = np.unravel_index(int(np.argmin(val)), val.shape)
+                if val[i, j] < best_val:
+                    best_val = float(val[i, j])
+                    best = ("swap", int(i), ti, int(j), float(sw_l[i, j]), float(sw_t[i, j]))
+        if best is None:
+            break
+        kind, i, ti, j, _, _ = best
+        gi = ol[i]
+        prev_t = orders[ti]
+        if kind == "intra":
+            new = ol[:i] + ol[i + 1 :]
+            jj = j if j <= i else j - 1
+            new.insert(jj, gi)
+            orders[li] = new
+        elif kind == "move":
+            orders[li] = ol[:i] + ol[i + 1 :]
+            ot = list(orders[ti])
+            ot.insert(j, gi)
+            orders[ti] = ot
+        else:
+            ot = list(orders[ti])
+            hj = ot[j]
+            ot[j] = gi
+            nl = list(ol)
+            nl[i] = hj
+            orders[li], orders[ti] = nl, ot
+        new_cl = model.order_cost(orders[li])
+        new_ct = model.order_cost(orders[ti]) if ti != li else new_cl
+        if max(new_cl, new_ct) >= cl:  # numerical safety: never accept a worsening
+            orders[ti] = prev_t
+            orders[li] = ol
+            logger.debug("local search: rejected a move on exact recomputation")
+            break
+        costs[li] = new_cl
+        costs[ti] = new_ct
+        moves += 1
+        if work >= work_budget:
+            exhausted = True
+            break
+    stats = LocalSearchStats(
+        moves=moves, iterations=it, link_evaluations=int(work), budget_exhausted=exhausted
+    )
+    return orders, costs, stats
