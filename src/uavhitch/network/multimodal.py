@@ -12,7 +12,7 @@ edges are not stored: any two points are joined by a straight flight of
 from __future__ import annotations
 
 import logging
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -90,6 +90,9 @@ class MultimodalNetwork:
         The Stage I parameters that gave ``wait``.
     interchange_class
         Road class each interchange's alpha came from (``"given"`` for user alphas).
+    options
+        How the network was built (source and options; written to scenario files by
+        :func:`uavhitch.scenario.save_scenario`).
     """
 
     city: str
@@ -101,6 +104,7 @@ class MultimodalNetwork:
     routes: tuple[Route, ...]
     pricing: PricingParams = field(default_factory=PricingParams)
     interchange_class: tuple[str, ...] = ()
+    options: Mapping[str, object] = field(default_factory=dict)
     _csr: csr_matrix = field(init=False, repr=False)
     _nodes: tuple = field(init=False, repr=False)
     _index: dict = field(init=False, repr=False)
