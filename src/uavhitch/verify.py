@@ -139,8 +139,8 @@ def verify_plan(plan: PlanSource, *, rel_tol: float = 1e-6, abs_tol: float = 1e-
     ----------
     plan
         A :class:`~uavhitch.plan.Plan`, its JSON object (a mapping), JSON text, or the
-        path of a plan file. A ``str`` that starts with ``{`` is JSON text, any other
-        ``str`` a path.
+        path of a plan file. A ``str`` that starts with ``{`` or ``[`` is JSON text, any
+        other ``str`` a path.
     rel_tol
         Relative tolerance on durations (flights, rides, waits, budgets, makespan).
     abs_tol
@@ -224,7 +224,9 @@ def load_plan_data(plan: PlanSource) -> Mapping[str, Any]:
         data, source = plan.to_dict(), "plan"
     elif isinstance(plan, Mapping):
         data, source = plan, "plan"
-    elif isinstance(plan, Path) or (isinstance(plan, str) and not plan.lstrip().startswith("{")):
+    elif isinstance(plan, Path) or (
+        isinstance(plan, str) and not plan.lstrip().startswith(("{", "["))
+    ):
         path = Path(plan)
         source = str(path)
         try:
@@ -277,6 +279,11 @@ def _fmt(x: float) -> str:
     if s.lstrip("-").isdigit():
         s += ".0"
     return s
+
+
+def _a(word: str) -> str:
+    """``word`` with its indefinite article: "a depot", "an interchange"."""
+    return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
 
 
 def _json_type(x: Any) -> str:
@@ -510,7 +517,7 @@ class _Checker:
                     p.budget = x
         if "budget_mode" in raw:
             mode = raw["budget_mode"]
-            if mode in _BUDGET_MODES and isinstance(mode, str):
+            if isinstance(mode, str) and mode in _BUDGET_MODES:
                 p.mode = mode
             else:
                 self.add(f"{w}: budget_mode must be 'per_leg' or 'round_trip', got {_show(mode)}")
@@ -537,7 +544,7 @@ class _Checker:
             if "kind" not in nd:
                 self.add(f"{w}: 'kind' is missing")
                 kind = None
-            elif kind not in _NODE_KINDS or not isinstance(kind, str):
+            elif not isinstance(kind, str) or kind not in _NODE_KINDS:
                 self.add(f"{w}: kind must be depot, package or interchange, got {_show(kind)}")
                 kind = None
             x = self.number(nd, "x", w)
@@ -588,7 +595,7 @@ class _Checker:
                     if node is None:
                         self.add(f"{w}: stop {s} is not a node")
                     elif node.kind is not None and node.kind != "interchange":
-                        self.add(f"{w}: stop {s} is a {node.kind}, not an interchange")
+                        self.add(f"{w}: stop {s} is {_a(node.kind)}, not an interchange")
             if times is not None:
                 for k, t in enumerate(times):
                     if t < 0:
@@ -657,7 +664,7 @@ class _Checker:
             self.add(f"{w} must be an object, got {_show(ld)}")
             return _Leg(None, w, {})
         kind = ld.get("kind")
-        if kind not in _LEG_FIELDS or not isinstance(kind, str):
+        if not isinstance(kind, str) or kind not in _LEG_FIELDS:
             got = _show(kind) if "kind" in ld else "nothing"
             self.add(f"{w}: kind must be fly, hold or ride, got {got}")
             return _Leg(None, w, {})
@@ -700,6 +707,8 @@ class _Checker:
                 out.append((w, None, None, False))
                 continue
             package = self.string(fd, "package", w)
+            if package is not None:
+                w = f"{w} ({package})"
             reason = self.string(fd, "reason", w)
             if reason is not None and not reason.strip():
                 self.add(f"{w}: reason is empty")
@@ -711,8 +720,6 @@ class _Checker:
                 else:
                     self.add(f"{w}: uav must be a string or null, got {_show(fd['uav'])}")
                     uav_ok = False
-            if package is not None:
-                w = f"{w} ({package})"
             out.append((w, package, uav, uav_ok))
         return out
 
@@ -768,7 +775,7 @@ class _Checker:
             self.add(f"{where}: package {pid} is not a node")
             return False
         if node.kind is not None and node.kind != "package":
-            self.add(f"{where}: package {pid} is a {node.kind} node, not a package")
+            self.add(f"{where}: package {pid} is {_a(node.kind)} node, not a package")
             return False
         return node.kind == "package"
 
@@ -792,7 +799,7 @@ class _Checker:
                 if node is None:
                     self.add(f"{sub.label}: {key} {depot} is not a node")
                 elif node.kind is not None and node.kind != "depot":
-                    self.add(f"{sub.label}: {key} {depot} is a {node.kind}, not a depot")
+                    self.add(f"{sub.label}: {key} {depot} is {_a(node.kind)}, not a depot")
             if sub.start is not None and sub.start < -self.abs:
                 self.add(f"{sub.label}: starts at t = {_fmt(sub.start)} s, before t = 0")
             if sub.start is not None and sub.end is not None and sub.end < sub.start - self.abs:
@@ -923,7 +930,7 @@ class _Checker:
                 if node is None:
                     self.add(f"{leg.label}: {at} is not a node")
                 elif node.kind is not None and node.kind != "interchange":
-                    self.add(f"{leg.label}: holds at a {node.kind}, not at an interchange")
+                    self.add(f"{leg.label}: holds at {_a(node.kind)}, not at an interchange")
             start, end = leg.t("start"), leg.t("end")
             if start is not None and end is not None and end < start - self.abs:
                 self.add(
