@@ -1,0 +1,86 @@
+"""``uavhitch network``: build a multimodal network, print a summary, draw it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from uavhitch.errors import InvalidInputError
+from uavhitch.network.cities import CITIES
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``network`` subcommand."""
+    parser = subparsers.add_parser(
+        "network",
+        help="build a multimodal network (roads, interchanges, routes) and summarise it",
+        description="Build the multimodal network of a bundled city or a road graph file.",
+    )
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--city", choices=CITIES, default=None, help="bundled city (default coquimbo)")
+    source.add_argument("--graphml", type=Path, help="road graph as GraphML (e.g. from OSMnx)")
+    source.add_argument("--osm", type=Path, help="road graph as OSM XML (.osm)")
+    parser.add_argument("--interchanges", type=int, default=60, help="interchange points (default 60)")
+    parser.add_argument("--routes", type=int, default=60, help="generated road routes L (default 60)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of interchanges and routes")
+    parser.add_argument("--no-bus", action="store_true", help="leave out the GTFS bus routes")
+    parser.add_argument("--bus-times", choices=("road", "gtfs"), default="road")
+    parser.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the network")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build, summarise and optionally plot the network."""
+    from uavhitch.scenario import build_network
+
+    if args.interchanges < 1:
+        raise InvalidInputError("--interchanges must be >= 1")
+    if args.routes < 0:
+        raise InvalidInputError("--routes must be >= 0")
+    if args.seed < 0:
+        raise InvalidInputError("--seed must be >= 0")
+    for path in (args.graphml, args.osm):
+        if path is not None and not path.is_file():
+            raise InvalidInputError(f"{path}: no such file")
+    network = build_network(
+        args.city or "coquimbo",
+        graphml=args.graphml,
+        osm=args.osm,
+        n_interchanges=args.interchanges,
+        n_routes=args.routes,
+        seed=args.seed,
+        bus=not args.no_bus,
+        bus_times=args.bus_times,
+        use_cache=not args.no_cache,
+    )
+    summary = network.summary()
+    if args.plot is not None:
+        from uavhitch.plotting.network import plot_network
+
+        plot_network(network, args.plot)
+        summary["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(summary, sort_keys=True))
+    else:
+        bbox = summary["bbox_lonlat"]
+        print(f"city          {summary['city']}")
+        print(f"road graph    {summary['nodes']} nodes, {summary['edges']} edges")
+        if bbox:
+            print(f"bbox lon/lat  {bbox[0]:.4f} {bbox[1]:.4f} {bbox[2]:.4f} {bbox[3]:.4f}")
+        print(f"interchanges  {summary['interchanges']}")
+        print(
+            f"routes        {summary['routes']} ({summary['bus_routes']} bus), "
+            f"{summary['mean_stops_per_route']:.1f} stops each, {summary['ride_edges']} ride edges"
+        )
+        print(
+            f"waiting       mean W_i {summary['mean_wait_s']:.0f} s "
+            f"(mean alpha {summary['mean_alpha']:.3f}, {summary['wait_model']})"
+        )
+        if args.plot is not None:
+            print(f"plot          {args.plot}")
+    return 0
