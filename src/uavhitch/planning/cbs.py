@@ -1,0 +1,184 @@
+"""Conflict-based search over interchange occupancy: the optimal baseline (Sec. V-C).
+
+CBS plans one round of Algorithm 1 jointly. The reservations of earlier rounds are
+fixed (the low level holds for them, as CABPS does); inside the round, agents ignore
+each other at first and the high level resolves conflicts.
+
+* Objective: the **sum of the end times** of the round's subtasks (sum of costs), the
+  quantity compared with CABPS in the paper's lemma (cbsOPT vs quasiOPT).
+* Conflict: the first instant τ (earliest, then lowest interchange index) at which
+  more than C̄ UAVs occupy one interchange i, counting the fixed reservations Φ of
+  earlier rounds. With ``need = C̄ − |Φ(τ)| + 1`` of the round's agents S occupying i
+  at τ (lowest indices first), and ``E`` the earliest end among Φ(τ) and S, each child
+  forbids one agent k of S to start occupying i during ``[s_k, E)``, its current start
+  ``s_k`` included.
+* Completeness: if in some conflict-free joint plan every k in S started at i inside
+  ``[s_k, E)``, then at ``T = max(max_k t_k, max Φ starts) < E`` all of S and Φ would
+  occupy i (each interval has length W_i and begins no earlier than ``min s_k``), which
+  overflows; so every conflict-free plan satisfies some child, and best-first on the
+  sum of costs (each node's low-level paths are optimal under its constraints, the
+  low level being exact and FIFO with forbidden start intervals) returns an optimum.
+* Low level: :func:`uavhitch.planning._subtask.search_subtask` with the agent's
+  forbidden start intervals (the UAV holds through them).
+* Limits: :attr:`PlannerOptions.cbs_time_limit` seconds (default 10) and
+  :attr:`PlannerOptions.cbs_max_nodes` per round; when passed, every subtask of the
+  round fails with the :class:`~uavhitch.errors.SearchTimeoutError` message as reason.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+
+from uavhitch.errors import NoPathError, SearchTimeoutError
+from uavhitch.planning._subtask import (
+    Outcome,
+    PlannerOptions,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+    search_subtask,
+)
+from uavhitch.planning.reservations import ReservationTable
+from uavhitch.planning.search import SearchCounters
+from uavhitch.planning.space import SearchSpace
+
+__all__ = ["find_conflict", "plan_cbs"]
+
+logger = logging.getLogger(__name__)
+
+Constraints = Mapping[int, tuple[tuple[float, float], ...]]
+
+
+def find_conflict(
+    space: SearchSpace,
+    table: ReservationTable,
+    paths: Mapping[int, SubtaskPath],
+) -> tuple[int, list[tuple[int, float]], float] | None:
+    """The first occupancy conflict of ``paths`` over the fixed ``table``.
+
+    Returns
+    -------
+    tuple or None
+        ``(interchange, [(agent, start), ...], E)``: the agents to branch on with their
+        occupancy starts, and the end of the forbidden start intervals; ``None`` when
+        the paths are conflict-free.
+    """
+    by_i: dict[int, list[tuple[float, float, int]]] = {}
+    for a in sorted(paths):
+        for i, s, e in paths[a].occupancy:
+            by_i.setdefault(i, []).append((s, e, a))
+    best: tuple[float, int] | None = None
+    found = None
+    cap = space.capacity
+    for i in sorted(by_i):
+        mine = by_i[i]
+        lo = min(s for s, _, _ in mine)
+        hi = max(e for _, e, _ in mine)
+        fixed = [(s, e) for s, e in table.intervals(i) if e > lo and s < hi]
+        starts = sorted({s for s, _, _ in mine} | {s for s, _ in fixed if s >= lo})
+        for tau in starts:
+            if best is not None and (tau, i) >= best:
+                break
+            phi = [(s, e) for s, e in fixed if s <= tau < e]
+            agents = sorted(((a, s, e) for s, e, a in mine if s <= tau < e))
+            if len(phi) + len(agents) > cap:
+                need = cap - len(phi) + 1
+                chosen = agents[:need]
+                end = min([e for _, e in phi] + [e for _, _, e in chosen])
+                best = (tau, i)
+                found = (i, [(a, s) for a, s, _ in chosen], end)
+                break
+    return found
+
+
+def plan_cbs(
+    space: SearchSpace,
+    requests: Sequence[SubtaskRequest],
+    table: ReservationTable,
+    *,
+    options: PlannerOptions,
+    counters: SearchCounters,
+) -> list[Outcome]:
+    """The ``cbs`` planner: an optimal (sum of end times) conflict-free round."""
+    t_begin = time.perf_counter()
+    outcomes: list[Outcome | None] = [None] * len(requests)
+    root: dict[int, SubtaskPath] = {}
+    for a, req in enumerate(requests):
+        try:
+            root[a] = search_subtask(space, req, table, max_rides=None, counters=counters)
+        except NoPathError as exc:  # infeasible whatever the others do: holds use no flight
+            outcomes[a] = SubtaskFailure(req, str(exc))
+    # a CT node: (cost, seq, constraints per agent, paths per agent)
+    seq = 0
+    heap: list[tuple[float, int]] = [(_cost(root), seq)]
+    store: dict[
+        int, tuple[dict[int, dict[int, tuple[tuple[float, float], ...]]], dict[int, SubtaskPath]]
+    ] = {seq: ({}, root)}
+    solution: dict[int, SubtaskPath] | None = None
+    failure: str | None = None
+    expanded = 0
+    while heap:
+        if (
+            time.perf_counter() - t_begin > options.cbs_time_limit
+            or expanded >= options.cbs_max_nodes
+        ):
+            limit = (
+                f"{options.cbs_time_limit:g} s"
+                if expanded < options.cbs_max_nodes
+                else f"{options.cbs_max_nodes} nodes"
+            )
+            failure = str(
+                SearchTimeoutError(f"CBS found no conflict-free round within its limit ({limit})")
+            )
+            break
+        _, node = heapq.heappop(heap)
+        cons, paths = store.pop(node)
+        expanded += 1
+        conflict = find_conflict(space, table, paths)
+        if conflict is None:
+            solution = paths
+            break
+        i, chosen, end = conflict
+        for a, s in chosen:
+            mine = dict(cons.get(a, {}))
+            mine[i] = tuple(sorted((*mine.get(i, ()), (s, end))))
+            try:
+                path = search_subtask(
+                    space, requests[a], table, max_rides=None, forbidden=mine, counters=counters
+                )
+            except NoPathError:  # pragma: no cover - constraints only delay, they never cut flight
+                continue
+            child_cons = dict(cons)
+            child_cons[a] = mine
+            child_paths = dict(paths)
+            child_paths[a] = path
+            seq += 1
+            store[seq] = (child_cons, child_paths)
+            heapq.heappush(heap, (_cost(child_paths), seq))
+    counters.cbs_nodes += expanded
+    elapsed = time.perf_counter() - t_begin
+    share = elapsed / max(1, len(requests))
+    if solution is None and failure is None and root:
+        failure = str(SearchTimeoutError("CBS exhausted its conflict tree"))  # pragma: no cover
+    result: list[Outcome] = []
+    for a, req in enumerate(requests):
+        out = outcomes[a]
+        if out is not None:
+            result.append(replace(out, seconds=share))
+        elif solution is None:
+            result.append(SubtaskFailure(req, failure or "CBS failed", share))
+        else:
+            path = solution[a]
+            table.add_all(path.occupancy)
+            result.append(replace(path, seconds=share))
+    if failure:
+        logger.warning("%s (round of %d subtasks)", failure, len(requests))
+    return result
+
+
+def _cost(paths: Mapping[int, SubtaskPath]) -> float:
+    return float(sum(p.end for p in paths.values()))

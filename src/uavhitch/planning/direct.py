@@ -1,0 +1,88 @@
+"""Direct flight network (Section V-A): the UAV flies straight, no rides.
+
+The delivery time is the straight-line distance over the UAV speed; a subtask fails
+when the flight exceeds the budget (per leg T̄/2 each way, or T̄ for the round trip,
+returning to the nearest depot; a reposition may fly T̄). Flying through intermediate
+points never helps (triangle inequality), so this equals the exact search with no rides.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from uavhitch.planning._subtask import (
+    Outcome,
+    PlannerOptions,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+    budget_reason,
+    make_path,
+)
+from uavhitch.planning.reservations import ReservationTable
+from uavhitch.planning.search import _SLACK, PathLeg, SearchCounters
+from uavhitch.planning.space import SearchSpace
+
+__all__ = ["direct_subtask", "plan_direct"]
+
+
+def direct_subtask(space: SearchSpace, request: SubtaskRequest) -> SubtaskPath | None:
+    """The straight-flight path of one request, or ``None`` when it breaks the budget."""
+    n_i = space.n_interchanges
+    b = space.flight_budget
+    d = space.depot_point(request.depot_from)
+    t0 = request.start
+    if request.package is None:
+        if request.depot_to == request.depot_from:
+            return make_path(request, (), request.depot_to, float("nan"), 0.0)
+        f = float(space.fly_pp[d, request.depot_to])
+        if f > b + _SLACK * b:
+            return None
+        leg = PathLeg("fly", n_i + d, n_i + request.depot_to, t0, t0 + f)
+        return make_path(request, (leg,), request.depot_to, float("nan"), f)
+    g = space.package_point(request.package)
+    out = float(space.fly_pp[d, g])
+    if space.budget_mode == "per_leg":
+        half = b / 2.0
+        back_to = request.depot_to
+        back = float(space.fly_pp[g, back_to])
+        if out > half + _SLACK * half or back > half + _SLACK * half:
+            return None
+    else:
+        backs = space.fly_pp[g, : space.n_depots]
+        back_to = int(np.argmin(backs))
+        back = float(backs[back_to])
+        if out + back > b + _SLACK * b:
+            return None
+    t1 = t0 + out
+    legs = (
+        PathLeg("fly", n_i + d, n_i + g, t0, t1),
+        PathLeg("fly", n_i + g, n_i + back_to, t1, t1 + back),
+    )
+    return make_path(request, legs, back_to, t1, out + back)
+
+
+def plan_direct(
+    space: SearchSpace,
+    requests: Sequence[SubtaskRequest],
+    table: ReservationTable,
+    *,
+    options: PlannerOptions,
+    counters: SearchCounters,
+) -> list[Outcome]:
+    """The ``direct`` planner: straight flights only (uses no interchange)."""
+    out: list[Outcome] = []
+    for req in requests:
+        t = time.perf_counter()
+        path = direct_subtask(space, req)
+        sec = time.perf_counter() - t
+        counters.searches += 1
+        if path is None:
+            out.append(SubtaskFailure(req, budget_reason(space, req), sec))
+        else:
+            out.append(replace(path, seconds=sec))
+    return out

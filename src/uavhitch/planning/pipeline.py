@@ -1,0 +1,412 @@
+"""Algorithm 1 (UAV-Task-Allocation-Path-Planning), Layer 2: subtasks in rounds.
+
+Round ``k`` plans every UAV's ``k``-th subtask (lines 2–9 of Algorithm 1), each
+starting when and where that UAV's previous subtask ended. Inside a round the
+requests go to the planner in order of start time, then UAV index (the priority of
+CABPS); the planner commits each placed path's occupancy to the reservation table I_c
+(line 5), so later rounds see it.
+
+Continuity (decisions where the paper is silent):
+
+* A subtask departs from the depot where the UAV actually is. That depot differs
+  from the allocation's ``d`` when an earlier subtask failed (the UAV never left) or,
+  in round-trip mode, when the planner returned it to a nearer depot than the
+  allocation's ``d'``. The subtask is then planned from the current depot; no extra
+  reposition is inserted.
+* A reposition (``g`` is ``None``) to the depot where the UAV already is has nothing
+  to do; it is skipped and listed in :attr:`PlanningResult.skipped`.
+* A failed subtask is recorded in ``Plan.failed`` with its reason; the UAV stays at
+  its depot at the same time. A failed reposition (no package to record) is listed in
+  :attr:`PlanningResult.skipped`.
+* A package that no tour contains is recorded as failed, "not allocated to any UAV".
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import statistics
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uavhitch.errors import InvalidInputError
+from uavhitch.plan import (
+    Failure,
+    FlyLeg,
+    HoldLeg,
+    Leg,
+    Plan,
+    PlanNode,
+    PlanParams,
+    PlanRoute,
+    RideLeg,
+    Subtask,
+    UavSchedule,
+)
+from uavhitch.planning._subtask import (
+    Planner,
+    PlannerOptions,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+)
+from uavhitch.planning.reservations import ReservationTable
+from uavhitch.planning.search import PathLeg, SearchCounters
+from uavhitch.planning.space import SearchSpace
+
+__all__ = ["PlanningResult", "SubtaskTiming", "plan_scenario", "plan_tours"]
+
+logger = logging.getLogger(__name__)
+
+Tour = Sequence[tuple[int, int | None, int]]
+
+
+@dataclass(frozen=True)
+class SubtaskTiming:
+    """Compute time of one planned (or failed) subtask."""
+
+    uav: int
+    round: int
+    package: int | None
+    seconds: float
+    ok: bool
+
+
+@dataclass(frozen=True)
+class PlanningResult:
+    """A plan and how it was computed (wall-clock times live here, not in the plan)."""
+
+    plan: Plan
+    timings: tuple[SubtaskTiming, ...]
+    counters: SearchCounters
+    skipped: tuple[str, ...] = ()
+    runtime: float = 0.0
+    rounds: int = 0
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def seconds_per_subtask(self) -> np.ndarray:
+        return np.asarray([t.seconds for t in self.timings], dtype=float)
+
+    def summary(self) -> str:
+        """Readable lines: the plan's summary, compute times and search counters."""
+        sec = self.seconds_per_subtask
+        med = float(np.median(sec)) * 1e3 if sec.size else 0.0
+        c = self.counters
+        lines = [
+            self.plan.summary(),
+            f"rounds     {self.rounds}",
+            f"compute    {self.runtime:.3f} s total, median {med:.2f} ms per subtask",
+            f"searches   {c.searches}, labels expanded {c.labels_expanded}, "
+            f"pushed {c.labels_pushed}" + (f", CBS nodes {c.cbs_nodes}" if c.cbs_nodes else ""),
+        ]
+        if self.skipped:
+            lines.append(f"skipped    {len(self.skipped)} (see .skipped)")
+        return "\n".join(lines)
+
+
+def _point_index(space: SearchSpace) -> tuple[Callable[[int], str], Callable[[int], str]]:
+    n_i, k = space.n_interchanges, space.n_depots
+
+    def node_id(x: int) -> str:
+        if x < n_i:
+            return f"i{x}"
+        p = x - n_i
+        return f"d{p}" if p < k else f"g{p - k}"
+
+    def point_id(p: int) -> str:
+        return f"d{p}" if p < k else f"g{p - k}"
+
+    return node_id, point_id
+
+
+def plan_tours(
+    space: SearchSpace,
+    tours: Sequence[Tour],
+    *,
+    planner: str | Planner = "cabps",
+    options: PlannerOptions | None = None,
+    payment: np.ndarray | None = None,
+) -> PlanningResult:
+    """Plan every UAV's subtasks in rounds (Algorithm 1, lines 2–10).
+
+    Parameters
+    ----------
+    space
+        The search space.
+    tours
+        One tour per UAV (UAV ``n`` is ``"u{n}"``): subtasks ``(d, g, d2)`` with
+        ``d``, ``d2`` depot indices (``0..K-1``) and ``g`` a point index of the
+        allocation graph (``K..K+M-1``, i.e. package ``g - K``) or ``None`` for an
+        empty move. This is :attr:`uavhitch.allocation.Allocation.tours` as given by
+        :func:`uavhitch.allocation.allocate` on :func:`estimate_passage_times`.
+    planner
+        A registered name (``"direct"``, ``"single_hop"``, ``"cabps"``, ``"cbs"``)
+        or a planner callable.
+    options
+        Planner options (CBS time limit).
+    payment
+        Optional ``(I,)`` expected payment per hitch at each interchange; the plan's
+        metrics then include ``expected_payment``.
+
+    Returns
+    -------
+    PlanningResult
+    """
+    from uavhitch.planning import get_planner
+
+    if isinstance(planner, str):
+        name = planner
+        plan_round = get_planner(planner)
+    else:
+        plan_round = planner
+        name = getattr(planner, "planner_name", getattr(planner, "__name__", "custom"))
+    options = options or PlannerOptions()
+    k, m = space.n_depots, space.n_packages
+    if payment is not None:
+        payment = np.asarray(payment, dtype=float).reshape(-1)
+        if payment.size != space.n_interchanges or not np.isfinite(payment).all():
+            raise InvalidInputError(f"payment must hold {space.n_interchanges} finite values")
+    parsed: list[list[tuple[int, int | None, int]]] = []
+    seen: dict[int, str] = {}
+    for n, tour in enumerate(tours):
+        rows = []
+        for j, sub in enumerate(tour):
+            try:
+                d, g, d2 = sub
+            except (TypeError, ValueError):
+                raise InvalidInputError(
+                    f"tour {n} subtask {j}: expected (d, g, d2), got {sub!r}"
+                ) from None
+            for name_, v in (("d", d), ("d2", d2)):
+                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < k:
+                    raise InvalidInputError(
+                        f"tour {n} subtask {j}: {name_}={v!r} is not a depot index 0..{k - 1}"
+                    )
+            pkg: int | None = None
+            if g is not None:
+                if (
+                    isinstance(g, bool)
+                    or not isinstance(g, (int, np.integer))
+                    or not k <= g < k + m
+                ):
+                    raise InvalidInputError(
+                        f"tour {n} subtask {j}: g={g!r} is not a package point index "
+                        f"{k}..{k + m - 1}"
+                    )
+                pkg = int(g) - k
+                if pkg in seen:
+                    raise InvalidInputError(
+                        f"package g{pkg} appears twice (in {seen[pkg]} and tour {n})"
+                    )
+                seen[pkg] = f"tour {n}"
+            rows.append((int(d), pkg, int(d2)))
+        parsed.append(rows)
+
+    t_start = time.perf_counter()
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    counters = SearchCounters()
+    at_time = [0.0] * len(parsed)
+    at_depot = [rows[0][0] if rows else 0 for rows in parsed]
+    done: list[list[SubtaskPath]] = [[] for _ in parsed]
+    failed: list[tuple[int, int, str]] = []  # (package, uav, reason)
+    timings: list[SubtaskTiming] = []
+    skipped: list[str] = []
+    n_rounds = max((len(r) for r in parsed), default=0)
+    for rnd in range(n_rounds):
+        requests = []
+        for n, rows in enumerate(parsed):
+            if rnd >= len(rows):
+                continue
+            _d, pkg, d2 = rows[rnd]
+            if pkg is None and d2 == at_depot[n]:
+                skipped.append(f"u{n} round {rnd}: reposition to d{d2}, where the UAV already is")
+                continue
+            requests.append(SubtaskRequest(n, at_depot[n], pkg, d2, at_time[n], rnd))
+        requests.sort(key=lambda r: (r.start, r.uav))
+        outcomes = plan_round(space, requests, table, options=options, counters=counters)
+        if len(outcomes) != len(requests):
+            raise RuntimeError(
+                f"planner {name!r} returned {len(outcomes)} outcomes for {len(requests)} requests"
+            )
+        for req, out in zip(requests, outcomes, strict=True):
+            timings.append(
+                SubtaskTiming(req.uav, rnd, req.package, out.seconds, isinstance(out, SubtaskPath))
+            )
+            if isinstance(out, SubtaskFailure):
+                if req.package is None:
+                    skipped.append(
+                        f"u{req.uav} round {rnd}: reposition d{req.depot_from}->d{req.depot_to} "
+                        f"failed: {out.reason}"
+                    )
+                else:
+                    failed.append((req.package, req.uav, out.reason))
+                continue
+            done[req.uav].append(out)
+            at_time[req.uav] = out.end
+            at_depot[req.uav] = out.depot_to
+    runtime = time.perf_counter() - t_start
+    for g in range(m):
+        if g not in seen:
+            failed.append((g, -1, "not allocated to any UAV"))
+    plan = _build_plan(space, name, done, failed, payment)
+    logger.info("planned %d subtasks with %s in %.3f s", len(timings), name, runtime)
+    return PlanningResult(
+        plan=plan,
+        timings=tuple(timings),
+        counters=counters,
+        skipped=tuple(skipped),
+        runtime=runtime,
+        rounds=n_rounds,
+    )
+
+
+def _build_plan(
+    space: SearchSpace,
+    name: str,
+    done: Sequence[Sequence[SubtaskPath]],
+    failed: Sequence[tuple[int, int, str]],
+    payment: np.ndarray | None,
+) -> Plan:
+    node_id, point_id = _point_index(space)
+    nodes: dict[str, PlanNode] = {}
+    for d, (x, y) in enumerate(space.depot_xy.tolist()):
+        nodes[f"d{d}"] = PlanNode("depot", x, y)
+    for g, (x, y) in enumerate(space.package_xy.tolist()):
+        nodes[f"g{g}"] = PlanNode("package", x, y)
+    for i, (x, y) in enumerate(space.interchange_xy.tolist()):
+        nodes[f"i{i}"] = PlanNode("interchange", x, y, float(space.wait[i]))
+    routes = {
+        r.id: PlanRoute(tuple(f"i{s}" for s in r.stops), tuple(float(t) for t in r.times.tolist()))
+        for r in space.routes
+    }
+    uavs = []
+    n_rides = 0
+    flight = ride = wait = hold = pay = 0.0
+    delivery_times: list[float] = []
+    subtask_times: list[float] = []
+    for n, paths in enumerate(done):
+        subtasks = []
+        for p in paths:
+            legs: list[Leg] = []
+            for leg in p.legs:
+                legs.append(_plan_leg(space, leg, node_id))
+                if leg.kind == "fly":
+                    flight += leg.end - leg.begin
+                elif leg.kind == "hold":
+                    hold += leg.end - leg.begin
+                else:
+                    n_rides += 1
+                    ride += leg.end - leg.depart
+                    wait += leg.depart - leg.board
+                    if payment is not None:
+                        pay += float(payment[leg.a])
+            req = p.request
+            subtasks.append(
+                Subtask(
+                    depot_from=f"d{req.depot_from}",
+                    package=None if req.package is None else f"g{req.package}",
+                    depot_to=point_id(p.depot_to),
+                    start=req.start,
+                    end=p.end,
+                    legs=tuple(legs),
+                )
+            )
+            if req.package is not None:
+                delivery_times.append(p.arrive_package - req.start)
+                subtask_times.append(p.end - req.start)
+        uavs.append(UavSchedule(f"u{n}", tuple(subtasks)))
+    fails = [
+        Failure(f"g{g}", None if u < 0 else f"u{u}", reason) for g, u, reason in sorted(failed)
+    ]
+    extra: dict[str, float | int] = {
+        "mean_delivery_time": statistics.fmean(delivery_times) if delivery_times else 0.0,
+        "mean_subtask_time": statistics.fmean(subtask_times) if subtask_times else 0.0,
+        "rides": n_rides,
+        "total_flight_time": flight,
+        "total_ride_time": ride,
+        "total_wait_time": wait,
+        "total_hold_time": hold,
+    }
+    if payment is not None:
+        extra["expected_payment"] = pay
+    return Plan.build(
+        planner=name,
+        params=PlanParams(space.uav_speed, space.flight_budget, space.budget_mode, space.capacity),
+        nodes=nodes,
+        routes=routes,
+        uavs=uavs,
+        failed=fails,
+        extra_metrics=extra,
+    )
+
+
+def _plan_leg(space: SearchSpace, leg: PathLeg, node_id: Callable[[int], str]) -> Leg:
+    if leg.kind == "fly":
+        return FlyLeg(node_id(leg.a), node_id(leg.b), leg.begin, leg.end)
+    if leg.kind == "hold":
+        return HoldLeg(node_id(leg.a), leg.begin, leg.end)
+    return RideLeg(
+        space.routes[leg.route].id, node_id(leg.a), node_id(leg.b), leg.board, leg.depart, leg.end
+    )
+
+
+def plan_scenario(
+    scenario: Any,
+    *,
+    planner: str | Planner = "cabps",
+    allocation_method: str = "mct",
+    options: PlannerOptions | None = None,
+    with_payment: bool = True,
+) -> PlanningResult:
+    """Stage II end to end on a :class:`uavhitch.scenario.Scenario` (Algorithm 1).
+
+    Builds the search space, estimates the passage times (Layer 1's input), allocates
+    with :func:`uavhitch.allocation.allocate` and plans the tours. This function and
+    :meth:`SearchSpace.from_scenario` are the only places that use the scenario,
+    allocation and pricing interfaces.
+    """
+    from uavhitch.allocation import allocate
+    from uavhitch.planning.estimate import estimate_passage_times
+
+    space = SearchSpace.from_scenario(scenario)
+    times = estimate_passage_times(space)
+    k, m = space.n_depots, space.n_packages
+    alloc = allocate(
+        times,
+        list(range(k)),
+        list(range(k, k + m)),
+        space.n_uavs,
+        method=allocation_method,
+        seed=int(getattr(scenario, "seed", 0)),
+    )
+    payment = None
+    if with_payment:
+        from uavhitch.pricing import expected_payment_per_hitch
+
+        payment = np.asarray(
+            expected_payment_per_hitch(scenario.network.alpha, scenario.pricing), dtype=float
+        )
+        if not np.isfinite(payment).all():
+            payment = None
+    result = plan_tours(space, alloc.tours, planner=planner, options=options, payment=payment)
+    return PlanningResult(
+        plan=result.plan,
+        timings=result.timings,
+        counters=result.counters,
+        skipped=result.skipped,
+        runtime=result.runtime,
+        rounds=result.rounds,
+        extra={
+            "allocation_makespan": float(alloc.makespan),
+            "allocation_lower_bound": float(alloc.lower_bound),
+            "times": times,
+        },
+    )
+
+
+_ = math  # math is used in type-free helpers above

@@ -1,0 +1,361 @@
+"""The multimodal search graph G_S of Section V (Definition 5.1) as numpy arrays.
+
+Points (depots first, then packages) and interchanges live in one plane (metres).
+
+* Flight edges join every pair of points / interchanges: straight-line distance over
+  the UAV speed, consuming that much flight time (Definition cases (i) and (iii)).
+* Ride edges join a stop ``a`` of a route to every later stop ``b`` of the same route
+  (case (ii)): passage time ``W_a + times[b] - times[a]``, flight 0. For the search
+  only the fastest route between two interchanges matters (the wait depends on the
+  boarding interchange only), so the space keeps, per ordered interchange pair, the
+  smallest vehicle time and the first route (in route order) achieving it.
+
+A :class:`SearchSpace` is built from plain arrays (``SearchSpace(...)``) or from a
+:class:`uavhitch.scenario.Scenario` (:meth:`SearchSpace.from_scenario`, the only place
+that touches the scenario's attributes). Static lower bounds used by the searches
+(time and flight from any interchange to any point, ignoring occupancy and budgets)
+are computed once per space and cached per target point.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from uavhitch.errors import InvalidInputError
+
+__all__ = ["SearchSpace", "SpaceRoute"]
+
+
+@dataclass(frozen=True, eq=False)
+class SpaceRoute:
+    """An interchange route: stop indices in driving order and vehicle times (s)."""
+
+    id: str
+    stops: tuple[int, ...]
+    times: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "stops", tuple(int(s) for s in self.stops))
+        times = np.asarray(self.times, dtype=float).reshape(-1)
+        object.__setattr__(self, "times", times)
+        if not isinstance(self.id, str) or not self.id:
+            raise InvalidInputError(f"route id must be a non-empty string, got {self.id!r}")
+        if len(self.stops) < 2:
+            raise InvalidInputError(f"route {self.id}: needs at least 2 stops")
+        if len(set(self.stops)) != len(self.stops):
+            raise InvalidInputError(f"route {self.id}: repeated stop")
+        if times.size != len(self.stops):
+            raise InvalidInputError(
+                f"route {self.id}: {times.size} times for {len(self.stops)} stops"
+            )
+        if not np.isfinite(times).all() or times[0] != 0.0 or (np.diff(times) <= 0).any():
+            raise InvalidInputError(
+                f"route {self.id}: times must be finite, start at 0 and increase"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class SearchSpace:
+    """Everything Layer 2 needs: positions, waits, routes, UAV and interchange limits.
+
+    Parameters
+    ----------
+    depot_xy, package_xy, interchange_xy
+        ``(K, 2)``, ``(M, 2)``, ``(I, 2)`` projected coordinates (m).
+    wait
+        ``(I,)`` expected waiting time W_i (s) for a vehicle at each interchange.
+    routes
+        Interchange routes (stops index ``interchange_xy``).
+    uav_speed
+        m/s, > 0.
+    flight_budget
+        T̄: seconds of flight on one battery, > 0.
+    budget_mode
+        ``"per_leg"`` (the paper: T̄/2 each way) or ``"round_trip"`` (T̄ for d→g→d').
+    capacity
+        C̄ >= 1 UAVs waiting at one interchange at once.
+    n_uavs
+        Fleet size (used by the pipeline when no allocation is given).
+    """
+
+    depot_xy: np.ndarray
+    package_xy: np.ndarray
+    interchange_xy: np.ndarray
+    wait: np.ndarray
+    routes: tuple[SpaceRoute, ...]
+    uav_speed: float
+    flight_budget: float
+    budget_mode: Literal["per_leg", "round_trip"] = "per_leg"
+    capacity: int = 1
+    n_uavs: int = 1
+    _cache: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
+    points_xy: np.ndarray = field(init=False, repr=False)
+    """(K+M, 2) depots then packages"""
+    fly_ii: np.ndarray = field(init=False, repr=False)
+    """(I, I) flight times between interchanges"""
+    fly_pi: np.ndarray = field(init=False, repr=False)
+    """(K+M, I) flight times point → interchange"""
+    fly_pp: np.ndarray = field(init=False, repr=False)
+    """(K+M, K+M) flight times between points"""
+    ride_from: np.ndarray = field(init=False, repr=False)
+    """(E,) boarding interchange of each ride edge (sorted)"""
+    ride_to: np.ndarray = field(init=False, repr=False)
+    """(E,) alighting interchange"""
+    ride_dt: np.ndarray = field(init=False, repr=False)
+    """(E,) vehicle time (s)"""
+    ride_route: np.ndarray = field(init=False, repr=False)
+    """(E,) route index"""
+    ride_pos: np.ndarray = field(init=False, repr=False)
+    """(E, 2) stop positions on the route"""
+    ride_start: np.ndarray = field(init=False, repr=False)
+    """(I+1,) CSR offsets of ride edges per boarding interchange"""
+    lb_time_ii: np.ndarray = field(init=False, repr=False)
+    """(I, I) static shortest times (flights + rides with waits)"""
+    lb_flight_ii: np.ndarray = field(init=False, repr=False)
+    """(I, I) least flight between interchanges (rides free)"""
+
+    def __post_init__(self) -> None:
+        problems: list[str] = []
+
+        def xy(name: str, value: Any) -> np.ndarray:
+            arr = np.asarray(value, dtype=float)
+            if arr.size == 0:
+                arr = arr.reshape(0, 2)
+            if arr.ndim != 2 or arr.shape[1] != 2:
+                problems.append(f"{name} must have shape (n, 2), got {arr.shape}")
+                return np.zeros((0, 2))
+            if not np.isfinite(arr).all():
+                problems.append(f"{name} has NaN or infinite coordinates")
+            return arr
+
+        depots = xy("depot_xy", self.depot_xy)
+        packages = xy("package_xy", self.package_xy)
+        inter = xy("interchange_xy", self.interchange_xy)
+        wait = np.asarray(self.wait, dtype=float).reshape(-1)
+        if wait.size != inter.shape[0]:
+            problems.append(f"wait has {wait.size} values for {inter.shape[0]} interchanges")
+        elif not np.isfinite(wait).all() or (wait < 0).any():
+            problems.append("wait must be finite and >= 0")
+        if depots.shape[0] < 1:
+            problems.append("at least one depot is needed")
+        for name in ("uav_speed", "flight_budget"):
+            v = getattr(self, name)
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not math.isfinite(v)
+                or v <= 0
+            ):
+                problems.append(f"{name} must be a finite number > 0, got {v!r}")
+        if self.budget_mode not in ("per_leg", "round_trip"):
+            problems.append(
+                f"budget_mode must be 'per_leg' or 'round_trip', got {self.budget_mode!r}"
+            )
+        for name in ("capacity", "n_uavs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                problems.append(f"{name} must be an integer >= 1, got {v!r}")
+        routes: list[SpaceRoute] = []
+        for r in self.routes:
+            try:
+                route = (
+                    r
+                    if isinstance(r, SpaceRoute)
+                    else SpaceRoute(str(r.id), tuple(r.stops), r.times)
+                )
+            except InvalidInputError as exc:
+                problems.append(str(exc))
+                continue
+            bad = [s for s in route.stops if not 0 <= s < inter.shape[0]]
+            if bad:
+                problems.append(f"route {route.id}: stop index {bad[0]} out of range")
+            routes.append(route)
+        ids = [r.id for r in routes]
+        if len(set(ids)) != len(ids):
+            problems.append("route ids must be unique")
+        if problems:
+            raise InvalidInputError("invalid search space: " + "; ".join(problems))
+        object.__setattr__(self, "depot_xy", depots)
+        object.__setattr__(self, "package_xy", packages)
+        object.__setattr__(self, "interchange_xy", inter)
+        object.__setattr__(self, "wait", wait)
+        object.__setattr__(self, "routes", tuple(routes))
+        object.__setattr__(self, "uav_speed", float(self.uav_speed))
+        object.__setattr__(self, "flight_budget", float(self.flight_budget))
+        object.__setattr__(self, "capacity", int(self.capacity))
+        object.__setattr__(self, "n_uavs", int(self.n_uavs))
+        self._build()
+
+    # ------------------------------------------------------------ constructors
+    @classmethod
+    def from_scenario(cls, scenario: Any) -> SearchSpace:
+        """Build the space of a :class:`uavhitch.scenario.Scenario` (interfaces.md).
+
+        This is the only function that reads the scenario's attributes.
+        """
+        net = scenario.network
+        return cls(
+            depot_xy=np.asarray(scenario.depot_xy, dtype=float),
+            package_xy=np.asarray(scenario.package_xy, dtype=float),
+            interchange_xy=np.asarray(net.interchange_xy, dtype=float),
+            wait=np.asarray(net.wait, dtype=float),
+            routes=tuple(
+                SpaceRoute(str(r.id), tuple(r.stops), np.asarray(r.times)) for r in net.routes
+            ),
+            uav_speed=float(scenario.uav.speed),
+            flight_budget=float(scenario.uav.flight_budget),
+            budget_mode=scenario.uav.budget_mode,
+            capacity=int(scenario.capacity),
+            n_uavs=int(scenario.n_uavs),
+        )
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_depots(self) -> int:
+        return int(self.depot_xy.shape[0])
+
+    @property
+    def n_packages(self) -> int:
+        return int(self.package_xy.shape[0])
+
+    @property
+    def n_interchanges(self) -> int:
+        return int(self.interchange_xy.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        """Depots and packages: point ``p < K`` is depot ``p``, else package ``p - K``."""
+        return self.n_depots + self.n_packages
+
+    def depot_point(self, d: int) -> int:
+        return d
+
+    def package_point(self, g: int) -> int:
+        return self.n_depots + g
+
+    def leg_budgets(self) -> tuple[float, float]:
+        """Flight allowed (to the package, back) in per-leg mode: T̄/2 each."""
+        return self.flight_budget / 2.0, self.flight_budget / 2.0
+
+    # ------------------------------------------------------------ derived data
+    def _build(self) -> None:
+        v = self.uav_speed
+        pts = np.vstack([self.depot_xy, self.package_xy]) if self.n_points else np.zeros((0, 2))
+        inter = self.interchange_xy
+        n_i = inter.shape[0]
+        object.__setattr__(self, "points_xy", pts)
+        object.__setattr__(self, "fly_ii", _dist(inter, inter) / v)
+        object.__setattr__(self, "fly_pi", _dist(pts, inter) / v)
+        object.__setattr__(self, "fly_pp", _dist(pts, pts) / v)
+        # fastest ride per ordered interchange pair: (dt, route, pos_a, pos_b)
+        best: dict[tuple[int, int], tuple[float, int, int, int]] = {}
+        for ri, r in enumerate(self.routes):
+            for a in range(len(r.stops) - 1):
+                for b in range(a + 1, len(r.stops)):
+                    key = (r.stops[a], r.stops[b])
+                    dt = float(r.times[b] - r.times[a])
+                    if key not in best or dt < best[key][0]:
+                        best[key] = (dt, ri, a, b)
+        keys = sorted(best)
+        e_from = np.asarray([k[0] for k in keys], dtype=np.int64)
+        e_to = np.asarray([k[1] for k in keys], dtype=np.int64)
+        e_dt = np.asarray([best[k][0] for k in keys], dtype=float)
+        e_route = np.asarray([best[k][1] for k in keys], dtype=np.int64)
+        e_pa = np.asarray([best[k][2] for k in keys], dtype=np.int64)
+        e_pb = np.asarray([best[k][3] for k in keys], dtype=np.int64)
+        object.__setattr__(self, "ride_from", e_from)
+        object.__setattr__(self, "ride_to", e_to)
+        object.__setattr__(self, "ride_dt", e_dt)
+        object.__setattr__(self, "ride_route", e_route)
+        object.__setattr__(
+            self, "ride_pos", np.stack([e_pa, e_pb], axis=1) if keys else np.zeros((0, 2), np.int64)
+        )
+        starts = np.searchsorted(e_from, np.arange(n_i + 1))
+        object.__setattr__(self, "ride_start", starts)
+        # all-pairs static lower bounds among interchanges (csgraph keeps explicit zeros)
+        if n_i:
+            rows = np.repeat(np.arange(n_i), n_i)
+            cols = np.tile(np.arange(n_i), n_i)
+            ride_time = e_dt + self.wait[e_from]
+            t_graph = sp.coo_matrix(
+                (
+                    np.concatenate([self.fly_ii.ravel(), ride_time]),
+                    (np.concatenate([rows, e_from]), np.concatenate([cols, e_to])),
+                ),
+                shape=(n_i, n_i),
+            )
+            f_graph = sp.coo_matrix(
+                (
+                    np.concatenate([self.fly_ii.ravel(), np.zeros(e_dt.size)]),
+                    (np.concatenate([rows, e_from]), np.concatenate([cols, e_to])),
+                ),
+                shape=(n_i, n_i),
+            )
+            # duplicates must take the minimum, not the sum: build via lil of mins
+            lb_t = dijkstra(_min_csr(t_graph, n_i), directed=True)
+            lb_f = dijkstra(_min_csr(f_graph, n_i), directed=True)
+        else:
+            lb_t = lb_f = np.zeros((0, 0))
+        object.__setattr__(self, "lb_time_ii", lb_t)
+        object.__setattr__(self, "lb_flight_ii", lb_f)
+
+    def rides_from(self, i: int) -> slice:
+        """Slice of the ride-edge arrays whose boarding interchange is ``i``."""
+        return slice(int(self.ride_start[i]), int(self.ride_start[i + 1]))
+
+    def lb_to_point(self, p: int) -> tuple[np.ndarray, np.ndarray]:
+        """Static ``(time, flight)`` lower bounds from every interchange to point ``p``.
+
+        Exact shortest time (and least flight, rides free) ignoring occupancy and
+        budgets; used as the A* heuristic (consistent: real edges are never faster)
+        and for flight pruning.
+        """
+        key = ("lb", p)
+        hit = self._cache.get(key)
+        if hit is None:
+            col = self.fly_pi[p]
+            if self.n_interchanges:
+                ht = np.minimum(col, (self.lb_time_ii + col[None, :]).min(axis=1))
+                hf = np.minimum(col, (self.lb_flight_ii + col[None, :]).min(axis=1))
+            else:
+                ht = hf = np.zeros(0)
+            hit = (ht, hf)
+            self._cache[key] = hit
+        return hit
+
+    def lb_point_to_point(self, p: int, q: int) -> tuple[float, float]:
+        """Static ``(time, flight)`` lower bounds from point ``p`` to point ``q``."""
+        ht, hf = self.lb_to_point(q)
+        row = self.fly_pi[p]
+        direct = float(self.fly_pp[p, q])
+        if not self.n_interchanges:
+            return direct, direct
+        return min(direct, float((row + ht).min())), min(direct, float((row + hf).min()))
+
+
+def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        return np.zeros((a.shape[0], b.shape[0]))
+    d = a[:, None, :] - b[None, :, :]
+    return np.sqrt((d * d).sum(axis=2))
+
+
+def _min_csr(coo: sp.coo_matrix, n: int) -> sp.csr_matrix:
+    """CSR matrix keeping, for duplicate entries, the smallest value (zeros kept)."""
+    order = np.lexsort((coo.data, coo.col, coo.row))
+    r, c, d = coo.row[order], coo.col[order], coo.data[order]
+    first = np.ones(r.size, dtype=bool)
+    first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
+    return sp.csr_matrix((d[first], (r[first], c[first])), shape=(n, n))
+
+
+def route_positions(routes: Sequence[SpaceRoute]) -> list[dict[int, int]]:
+    """Per route, a map stop interchange → position (used to check ride legs)."""
+    return [{s: k for k, s in enumerate(r.stops)} for r in routes]
