@@ -27,6 +27,8 @@ __all__ = ["Subtask", "WalkModel", "depot_closure"]
 
 Subtask = tuple[int, int | None, int]
 
+DENSE_LIMIT = 1500  # precompute all M^2 links (<= 18 MB) up to this many packages
+
 
 def depot_closure(t_dd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shortest empty-move times between depots and the next hop on each path.
@@ -70,6 +72,7 @@ class WalkModel:
     a_ext: np.ndarray  # (M+1, K): a[g, d] = min_d0 w[g, d0] + D[d0, d]; row M = 0
     a_arg: np.ndarray  # (M, K): the return depot d0 realising a[g, d]
     b_ext: np.ndarray  # (K, M+1): w[d, g]; column M = 0
+    dense: np.ndarray | None = None  # (M+1, M+1) all links when M <= DENSE_LIMIT
 
     @classmethod
     def build(cls, inst: Instance) -> WalkModel:
@@ -90,6 +93,32 @@ class WalkModel:
             x.setflags(write=False)
         return cls(inst=inst, dist=dist, nxt=nxt, a_ext=a_ext, a_arg=a_arg, b_ext=b_ext)
 
+    def with_dense(self) -> WalkModel:
+        """This model with the full link table precomputed, if ``M <= DENSE_LIMIT``."""
+        m, k = self.inst.n_packages, self.inst.n_depots
+        if self.dense is not None or m > DENSE_LIMIT:
+            return self
+        dense = self.a_ext[:, 0:1] + self.b_ext[0:1, :]
+        tmp = np.empty_like(dense)
+        for d in range(1, k):
+            np.add(self.a_ext[:, d : d + 1], self.b_ext[d : d + 1, :], out=tmp)
+            np.minimum(dense, tmp, out=dense)
+        dense.setflags(write=False)
+        return WalkModel(
+            inst=self.inst,
+            dist=self.dist,
+            nxt=self.nxt,
+            a_ext=self.a_ext,
+            a_arg=self.a_arg,
+            b_ext=self.b_ext,
+            dense=dense,
+        )
+
+    @property
+    def link_cost(self) -> int:
+        """Elementary operations per link evaluation (1 dense, ``K`` otherwise)."""
+        return 1 if self.dense is not None else int(self.a_ext.shape[1])
+
     @property
     def sentinel(self) -> int:
         """The START/END sentinel index (``M``)."""
@@ -97,10 +126,14 @@ class WalkModel:
 
     def links(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``link(p[i], q[i])`` for paired arrays (sentinel ``M`` allowed)."""
+        if self.dense is not None:
+            return self.dense[p, q]
         return np.min(self.a_ext[p] + self.b_ext[:, q].T, axis=1)
 
     def link_matrix(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``link(p[i], q[j])`` for all pairs, shape ``(len(p), len(q))``."""
+        if self.dense is not None:
+            return self.dense[np.ix_(p, q)]
         out = np.empty((len(p), len(q)))
         k = self.a_ext.shape[1]
         chunk = max(1, 1_000_000 // max(1, k * max(1, len(q))))

@@ -30,7 +30,7 @@ class Instance:
     Attributes
     ----------
     times
-        The caller's matrix (float64, read-only copy).
+        The caller's matrix (float64 view, not copied: only read during the call).
     depots, packages
         Caller's indices of the depots and of the reachable packages.
     unreachable
@@ -123,7 +123,7 @@ def validate_instance(
     """
     problems: list[str] = []
     try:
-        arr = np.array(times, dtype=np.float64, copy=True)
+        arr = np.asarray(times, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"times must be a numeric square matrix ({exc})") from None
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
@@ -133,9 +133,10 @@ def validate_instance(
         i, j = np.argwhere(np.isnan(arr))[0]
         problems.append(f"times contains NaN (first at [{i}, {j}])")
     with np.errstate(invalid="ignore"):
-        neg = arr < 0
-    if neg.any():
-        i, j = np.argwhere(neg)[0]
+        has_neg = bool((arr < 0).any())
+    if has_neg:
+        with np.errstate(invalid="ignore"):
+            i, j = np.argwhere(arr < 0)[0]
         problems.append(f"times contains negative values (first times[{i}, {j}] = {arr[i, j]})")
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, int | np.integer):
         problems.append(f"n_uavs must be an integer, got {n_uavs!r}")
@@ -156,7 +157,6 @@ def validate_instance(
         raise InvalidInputError(
             "invalid allocation input:\n" + "\n".join(f"  - {p}" for p in problems)
         )
-    arr.setflags(write=False)
     d = np.asarray(dep, dtype=np.int64)
     g = np.asarray(pkg, dtype=np.int64)
     t_dg = arr[np.ix_(d, g)]

@@ -49,7 +49,7 @@ def local_search(
     orders: list[list[int]],
     *,
     n_receivers: int = 4,
-    work_budget: float = 5e7,
+    work_budget: float = 1.5e8,
 ) -> tuple[list[list[int]], np.ndarray, LocalSearchStats]:
     """Lower the makespan of ``orders`` (one package order per UAV) by local moves.
 
@@ -62,7 +62,8 @@ def local_search(
     n_receivers
         How many of the cheapest other UAVs are tried as receivers per iteration.
     work_budget
-        Maximum number of elementary link evaluations (each ``O(K)``) spent.
+        Maximum number of elementary operations spent (a link evaluation costs 1 with
+        the dense link table, ``K`` without).
 
     Returns
     -------
@@ -122,9 +123,7 @@ def local_search(
             ins_t = tx.T + ty - base_t[None, :]  # [i, j]
             new_t = ct + ins_t
             val = np.maximum(new_l_rem[:, None], new_t)
-            tie = new_l_rem[:, None] + new_t
-            flat = np.lexsort((tie.ravel(), val.ravel()))[0]
-            i, j = np.unravel_index(int(flat), val.shape)
+            i, j = np.unravel_index(int(np.argmin(val)), val.shape)
             if val[i, j] < best_val:
                 best_val = float(val[i, j])
                 best = ("move", int(i), ti, int(j), float(new_l_rem[i]), float(new_t[i, j]))
@@ -180,7 +179,7 @@ def local_search(
         costs[li] = new_cl
         costs[ti] = new_ct
         moves += 1
-        if work >= work_budget:
+        if work * model.link_cost >= work_budget:
             exhausted = True
             break
     stats = LocalSearchStats(

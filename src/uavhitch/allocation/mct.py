@@ -100,8 +100,8 @@ def solve_mct(
     time_limit
         Unused; the local search has a deterministic work budget instead.
     work_budget
-        Link evaluations the local search may spend (default: about ``3e8 / K``
-        elementary operations, a fraction of a second).
+        Elementary operations the local search may spend (default
+        :func:`~uavhitch.allocation.improve.local_search`'s, about a second at most).
 
     Returns
     -------
@@ -110,6 +110,7 @@ def solve_mct(
     inst = model.inst
     n = inst.n_uavs
     tour, circ_cost = _tour(model)
+    model = model.with_dense()
     real = tour.package >= 0
     paper_pieces = split_paper(tour.cost, real, n)
     paper_ms = max(piece_cost(tour.cost, real, p) for p in paper_pieces)
@@ -119,8 +120,9 @@ def solve_mct(
     orders += [[] for _ in range(n - len(orders))]
     redepot_ms = max(model.order_cost(o) for o in orders)
     if work_budget is None:
-        work_budget = 3e8 / max(1, inst.n_depots)
-    orders, costs, ls = local_search(model, orders, work_budget=work_budget)
+        orders, costs, ls = local_search(model, orders)
+    else:
+        orders, costs, ls = local_search(model, orders, work_budget=work_budget)
     final_ms = float(costs.max())
     stats = {
         "circulation_cost": circ_cost,
