@@ -615,7 +615,8 @@ def _schedule_prices(
             raise InvalidInputError("schedule='closed_form' needs a finite horizon")
         return np.asarray(_infinite_schedule(alpha, b, rho).prices)
     if schedule == "closed_form":
-        return np.asarray(closed_form(alpha, b=b, rho=rho, horizon=horizon).prices)
+        paper = closed_form(alpha, b=b, rho=rho, horizon=horizon).prices
+        return np.clip(paper, 0.0, b)  # a price above b cannot be charged
     return np.asarray(constrained_optimum(alpha, b=b, rho=rho, horizon=horizon).prices)
 
 
