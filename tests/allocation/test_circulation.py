@@ -1,0 +1,90 @@
+"""The min-cost circulation (P1) and its hub relaxation against networkx."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from uavhitch.allocation._model import WalkModel
+from uavhitch.allocation._validate import validate_instance
+from uavhitch.allocation.circulation import cost_scale, min_cost_circulation
+
+from _alloc_helpers import euclid_instance
+
+
+def _nx_cost(t: np.ndarray, depots: list[int], packages: list[int], hub: int | None) -> int:
+    """Optimal cost of P1 (or the hub relaxation) built directly with networkx."""
+    g = nx.DiGraph()
+    for d in depots:
+        g.add_node(("d", d), demand=0)
+    for p in packages:
+        g.add_node(("in", p), demand=1)
+        g.add_node(("out", p), demand=-1)
+        for d in depots:
+            g.add_edge(("d", d), ("in", p), capacity=1, weight=int(t[d, p]))
+            g.add_edge(("out", p), ("d", d), capacity=1, weight=int(t[p, d]))
+    for a in depots:
+        for b in depots:
+            if a != b:
+                g.add_edge(("d", a), ("d", b), weight=int(t[a, b]))
+    if hub is not None:
+        g.add_node("S_in", demand=0)
+        g.add_node("S_out", demand=0)
+        g.add_edge("S_in", "S_out", capacity=hub, weight=0)
+        for d in depots:
+            g.add_edge("S_out", ("d", d), weight=0)
+            g.add_edge(("d", d), "S_in", weight=0)
+    return int(nx.min_cost_flow_cost(g))
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("hub", [None, 1, 3])
+def test_matches_networkx(seed: int, hub: int | None) -> None:
+    rng = np.random.default_rng(seed)
+    m, k = int(rng.integers(3, 25)), int(rng.integers(1, 5))
+    t, depots, packages = euclid_instance(m, k, seed=seed, asym=0.8)
+    t = np.rint(t)  # integer times: the scaled problem is exact
+    inst = validate_instance(t, depots, packages, hub or 1)
+    model = WalkModel.build(inst)
+    circ = min_cost_circulation(inst, model.dist, hub_capacity=hub)
+    want = _nx_cost(t, depots, packages, hub)
+    assert circ.scale == 1000.0
+    assert circ.integer_cost == 1000 * want
+    assert circ.cost == pytest.approx(want, abs=1e-6)
+    # the solution satisfies P1: every package in/out once, depots balanced
+    assert (circ.source >= 0).all() and (circ.sink >= 0).all()
+    bal = np.zeros(k, dtype=np.int64)
+    np.add.at(bal, circ.source, -1)
+    np.add.at(bal, circ.sink, 1)
+    bal += circ.empty.sum(axis=0) - circ.empty.sum(axis=1)
+    bal += circ.starts - circ.ends
+    assert (bal == 0).all()
+    assert circ.starts.sum() <= (hub or 0)
+
+
+def test_hub_relaxation_is_cheaper_than_closed_circulation() -> None:
+    # one package served d0 -> g -> d1 cheaply, but d1 -> d0 is long
+    t = np.array([[0, 100, 1], [100, 0, 50], [50, 1, 0]], float)
+    inst = validate_instance(t, [0, 1], [2], 1)
+    model = WalkModel.build(inst)
+    closed = min_cost_circulation(inst, model.dist)
+    hub = min_cost_circulation(inst, model.dist, hub_capacity=1)
+    assert closed.cost == 51.0  # 0 -> g -> 0 (1 + 50) beats 0 -> g -> 1 -> 0 (102)
+    assert hub.cost == 2.0  # the open walk 0 -> g -> 1
+
+
+def test_floor_rounding_never_exceeds_real_cost() -> None:
+    t, depots, packages = euclid_instance(30, 3, seed=4, asym=0.5)
+    t = t + 0.0004  # sub-millisecond parts that rounding would move
+    inst = validate_instance(t, depots, packages, 2)
+    model = WalkModel.build(inst)
+    lo = min_cost_circulation(inst, model.dist, hub_capacity=2, rounding="floor")
+    assert lo.integer_cost / lo.scale <= lo.cost
+
+
+def test_scale_shrinks_against_overflow() -> None:
+    assert cost_scale(10.0, 100, 100) == 1000.0
+    s = cost_scale(1e12, 10_000, 10_000)
+    assert s < 1000.0
+    assert 1e12 * s * 10_001 * 10_001 <= 2**62 * 1.000001
