@@ -267,12 +267,13 @@ class InfiniteSchedule:
     """Box-constrained optimum of the infinite-horizon problem (``Tw -> infinity``).
 
     For ``alpha < 1`` the price is ``b`` in every slot ``t >= saturation_slot`` (then
-    ``W̄`` grows by ``1 - alpha`` per slot); the arrays hold the slots before that, at
-    least up to the point where a UAV has been picked up with probability
-    ``1 - 1e-18``. For ``alpha = 1`` the box never binds and the schedule is the
-    paper's stationary feedback (eqs 21–22), whose price tends to ``b`` from below;
-    the arrays stop where ``|p - b| <= 1e-12 b`` and the survival is negligible, and
-    ``saturation_slot`` is ``None``.
+    ``W̄`` grows by ``1 - alpha`` per slot); the arrays hold the solved truncation (at
+    least 32 slots, always past ``saturation_slot``) and then up to 64 more slots of
+    price ``b`` (fewer once a UAV has been picked up with probability ``1 - 1e-18``);
+    expectations add the rest of the saturated tail exactly. For ``alpha = 1`` the box
+    never binds and the schedule is the paper's stationary feedback (eqs 21–22), whose
+    price tends to ``b`` from below; the arrays stop where ``|p - b| <= 1e-12 b`` and
+    the survival is negligible, and ``saturation_slot`` is ``None``.
 
     Attributes
     ----------
@@ -414,7 +415,7 @@ def response_times_eq7(schedule: ClosedFormSchedule) -> np.ndarray:
 
     ``W̄(t) = a_t + sum_{s=1}^{t-1} a_s prod_{i=s+1}^{t} 1/(1 + rho Q_i k)`` with
     ``a_s = (2 - rho M_s k) / (2 + 2 rho Q_s k)``; equal to the forward simulation of
-    eq (5) under eq (6) (a cross-check of the paper's derivation).
+    eq (5) under eq (6) (a cross-check of the paper's derivation; ``O(Tw^2)`` time).
     """
     k = schedule.alpha / schedule.b
     rho = schedule.rho
@@ -424,9 +425,11 @@ def response_times_eq7(schedule: ClosedFormSchedule) -> np.ndarray:
     f = 1.0 / (1.0 + rho * q * k)
     w = np.zeros(schedule.horizon + 1)
     for t in range(1, schedule.horizon + 1):
-        total = a[t]
-        for s in range(1, t):
-            total += a[s] * float(np.prod(f[s + 1 : t + 1]))
+        total = float(a[t])
+        prod = 1.0
+        for s in range(t - 1, 0, -1):  # prod_{i=s+1}^{t} f_i, built from the right
+            prod *= float(f[s + 1])
+            total += float(a[s]) * prod
         w[t] = total
     return w
 
@@ -603,6 +606,26 @@ def _survival(prices: np.ndarray, alpha: float, b: float) -> tuple[np.ndarray, n
     return pi, surv
 
 
+def _wait_from_prices(prices: np.ndarray, alpha: float, b: float, *, infinite: bool) -> float:
+    """``E[N]`` (infinite: price ``b`` after the window) or ``E[min(N, L)]`` (finite)."""
+    _, surv = _survival(prices, alpha, b)
+    if infinite:
+        # slots >= L have price b, so P(N >= L + j) = P(N >= L) (1 - alpha)^j.
+        return float(np.sum(surv[1:-1]) + surv[-1] / alpha)
+    return float(np.sum(surv[1:]))
+
+
+def _payment_from_prices(prices: np.ndarray, alpha: float, b: float, *, infinite: bool) -> float:
+    """Expected price paid per hitch (conditional on a hitch for a finite window)."""
+    charged = np.clip(prices, 0.0, b)
+    pi, surv = _survival(charged, alpha, b)
+    paid = float(np.sum(surv[:-1] * pi * charged))
+    if infinite:
+        return paid + float(surv[-1]) * b
+    hitch = 1.0 - float(surv[-1])
+    return paid / hitch if hitch > 0.0 else math.nan
+
+
 def _schedule_prices(
     alpha: float, b: float, rho: float, horizon: int | None, schedule: str
 ) -> np.ndarray:
@@ -664,10 +687,7 @@ def expected_wait_slots(
     alpha, b, rho = _check_all(alpha, b, rho)
     h = None if horizon is None else _check_horizon(horizon)
     prices = _schedule_prices(alpha, b, rho, h, schedule)
-    _, surv = _survival(prices, alpha, b)
-    # Infinite horizon: slots >= L have price b, so P(N >= L + j) = P(N >= L) (1 - alpha)^j.
-    inf_value = float(np.sum(surv[1:-1]) + surv[-1] / alpha)
-    value = inf_value if h is None else float(np.sum(surv[1:]))
+    value = _wait_from_prices(prices, alpha, b, infinite=h is None)
     return value + 1.0 if count_accepting_slot else value
 
 
@@ -696,13 +716,8 @@ def expected_payment(
     """
     alpha, b, rho = _check_all(alpha, b, rho)
     h = None if horizon is None else _check_horizon(horizon)
-    prices = np.clip(_schedule_prices(alpha, b, rho, h, schedule), 0.0, b)
-    pi, surv = _survival(prices, alpha, b)
-    paid = float(np.sum(surv[:-1] * pi * prices))
-    if h is None:
-        return paid + float(surv[-1]) * b
-    hitch = 1.0 - float(surv[-1])
-    return paid / hitch if hitch > 0.0 else math.nan
+    prices = _schedule_prices(alpha, b, rho, h, schedule)
+    return _payment_from_prices(prices, alpha, b, infinite=h is None)
 
 
 # ------------------------------------------------------------------- Monte Carlo
@@ -874,12 +889,11 @@ def _alpha_array(alpha: ArrayLike) -> np.ndarray:
 
 @functools.lru_cache(maxsize=65536)
 def _infinite_stats(alpha: float, b: float, rho: float) -> tuple[float, float]:
-    sched = _infinite_schedule(alpha, b, rho)
-    prices = np.asarray(sched.prices)
-    pi, surv = _survival(prices, alpha, b)
-    wait = float(np.sum(surv[1:-1]) + surv[-1] / alpha)
-    pay = float(np.sum(surv[:-1] * pi * np.minimum(prices, b)) + surv[-1] * b)
-    return wait, pay
+    prices = np.asarray(_infinite_schedule(alpha, b, rho).prices)
+    return (
+        _wait_from_prices(prices, alpha, b, infinite=True),
+        _payment_from_prices(prices, alpha, b, infinite=True),
+    )
 
 
 def _per_alpha(alpha: ArrayLike, params: PricingParams, which: int) -> np.ndarray:
@@ -1116,15 +1130,17 @@ def analyse(alpha: float, *, b: float = 2.0, rho: float = 0.9, horizon: int = 10
     alpha, b, rho = _check_all(alpha, b, rho)
     tw = _check_horizon(horizon)
     cs = constrained_optimum(alpha, b=b, rho=rho, horizon=tw)
-    _, surv = _survival(np.asarray(cs.prices), alpha, b)
+    fin = np.asarray(cs.prices)
+    _, surv = _survival(fin, alpha, b)
+    wait_inf, pay_inf = _infinite_stats(alpha, b, rho)
     return PricingReport(
         closed_form=closed_form(alpha, b=b, rho=rho, horizon=tw),
         steady_state=steady_state(alpha, b=b, rho=rho),
         constrained=cs,
         infinite=infinite_horizon_schedule(alpha, b=b, rho=rho),
-        wait_finite=expected_wait_slots(alpha, b=b, rho=rho, horizon=tw),
-        wait_infinite=expected_wait_slots(alpha, b=b, rho=rho),
-        payment_finite=expected_payment(alpha, b=b, rho=rho, horizon=tw),
-        payment_infinite=expected_payment(alpha, b=b, rho=rho),
+        wait_finite=_wait_from_prices(fin, alpha, b, infinite=False),
+        wait_infinite=wait_inf,
+        payment_finite=_payment_from_prices(fin, alpha, b, infinite=False),
+        payment_infinite=pay_inf,
         no_hitch_probability=float(surv[-1]),
     )
