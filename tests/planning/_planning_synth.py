@@ -1,0 +1,65 @@
+"""Random synthetic search spaces for the planning tests (no road network needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uavhitch.planning import SearchSpace, SpaceRoute
+
+
+def random_space(
+    seed: int,
+    *,
+    n_interchanges: int = 12,
+    n_routes: int = 4,
+    n_depots: int = 2,
+    n_packages: int = 6,
+    size: float = 6000.0,
+    speed: float = 15.0,
+    budget: float = 500.0,
+    mode: str = "per_leg",
+    capacity: int = 1,
+    n_uavs: int = 3,
+    wait: tuple[float, float] = (20.0, 120.0),
+    max_stops: int = 6,
+    vehicle: tuple[float, float] = (0.6, 2.0),
+) -> SearchSpace:
+    """A random space: routes through random interchanges, vehicles 1.2–2x the UAV speed
+    over straight lines (so rides save flight, and sometimes time)."""
+    rng = np.random.default_rng(seed)
+    inter = rng.uniform(0, size, (n_interchanges, 2))
+    routes = []
+    for r in range(n_routes):
+        k = int(rng.integers(2, min(max_stops, n_interchanges) + 1))
+        stops = rng.choice(n_interchanges, k, replace=False)
+        legs = np.linalg.norm(np.diff(inter[stops], axis=0), axis=1)
+        dt = legs / (speed * rng.uniform(*vehicle, legs.size)) + 1.0
+        routes.append(SpaceRoute(f"r{r}", tuple(int(s) for s in stops), np.concatenate([[0.0], np.cumsum(dt)])))
+    return SearchSpace(
+        depot_xy=rng.uniform(0, size, (n_depots, 2)),
+        package_xy=rng.uniform(0, size, (n_packages, 2)),
+        interchange_xy=inter,
+        wait=rng.uniform(*wait, n_interchanges),
+        routes=tuple(routes),
+        uav_speed=speed,
+        flight_budget=budget,
+        budget_mode=mode,  # type: ignore[arg-type]
+        capacity=capacity,
+        n_uavs=n_uavs,
+    )
+
+
+def random_tours(seed: int, space: SearchSpace, n_uavs: int, *, same_depot: bool = False,
+                 repositions: bool = True) -> list[list[tuple[int, int | None, int]]]:
+    """Every package once, spread over ``n_uavs`` tours; optional empty moves."""
+    rng = np.random.default_rng(seed)
+    k, m = space.n_depots, space.n_packages
+    tours: list[list[tuple[int, int | None, int]]] = [[] for _ in range(n_uavs)]
+    for g in rng.permutation(m).tolist():
+        n = int(rng.integers(n_uavs))
+        d = int(rng.integers(k))
+        d2 = d if same_depot else int(rng.integers(k))
+        tours[n].append((d, k + g, d2))
+        if repositions and not same_depot and rng.random() < 0.2:
+            tours[n].append((d2, None, int(rng.integers(k))))
+    return tours
