@@ -1,0 +1,39 @@
+"""Shared fixtures of the network tests (the cache goes to a temporary folder)."""
+
+from __future__ import annotations
+
+import networkx as nx
+import pytest
+
+from uavhitch.network import build_multimodal_network, load_city
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("UAVHITCH_CACHE", str(tmp_path_factory.getbasetemp() / "uavhitch-cache"))
+
+
+@pytest.fixture(scope="session")
+def coquimbo():
+    return load_city("coquimbo", use_cache=False)
+
+
+@pytest.fixture(scope="session")
+def default_network(coquimbo):
+    return build_multimodal_network(coquimbo, n_interchanges=60, n_routes=60, seed=0)
+
+
+def grid_graph(n: int = 4, spacing: float = 100.0, speed_kph: float = 36.0) -> nx.MultiDiGraph:
+    """A two-way n x n grid in metres (10 m/s), nodes numbered row-major."""
+    graph = nx.MultiDiGraph(name="grid")
+    for i in range(n):
+        for j in range(n):
+            graph.add_node(i * n + j, x=j * spacing, y=i * spacing)
+    for i in range(n):
+        for j in range(n):
+            for di, dj in ((0, 1), (1, 0)):
+                if i + di < n and j + dj < n:
+                    a, b = i * n + j, (i + di) * n + j + dj
+                    for u, v in ((a, b), (b, a)):
+                        graph.add_edge(u, v, length=spacing, speed_kph=speed_kph, highway="primary")
+    return graph
