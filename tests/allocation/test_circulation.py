@@ -49,8 +49,8 @@ def test_matches_networkx(seed: int, hub: int | None) -> None:
     model = WalkModel.build(inst)
     circ = min_cost_circulation(inst, model.dist, hub_capacity=hub)
     want = _nx_cost(t, depots, packages, hub)
-    assert circ.scale == 1000.0
-    assert circ.integer_cost == 1000 * want
+    assert circ.scale == 1e6
+    assert circ.integer_cost == 10**6 * want
     assert circ.cost == pytest.approx(want, abs=1e-6)
     # the solution satisfies P1: every package in/out once, depots balanced
     assert (circ.source >= 0).all() and (circ.sink >= 0).all()
@@ -84,7 +84,7 @@ def test_floor_rounding_never_exceeds_real_cost() -> None:
 
 
 def test_scale_shrinks_against_overflow() -> None:
-    assert cost_scale(10.0, 100, 100) == 1000.0
+    assert cost_scale(10.0, 100, 100) == 1e6
     s = cost_scale(1e12, 10_000, 10_000)
-    assert s < 1000.0
+    assert s < 1e6
     assert 1e12 * s * 10_001 * 10_001 <= 2**62 * 1.000001

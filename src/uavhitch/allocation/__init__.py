@@ -66,11 +66,13 @@ logger = logging.getLogger(__name__)
 
 Tour = tuple[Subtask, ...]
 
+OPTIMAL_RTOL = 1e-6  # status OPTIMAL when the makespan is this close to the lower bound
+
 
 class AllocationStatus(enum.Enum):
     """How good an :class:`Allocation` is known to be."""
 
-    OPTIMAL = "optimal"  # proved: exact solver, or makespan == lower bound
+    OPTIMAL = "optimal"  # proved: exact solver, or makespan <= lower bound * (1 + 1e-6)
     FEASIBLE = "feasible"  # valid, with the optimality gap reported
 
 
@@ -277,7 +279,7 @@ def allocate(
     gap = (makespan - lb) / lb if lb > 0 else (0.0 if makespan == 0 else math.inf)
     status = (
         AllocationStatus.OPTIMAL
-        if res.proven_optimal or makespan <= lb * (1 + 1e-9)
+        if res.proven_optimal or makespan <= lb * (1 + OPTIMAL_RTOL)
         else AllocationStatus.FEASIBLE
     )
     pb = paper_bound(inst, model.dist, res.n_merges) if res.n_merges is not None else None

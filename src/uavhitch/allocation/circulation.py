@@ -18,7 +18,7 @@ Integer costs
 -------------
 Times are multiplied by ``scale`` and rounded (to nearest for the heuristic, *down* for
 the lower bound, so that the integer optimum divided by ``scale`` can never exceed the
-real optimum). ``scale`` is 1000 per time unit (milliseconds when times are seconds)
+real optimum). ``scale`` is 10**6 per time unit (microseconds when times are seconds)
 unless that risks overflow in OR-Tools' cost scaling, in which case it shrinks so that
 ``max_cost * scale * (n_nodes + 1) * (total_flow_bound + 1) <= 2**62``. The reported
 ``cost`` is recomputed from the real times of the arcs used.
@@ -40,7 +40,7 @@ __all__ = ["Circulation", "cost_scale", "min_cost_circulation", "to_integer_cost
 
 logger = logging.getLogger(__name__)
 
-SCALE = 1000.0
+SCALE = 1e6
 _LIMIT = 2**62
 
 
