@@ -9,7 +9,9 @@ Generated road routes (:func:`road_routes`): each route chains a few *waypoint*
 interchanges — a seeded random start, then each next waypoint drawn among the
 ``neighbours`` interchanges nearest (straight line) to the current one that keep
 heading the same way (positive dot product with the previous hop) — and drives the
-shortest road path (by travel time) between consecutive waypoints. Its stops are
+shortest road path (by travel time) between consecutive waypoints; the path is kept
+simple (it ends before the first road node it would visit twice), so consecutive
+stops are always joined by a shortest road path. Its stops are
 every interchange whose road node lies on that path (first visit only), or within
 ``snap_m`` metres of a path node (default 0: on the path only), in driving order;
 ``times`` is the cumulative road travel time along the path.
@@ -241,13 +243,19 @@ def road_routes(
                 continue
             path: list[int] = [int(interchange_index[waypoints[0]])]
             elapsed: list[float] = [0.0]
+            on_path = set(path)
             for a, b in zip(waypoints, waypoints[1:], strict=False):
                 source, target = int(interchange_index[a]), int(interchange_index[b])
                 dist, pred = shortest_from(source)
                 leg = path_from_predecessors(pred, source, target)[1:]
+                repeat = next((i for i, node in enumerate(leg) if node in on_path), None)
                 offset = elapsed[-1]
+                leg = leg if repeat is None else leg[:repeat]  # keep the path simple
                 path.extend(leg)
+                on_path.update(leg)
                 elapsed.extend(offset + float(dist[node]) for node in leg)
+                if repeat is not None:
+                    break
             stops, times = _stops_along(path, elapsed, served)
             if len(stops) < 2:
                 continue

@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+from conftest import grid_graph
+from scipy.spatial.distance import cdist, pdist
+
+from uavhitch.errors import InvalidInputError
+from uavhitch.network.interchanges import node_road_class, node_xy, select_interchanges
+
+
+def covering_radius(graph, chosen):
+    nodes = sorted(graph.nodes)
+    return float(cdist(node_xy(graph, nodes), node_xy(graph, list(chosen))).min(axis=1).max())
+
+
+@pytest.mark.parametrize("method", ["farthest", "kmeans++"])
+def test_deterministic_per_seed_and_seeds_differ(coquimbo, method):
+    a = select_interchanges(coquimbo.road, 60, seed=3, method=method)
+    b = select_interchanges(coquimbo.road, 60, seed=3, method=method)
+    c = select_interchanges(coquimbo.road, 60, seed=4, method=method)
+    assert a == b
+    assert a != c
+    assert len(set(a)) == 60
+    assert set(a) <= set(coquimbo.road.nodes)
+
+
+def test_farthest_point_sampling_spreads(coquimbo):
+    """Gonzalez's property: covering radius <= least distance between chosen points."""
+    chosen = select_interchanges(coquimbo.road, 60, seed=0)
+    radius = covering_radius(coquimbo.road, chosen)
+    assert radius <= pdist(node_xy(coquimbo.road, list(chosen))).min() + 1e-9
+    # and it covers the city better than random node sets of the same size
+    rng = np.random.default_rng(0)
+    nodes = sorted(coquimbo.road.nodes)
+    for _ in range(5):
+        random_set = [nodes[i] for i in rng.choice(len(nodes), 60, replace=False)]
+        assert radius < covering_radius(coquimbo.road, random_set)
+
+
+def test_grid_corner_picks():
+    graph = grid_graph(5)
+    chosen = select_interchanges(graph, 4, seed=0)
+    # after any first node, farthest-point sampling reaches opposite corners
+    assert {0, 4, 20, 24} & set(chosen[1:])
+
+
+def test_bad_counts_and_method():
+    graph = grid_graph(3)
+    for n in (0, 10):
+        with pytest.raises(InvalidInputError, match="n_interchanges"):
+            select_interchanges(graph, n)
+    with pytest.raises(InvalidInputError, match="method"):
+        select_interchanges(graph, 2, method="random")  # type: ignore[arg-type]
+
+
+def test_node_road_class_is_most_major():
+    graph = grid_graph(2)
+    graph.edges[0, 1, 0]["highway"] = "motorway"
+    graph.edges[2, 0, 0]["highway"] = "residential"
+    assert node_road_class(graph, 0) == "motorway"
+    assert node_road_class(graph, 3) == "primary"
