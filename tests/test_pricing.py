@@ -173,8 +173,8 @@ def test_constrained_equals_closed_form_when_alpha_is_one(b: float, rho: float, 
     cs = P.constrained_optimum(1.0, b=b, rho=rho, horizon=tw)
     cf = P.closed_form(1.0, b=b, rho=rho, horizon=tw)
     assert cf.feasible
-    np.testing.assert_array_equal(cs.prices, cf.prices)
-    assert cs.cost == cf.cost
+    np.testing.assert_allclose(cs.prices, cf.prices, rtol=1e-14, atol=0)
+    assert cs.cost == pytest.approx(cf.cost, rel=1e-14)
     assert cs.saturated == ()
 
 

@@ -261,6 +261,13 @@ class ConstrainedSchedule:
     saturated: tuple[int, ...]
     iterations: int
 
+    def __post_init__(self) -> None:
+        n = self.horizon + 1
+        if self.prices.shape != (n,) or self.response_times.shape != (n,):
+            raise InvalidInputError(f"prices and response_times must have length {n}")
+        if np.any(self.prices < 0.0) or np.any(self.prices > self.b):
+            raise InvalidInputError("constrained prices must lie in [0, b]")
+
 
 @dataclass(frozen=True, eq=False)
 class InfiniteSchedule:
@@ -293,6 +300,10 @@ class InfiniteSchedule:
     cost: float
     saturation_slot: int | None
     tail_price: float
+
+    def __post_init__(self) -> None:
+        if self.response_times.shape != (self.prices.size + 1,):
+            raise InvalidInputError("response_times must have one entry more than prices")
 
     def price(self, t: ArrayLike) -> np.ndarray:
         """Price at slots ``t`` (any non-negative integers)."""
@@ -498,7 +509,8 @@ def constrained_optimum(alpha: float, *, b: float, rho: float, horizon: int) -> 
         b=b,
         rho=rho,
         horizon=tw,
-        prices=_ro(np.append(sol.prices, 0.0)),
+        # free prices may pass b by rounding (at most 1e-12 b): clip them onto the box
+        prices=_ro(np.clip(np.append(sol.prices, 0.0), 0.0, b)),
         response_times=sol.response_times,
         cost=sol.cost,
         saturated=tuple(int(i) for i in np.flatnonzero(sol.status == AT_UPPER)),
