@@ -1,0 +1,243 @@
+"""``uavhitch plan``: plan a fleet end to end on a city or a scenario file.
+
+Stage I prices rides at every interchange (W_i), Layer 1 allocates the packages to
+the UAVs, Layer 2 finds every subtask's path with the chosen planner, the plan is
+checked by the independent verifier, written as JSON and summarised.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavhitch.errors import InvalidInputError
+
+__all__ = ["DEFAULTS", "register", "run"]
+
+logger = logging.getLogger(__name__)
+
+#: The default scenario: Coquimbo – La Serena main roads (about 18 × 28 km), 60
+#: interchanges and 60 generated routes plus the real bus line, 5 depots, 100
+#: packages, 10 UAVs at 15 m/s with 600 s of flight per battery (300 s = 4.5 km per
+#: leg in the paper's per-leg mode): too short to reach most addresses by flying only.
+DEFAULTS: dict[str, Any] = {
+    "city": "coquimbo",
+    "interchanges": 60,
+    "routes": 60,
+    "depots": 5,
+    "packages": 100,
+    "uavs": 10,
+    "speed": 15.0,
+    "flight_budget": 600.0,
+    "budget_mode": "per_leg",
+    "capacity": 1,
+    "planner": "cabps",
+    "allocation": "mct",
+    "seed": 0,
+}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``plan`` subcommand."""
+    from uavhitch.network.cities import CITIES
+
+    d = DEFAULTS
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan deliveries end to end (pricing, allocation, path finding, verification)",
+        description=(
+            "Plan package deliveries for a UAV fleet that hitches rides on ground "
+            "vehicles. With no options: a default scenario on the bundled city."
+        ),
+    )
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--city", choices=CITIES, help=f"bundled city (default {d['city']})")
+    source.add_argument("--graphml", type=Path, help="road graph as GraphML (e.g. from OSMnx)")
+    source.add_argument("--scenario", type=Path, metavar="FILE.toml", help="scenario file")
+    net = parser.add_argument_group("network (ignored with --scenario)")
+    net.add_argument("--interchanges", type=int, default=d["interchanges"])
+    net.add_argument("--routes", type=int, default=d["routes"], help="generated routes L")
+    fleet = parser.add_argument_group("fleet and packages (ignored with --scenario)")
+    fleet.add_argument("--uavs", type=int, default=d["uavs"], help="N")
+    fleet.add_argument("--depots", type=int, default=d["depots"], help="K")
+    fleet.add_argument("--packages", type=int, default=d["packages"], help="M")
+    fleet.add_argument("--speed", type=float, default=d["speed"], help="UAV speed, m/s")
+    fleet.add_argument(
+        "--flight-budget", type=float, default=d["flight_budget"],
+        help="seconds of flight per battery (T̄)",
+    )
+    fleet.add_argument(
+        "--budget-mode", choices=("per_leg", "round_trip"), default=d["budget_mode"],
+        help="per_leg: T̄/2 each way (the paper); round_trip: T̄ for d→g→d'",
+    )
+    fleet.add_argument(
+        "--capacity", type=int, default=d["capacity"], help="UAVs per interchange at once"
+    )
+    fleet.add_argument("--seed", type=int, default=d["seed"])
+    algo = parser.add_argument_group("algorithms")
+    algo.add_argument("--planner", default=d["planner"], help="direct | single_hop | cabps | cbs")
+    algo.add_argument("--allocation", default=d["allocation"], help="Layer 1 method (mct)")
+    out = parser.add_argument_group("output")
+    out.add_argument("--out", type=Path, default=Path("plan.json"), help="plan file")
+    out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
+    out.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(func=run)
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    checks = [
+        ("--interchanges", args.interchanges >= 1),
+        ("--routes", args.routes >= 0),
+        ("--uavs", args.uavs >= 1),
+        ("--depots", args.depots >= 1),
+        ("--packages", args.packages >= 1),
+        ("--speed", np.isfinite(args.speed) and args.speed > 0),
+        ("--flight-budget", np.isfinite(args.flight_budget) and args.flight_budget > 0),
+        ("--capacity", args.capacity >= 1),
+        ("--seed", args.seed >= 0),
+    ]
+    for name, ok in checks:
+        if not ok:
+            value = getattr(args, name.lstrip("-").replace("-", "_"))
+            raise InvalidInputError(f"{name} {value} is out of range")
+    for path in (args.graphml, args.scenario):
+        if path is not None and not path.is_file():
+            raise InvalidInputError(f"{path}: no such file")
+
+
+def _scenario(args: argparse.Namespace) -> Any:
+    from uavhitch.scenario import UavParams, build_network, load_scenario, make_scenario
+
+    if args.scenario is not None:
+        return load_scenario(args.scenario)
+    network = build_network(
+        args.city or DEFAULTS["city"],
+        graphml=args.graphml,
+        n_interchanges=args.interchanges,
+        n_routes=args.routes,
+        seed=args.seed,
+    )
+    return make_scenario(
+        network,
+        n_depots=args.depots,
+        n_packages=args.packages,
+        n_uavs=args.uavs,
+        uav=UavParams(
+            speed=args.speed, flight_budget=args.flight_budget, budget_mode=args.budget_mode
+        ),
+        capacity=args.capacity,
+        seed=args.seed,
+    )
+
+
+def summarise(result: Any, scenario: Any, *, seconds: dict[str, float]) -> dict[str, Any]:
+    """The numbers the CLI reports, as one JSON-ready mapping."""
+    plan = result.plan
+    m = plan.metrics
+    sec = result.seconds_per_subtask
+    reasons: dict[str, int] = {}
+    for f in plan.failed:
+        reasons[f.reason] = reasons.get(f.reason, 0) + 1
+    return {
+        "city": scenario.network.city,
+        "planner": plan.planner,
+        "uavs": scenario.n_uavs,
+        "depots": scenario.n_depots,
+        "packages": scenario.n_packages,
+        "interchanges": int(len(scenario.network.interchange_nodes)),
+        "routes": len(scenario.network.routes),
+        "delivered": int(m["delivered"]),
+        "failed": int(m["failed"]),
+        "failure_reasons": dict(sorted(reasons.items())),
+        "makespan_s": float(m["makespan"]),
+        "mean_delivery_time_s": m.get("mean_delivery_time"),
+        "rides": m.get("rides"),
+        "flight_time_s": m.get("total_flight_time"),
+        "ride_time_s": m.get("total_ride_time"),
+        "wait_time_s": m.get("total_wait_time"),
+        "hold_time_s": m.get("total_hold_time"),
+        "expected_payment": m.get("expected_payment"),
+        "allocation_makespan_estimate_s": result.extra.get("allocation_makespan"),
+        "allocation_lower_bound_s": result.extra.get("allocation_lower_bound"),
+        "compute_s_per_subtask_median": float(np.median(sec)) if sec.size else 0.0,
+        "compute_s": seconds,
+    }
+
+
+def _fmt(value: Any, unit: str = "", digits: int = 1) -> str:
+    if value is None:
+        return "n/a"
+    return f"{value:,.{digits}f}{unit}"
+
+
+def _print_summary(s: dict[str, Any], out: Path, violations: int) -> None:
+    lines = [
+        f"city        {s['city']}: {s['interchanges']} interchanges, {s['routes']} routes",
+        f"fleet       {s['uavs']} UAVs, {s['depots']} depots, {s['packages']} packages",
+        f"planner     {s['planner']}",
+        f"delivered   {s['delivered']} of {s['packages']}, failed {s['failed']}",
+    ]
+    for reason, count in s["failure_reasons"].items():
+        lines.append(f"  failed    {count} × {reason}")
+    lines += [
+        f"makespan    {_fmt(s['makespan_s'], ' s')}"
+        f"  (Layer 1 estimate {_fmt(s['allocation_makespan_estimate_s'], ' s')},"
+        f" lower bound {_fmt(s['allocation_lower_bound_s'], ' s')})",
+        f"delivery    mean {_fmt(s['mean_delivery_time_s'], ' s')} depot → package",
+        f"rides       {s['rides']}; flying {_fmt(s['flight_time_s'], ' s', 0)},"
+        f" riding {_fmt(s['ride_time_s'], ' s', 0)}, waiting for vehicles"
+        f" {_fmt(s['wait_time_s'], ' s', 0)}, holding {_fmt(s['hold_time_s'], ' s', 0)}",
+        f"payment     {_fmt(s['expected_payment'], '', 2)} expected to vehicles",
+        f"compute     {s['compute_s']['total']:.2f} s total, median"
+        f" {s['compute_s_per_subtask_median'] * 1e3:.2f} ms per subtask",
+        f"verified    {'valid' if violations == 0 else f'{violations} violations'}",
+        f"plan        {out}",
+    ]
+    print("\n".join(lines))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, verify, write and summarise."""
+    from uavhitch.plan import write_plan
+    from uavhitch.planning import PLANNERS, plan_scenario
+    from uavhitch.verify import verify_plan
+
+    _check_args(args)
+    if args.planner not in PLANNERS:
+        raise InvalidInputError(
+            f"unknown planner {args.planner!r}; known: {', '.join(sorted(PLANNERS))}"
+        )
+    t0 = time.perf_counter()
+    scenario = _scenario(args)
+    t1 = time.perf_counter()
+    result = plan_scenario(scenario, planner=args.planner, allocation_method=args.allocation)
+    t2 = time.perf_counter()
+    violations = verify_plan(result.plan)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_plan(result.plan, args.out)
+    seconds = {"scenario": t1 - t0, "planning": t2 - t1, "total": time.perf_counter() - t0}
+    summary = summarise(result, scenario, seconds=seconds)
+    summary["plan_file"] = str(args.out)
+    summary["violations"] = violations
+    if args.plot is not None:
+        from uavhitch.plotting.plan import plot_plan
+
+        plot_plan(result.plan, args.plot, road=scenario.network.road,
+                  title=f"{scenario.network.city}: {result.plan.planner}")
+        summary["plot_file"] = str(args.plot)
+    if args.json:
+        print(json.dumps(summary, indent=1, allow_nan=False))
+    else:
+        _print_summary(summary, args.out, len(violations))
+    if violations:
+        for v in violations[:20]:
+            print(f"violation: {v}", file=sys.stderr)
+        return 1
+    return 0

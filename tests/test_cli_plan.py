@@ -1,0 +1,91 @@
+"""``uavhitch plan`` end to end on the bundled city."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from uavhitch.cli import main
+from uavhitch.verify import verify_plan
+
+SMALL = ["--packages", "15", "--uavs", "3", "--depots", "2", "--interchanges", "30",
+         "--routes", "20"]
+
+
+def run_json(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, dict]:
+    code = main(["plan", *args, "--json"])
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+def test_plan_writes_a_valid_plan_and_reports_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "plan.json"
+    code, summary = run_json([*SMALL, "--out", str(out)], capsys)
+    assert code == 0
+    assert summary["violations"] == []
+    assert summary["delivered"] + summary["failed"] == 15
+    assert summary["delivered"] > 0
+    assert verify_plan(out) == []
+    plan = json.loads(out.read_text())
+    assert plan["metrics"]["delivered"] == summary["delivered"]
+    assert summary["makespan_s"] == plan["metrics"]["makespan"]
+
+
+def test_same_seed_gives_the_same_bytes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["plan", *SMALL, "--seed", "3", "--out", str(a)]) == 0
+    assert main(["plan", *SMALL, "--seed", "3", "--out", str(b)]) == 0
+    capsys.readouterr()
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_multi_hop_serves_more_than_flying_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # one UAV: no congestion, so the multi-hop planner's search space contains the
+    # direct flights and must serve every package that direct serves
+    args = [*SMALL, "--uavs", "1", "--flight-budget", "500"]
+    _, direct = run_json([*args, "--planner", "direct", "--out", str(tmp_path / "d.json")], capsys)
+    _, cabps = run_json([*args, "--planner", "cabps", "--out", str(tmp_path / "c.json")], capsys)
+    assert cabps["delivered"] >= direct["delivered"]
+    assert cabps["delivered"] > direct["delivered"]  # 500 s of flight cannot reach the city
+    assert cabps["rides"] > 0 and direct["rides"] == 0
+
+
+def test_budget_too_small_records_every_failure(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, s = run_json([*SMALL, "--flight-budget", "1", "--out", str(tmp_path / "p.json")], capsys)
+    assert code == 0
+    assert s["delivered"] == 0 and s["failed"] == 15
+    assert sum(s["failure_reasons"].values()) == 15
+
+
+def test_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    png = tmp_path / "plan.png"
+    assert main(["plan", *SMALL, "--out", str(tmp_path / "p.json"), "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--planner", "teleport"], "unknown planner 'teleport'"),
+        (["--capacity", "0"], "--capacity"),
+        (["--speed", "-3"], "--speed"),
+        (["--flight-budget", "nan"], "--flight-budget"),
+        (["--scenario", "/nonexistent/s.toml"], "no such file"),
+    ],
+)
+def test_bad_input_is_one_line_without_traceback(
+    args: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["plan", *args, "--out", str(tmp_path / "p.json")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err
+    assert "Traceback" not in err
