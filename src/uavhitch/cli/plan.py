@@ -70,11 +70,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     fleet.add_argument("--packages", type=int, default=d["packages"], help="M")
     fleet.add_argument("--speed", type=float, default=d["speed"], help="UAV speed, m/s")
     fleet.add_argument(
-        "--flight-budget", type=float, default=d["flight_budget"],
+        "--flight-budget",
+        type=float,
+        default=d["flight_budget"],
         help="seconds of flight per battery (T̄)",
     )
     fleet.add_argument(
-        "--budget-mode", choices=("per_leg", "round_trip"), default=d["budget_mode"],
+        "--budget-mode",
+        choices=("per_leg", "round_trip"),
+        default=d["budget_mode"],
         help="per_leg: T̄/2 each way (the paper); round_trip: T̄ for d→g→d'",
     )
     fleet.add_argument(
@@ -151,7 +155,7 @@ def summarise(result: Any, scenario: Any, *, seconds: dict[str, float]) -> dict[
         "uavs": scenario.n_uavs,
         "depots": scenario.n_depots,
         "packages": scenario.n_packages,
-        "interchanges": int(len(scenario.network.interchange_nodes)),
+        "interchanges": len(scenario.network.interchange_nodes),
         "routes": len(scenario.network.routes),
         "delivered": int(m["delivered"]),
         "failed": int(m["failed"]),
@@ -229,8 +233,12 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from uavhitch.plotting.plan import plot_plan
 
-        plot_plan(result.plan, args.plot, road=scenario.network.road,
-                  title=f"{scenario.network.city}: {result.plan.planner}")
+        plot_plan(
+            result.plan,
+            args.plot,
+            road=scenario.network.road,
+            title=f"{scenario.network.city}: {result.plan.planner}",
+        )
         summary["plot_file"] = str(args.plot)
     if args.json:
         print(json.dumps(summary, indent=1, allow_nan=False))
