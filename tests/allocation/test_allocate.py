@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _alloc_helpers import check_allocation, euclid_instance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavhitch.allocation import METHODS, AllocationStatus, allocate, tour_cost
 from uavhitch.errors import InfeasibleError
-
-from _alloc_helpers import check_allocation, euclid_instance
 
 
 @settings(max_examples=40, deadline=None)

@@ -5,12 +5,11 @@ from __future__ import annotations
 import networkx as nx
 import numpy as np
 import pytest
+from _alloc_helpers import euclid_instance
 
 from uavhitch.allocation._model import WalkModel
 from uavhitch.allocation._validate import validate_instance
 from uavhitch.allocation.circulation import cost_scale, min_cost_circulation
-
-from _alloc_helpers import euclid_instance
 
 
 def _nx_cost(t: np.ndarray, depots: list[int], packages: list[int], hub: int | None) -> int:

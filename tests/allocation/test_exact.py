@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from _alloc_helpers import check_allocation, euclid_instance
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import shortest_path
@@ -14,8 +15,6 @@ from uavhitch.allocation import allocate
 from uavhitch.allocation._model import WalkModel
 from uavhitch.allocation._validate import validate_instance
 from uavhitch.allocation.exact import solve_exact
-
-from _alloc_helpers import check_allocation, euclid_instance
 
 
 def _walk_cost(t, dd, order, closed):
@@ -51,9 +50,11 @@ def brute_force(t, depots, packages, n, closed=False):
         for u in range(n):
             mine = tuple(p for p, a in zip(pk, assign, strict=True) if a == u)
             if mine not in cache:
-                cache[mine] = min(
-                    _walk_cost(tl, dd, list(o), closed) for o in itertools.permutations(mine)
-                ) if mine else 0.0
+                cache[mine] = (
+                    min(_walk_cost(tl, dd, list(o), closed) for o in itertools.permutations(mine))
+                    if mine
+                    else 0.0
+                )
             worst = max(worst, cache[mine])
             if worst >= best:
                 break

@@ -35,6 +35,7 @@ Examples
 from __future__ import annotations
 
 import enum
+import itertools
 import logging
 import math
 import time
@@ -172,7 +173,7 @@ class Allocation:
         if self.lower_bound < 0 or math.isnan(self.lower_bound):
             raise InvalidInputError("Allocation.lower_bound must be >= 0")
         for n, tour in enumerate(self.tours):
-            for a, b in zip(tour, tour[1:], strict=False):
+            for a, b in itertools.pairwise(tour):
                 if a[2] != b[0]:
                     raise InvalidInputError(f"tour {n} is not continuous at {a} -> {b}")
 
@@ -208,9 +209,7 @@ class Allocation:
 
 def _to_global(inst: Instance, tour: list[Subtask]) -> Tour:
     dep, pkg = inst.depots, inst.packages
-    return tuple(
-        (int(dep[a]), None if g is None else int(pkg[g]), int(dep[b])) for a, g, b in tour
-    )
+    return tuple((int(dep[a]), None if g is None else int(pkg[g]), int(dep[b])) for a, g, b in tour)
 
 
 def allocate(
@@ -310,5 +309,3 @@ def allocate(
         paper_bound=pb,
         stats=MappingProxyType(stats),
     )
-
-

@@ -192,4 +192,3 @@ def validate_instance(
         t_gd=t_gd,
         t_dd=t_dd,
     )
-

@@ -132,9 +132,7 @@ def min_cost_circulation(
     c_dg = inst.t_dg[dg_d, dg_g]
     c_gd = inst.t_gd[gd_g, gd_d]
     c_dd = dist[dd_t, dd_h]
-    max_cost = max(
-        float(c.max()) if c.size else 0.0 for c in (c_dg, c_gd, c_dd)
-    )
+    max_cost = max(float(c.max()) if c.size else 0.0 for c in (c_dg, c_gd, c_dd))
     hub_n = 0 if hub_capacity is None else int(hub_capacity)
     scale = cost_scale(max_cost, n_nodes, 3 * m + 2 * hub_n)
 

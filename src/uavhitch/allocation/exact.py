@@ -19,7 +19,7 @@ import numpy as np
 from uavhitch.allocation._model import WalkModel
 from uavhitch.errors import InvalidInputError
 
-__all__ = ["ExactResult", "MAX_EXACT_PACKAGES", "solve_exact"]
+__all__ = ["MAX_EXACT_PACKAGES", "ExactResult", "solve_exact"]
 
 MAX_EXACT_PACKAGES = 10
 

@@ -104,7 +104,7 @@ def local_search(
         ins[ar, ar] = np.inf
         ins[ar, ar + 1] = np.inf
         val = new_l_rem[:, None] + ins
-        i, j = np.unravel_index(int(np.argmin(val)), val.shape)
+        i, j = (int(x) for x in np.unravel_index(int(np.argmin(val)), val.shape))
         if val[i, j] < best_val:
             best_val = float(val[i, j])
             best = ("intra", int(i), li, int(j), best_val, 0.0)
@@ -123,7 +123,7 @@ def local_search(
             ins_t = tx.T + ty - base_t[None, :]  # [i, j]
             new_t = ct + ins_t
             val = np.maximum(new_l_rem[:, None], new_t)
-            i, j = np.unravel_index(int(np.argmin(val)), val.shape)
+            i, j = (int(x) for x in np.unravel_index(int(np.argmin(val)), val.shape))
             if val[i, j] < best_val:
                 best_val = float(val[i, j])
                 best = ("move", int(i), ti, int(j), float(new_l_rem[i]), float(new_t[i, j]))
@@ -136,20 +136,16 @@ def local_search(
                 # L with h_j at position i: cost_l - base_l[i] - base_l[i+1] + lh[i,j] + hl[j,i+1]
                 sw_l = cl - (base_l[:-1] + base_l[1:])[:, None] + lh[:-1, :] + hl[:, 1:].T
                 # T with g_i at position j: uses tx[j, i] and ty[i, j+1]
-                sw_t = (
-                    ct
-                    - (base_t[:-1] + base_t[1:])[None, :]
-                    + tx[:-1, :].T
-                    + ty[:, 1:]
-                )
+                sw_t = ct - (base_t[:-1] + base_t[1:])[None, :] + tx[:-1, :].T + ty[:, 1:]
                 val = np.maximum(sw_l, sw_t)
-                i, j = np.unravel_index(int(np.argmin(val)), val.shape)
+                i, j = (int(x) for x in np.unravel_index(int(np.argmin(val)), val.shape))
                 if val[i, j] < best_val:
                     best_val = float(val[i, j])
                     best = ("swap", int(i), ti, int(j), float(sw_l[i, j]), float(sw_t[i, j]))
         if best is None:
             break
-        kind, i, ti, j, _, _ = best
+        kind, bi, ti, bj, _, _ = best
+        i, j = int(bi), int(bj)
         gi = ol[i]
         prev_t = orders[ti]
         if kind == "intra":
