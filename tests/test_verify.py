@@ -1045,3 +1045,15 @@ def test_random_plans_exercise_capacity() -> None:
             tighter_invalid += any(v.startswith("capacity:") for v in verify_plan(plan))
     assert holds >= 3
     assert tighter_invalid >= 3
+
+
+def test_file_with_byte_order_mark(tmp_path: Path) -> None:
+    path = tmp_path / "bom.json"
+    path.write_text(json.dumps(example()), encoding="utf-8-sig")
+    assert verify_plan(path) == []
+
+
+def test_missing_nodes_do_not_cascade() -> None:
+    plan = example()
+    del plan["nodes"]
+    assert verify_plan(plan) == ["plan: 'nodes' is missing"]

@@ -230,7 +230,7 @@ def load_plan_data(plan: PlanSource) -> Mapping[str, Any]:
         path = Path(plan)
         source = str(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")
         except UnicodeDecodeError:
             raise InvalidInputError(f"{source} is not a plan: it is not UTF-8 text") from None
         except OSError as exc:
@@ -407,6 +407,7 @@ class _Checker:
         self.rel = rel_tol
         self.abs = abs_tol
         self.v: list[str] = []
+        self.nodes_ok = True  # False when "nodes" is unreadable: no "not a node" reports
 
     # ------------------------------------------------------------ primitives
     def add(self, message: str) -> None:
@@ -533,6 +534,7 @@ class _Checker:
         nodes: dict[str, _Node] = {}
         raw = self.obj(self.data, "nodes", "plan")
         if raw is None:
+            self.nodes_ok = False
             return nodes
         for nid, nd in raw.items():
             w = f"nodes.{nid}"
@@ -593,7 +595,8 @@ class _Checker:
                 for s in stops:
                     node = nodes.get(s)
                     if node is None:
-                        self.add(f"{w}: stop {s} is not a node")
+                        if self.nodes_ok:
+                            self.add(f"{w}: stop {s} is not a node")
                     elif node.kind is not None and node.kind != "interchange":
                         self.add(f"{w}: stop {s} is {_a(node.kind)}, not an interchange")
             if times is not None:
@@ -772,7 +775,8 @@ class _Checker:
     def is_package(self, pid: str, nodes: Mapping[str, _Node], where: str) -> bool:
         node = nodes.get(pid)
         if node is None:
-            self.add(f"{where}: package {pid} is not a node")
+            if self.nodes_ok:
+                self.add(f"{where}: package {pid} is not a node")
             return False
         if node.kind is not None and node.kind != "package":
             self.add(f"{where}: package {pid} is {_a(node.kind)} node, not a package")
@@ -797,7 +801,8 @@ class _Checker:
                     continue
                 node = nodes.get(depot)
                 if node is None:
-                    self.add(f"{sub.label}: {key} {depot} is not a node")
+                    if self.nodes_ok:
+                        self.add(f"{sub.label}: {key} {depot} is not a node")
                 elif node.kind is not None and node.kind != "depot":
                     self.add(f"{sub.label}: {key} {depot} is {_a(node.kind)}, not a depot")
             if sub.start is not None and sub.start < -self.abs:
@@ -912,7 +917,7 @@ class _Checker:
         if leg.kind == "fly":
             for key in ("from", "to"):
                 n = leg.s(key)
-                if n is not None and n not in nodes:
+                if n is not None and n not in nodes and self.nodes_ok:
                     self.add(f"{leg.label}: {key} {n} is not a node")
             expected = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
             depart, arrive = leg.t("depart"), leg.t("arrive")
@@ -928,7 +933,8 @@ class _Checker:
             if at is not None:
                 node = nodes.get(at)
                 if node is None:
-                    self.add(f"{leg.label}: {at} is not a node")
+                    if self.nodes_ok:
+                        self.add(f"{leg.label}: {at} is not a node")
                 elif node.kind is not None and node.kind != "interchange":
                     self.add(f"{leg.label}: holds at {_a(node.kind)}, not at an interchange")
             start, end = leg.t("start"), leg.t("end")
@@ -950,7 +956,8 @@ class _Checker:
             node = nodes.get(a)
             wait = node.wait if node is not None and node.kind == "interchange" else None
             if node is None:
-                self.add(f"{leg.label}: from {a} is not a node")
+                if self.nodes_ok:
+                    self.add(f"{leg.label}: from {a} is not a node")
             elif node.kind == "interchange" and node.wait is None:
                 self.add(f"{leg.label}: interchange {a} has no wait, so the ride cannot be checked")
             if board is not None and depart is not None:
