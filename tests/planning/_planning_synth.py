@@ -34,7 +34,11 @@ def random_space(
         stops = rng.choice(n_interchanges, k, replace=False)
         legs = np.linalg.norm(np.diff(inter[stops], axis=0), axis=1)
         dt = legs / (speed * rng.uniform(*vehicle, legs.size)) + 1.0
-        routes.append(SpaceRoute(f"r{r}", tuple(int(s) for s in stops), np.concatenate([[0.0], np.cumsum(dt)])))
+        routes.append(
+            SpaceRoute(
+                f"r{r}", tuple(int(s) for s in stops), np.concatenate([[0.0], np.cumsum(dt)])
+            )
+        )
     return SearchSpace(
         depot_xy=rng.uniform(0, size, (n_depots, 2)),
         package_xy=rng.uniform(0, size, (n_packages, 2)),
@@ -49,8 +53,14 @@ def random_space(
     )
 
 
-def random_tours(seed: int, space: SearchSpace, n_uavs: int, *, same_depot: bool = False,
-                 repositions: bool = True) -> list[list[tuple[int, int | None, int]]]:
+def random_tours(
+    seed: int,
+    space: SearchSpace,
+    n_uavs: int,
+    *,
+    same_depot: bool = False,
+    repositions: bool = True,
+) -> list[list[tuple[int, int | None, int]]]:
     """Every package once, spread over ``n_uavs`` tours; optional empty moves."""
     rng = np.random.default_rng(seed)
     k, m = space.n_depots, space.n_packages

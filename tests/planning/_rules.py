@@ -66,7 +66,11 @@ def plan_rule_violations(plan: dict[str, Any]) -> list[str]:
                 else:  # rule 6
                     r = routes[leg["route"]]
                     st = r["stops"]
-                    if leg["from"] not in st or leg["to"] not in st or st.index(leg["to"]) <= st.index(leg["from"]):
+                    if (
+                        leg["from"] not in st
+                        or leg["to"] not in st
+                        or st.index(leg["to"]) <= st.index(leg["from"])
+                    ):
                         out.append(f"{w} leg {j}: ride stops not in order on {leg['route']}")
                     else:
                         dt = r["times"][st.index(leg["to"])] - r["times"][st.index(leg["from"])]
@@ -101,7 +105,10 @@ def plan_rule_violations(plan: dict[str, Any]) -> list[str]:
         if not f["reason"]:
             out.append(f"failure of {f['package']} without a reason")
     for i, ivs in occ.items():  # rule 8: sweep, ends before starts at equal times
-        ev = sorted([(s + TOL, 1) for s, e, _ in ivs if e - s > 2 * TOL] + [(e - TOL, -1) for s, e, _ in ivs if e - s > 2 * TOL])
+        ev = sorted(
+            [(s + TOL, 1) for s, e, _ in ivs if e - s > 2 * TOL]
+            + [(e - TOL, -1) for s, e, _ in ivs if e - s > 2 * TOL]
+        )
         cur = 0
         for _, d in ev:
             cur += d

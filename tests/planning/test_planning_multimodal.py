@@ -46,7 +46,12 @@ def _graph(space: SearchSpace, a: int, b: int) -> nx.MultiDiGraph:
     for r in space.routes:
         for x in range(len(r.stops)):
             for y in range(x + 1, len(r.stops)):
-                G.add_edge(("i", r.stops[x]), ("i", r.stops[y]), kind="ride", t=float(r.times[y] - r.times[x]))
+                G.add_edge(
+                    ("i", r.stops[x]),
+                    ("i", r.stops[y]),
+                    kind="ride",
+                    t=float(r.times[y] - r.times[x]),
+                )
     return G
 
 
@@ -64,7 +69,11 @@ def _bf_leg(space, table, a, b, t0, budget, max_rides=None) -> list[tuple[float,
                 f += e["t"]
             else:
                 k = u[1]
-                t = _bf_slot(ivs[k], space.capacity, t, float(space.wait[k])) + space.wait[k] + e["t"]
+                t = (
+                    _bf_slot(ivs[k], space.capacity, t, float(space.wait[k]))
+                    + space.wait[k]
+                    + e["t"]
+                )
                 rides += 1
         if f <= budget + 1e-9 and (max_rides is None or rides <= max_rides):
             out.append((t, f))
@@ -97,9 +106,18 @@ _cases = st.tuples(
 @given(_cases, st.sampled_from([None, 1, 0]))
 def test_leg_matches_brute_force(case, max_rides) -> None:
     seed, n_i, n_r, cap, budget, n_res = case
-    space = random_space(seed, n_interchanges=n_i, n_routes=n_r, n_depots=1, n_packages=1,
-                         size=5000.0, capacity=cap, budget=2 * budget, max_stops=4,
-                         vehicle=(1.0, 3.0))
+    space = random_space(
+        seed,
+        n_interchanges=n_i,
+        n_routes=n_r,
+        n_depots=1,
+        n_packages=1,
+        size=5000.0,
+        capacity=cap,
+        budget=2 * budget,
+        max_stops=4,
+        vehicle=(1.0, 3.0),
+    )
     table = _fill(space, seed + 1, n_res)
     t0 = float(np.random.default_rng(seed).uniform(0, 300))
     got = multimodal_search(space, 0, [[1]], t0, budget, table, max_rides=max_rides)
@@ -116,7 +134,9 @@ def test_leg_matches_brute_force(case, max_rides) -> None:
         assert leg.begin >= t - 1e-9
         if leg.kind == "ride":
             k = leg.a
-            assert leg.board == pytest.approx(_bf_slot(table.intervals(k), cap, leg.board, float(space.wait[k])))
+            assert leg.board == pytest.approx(
+                _bf_slot(table.intervals(k), cap, leg.board, float(space.wait[k]))
+            )
         t = leg.end
     assert t == pytest.approx(got.arrival)
     if max_rides == 1:
@@ -132,9 +152,19 @@ def test_leg_matches_brute_force(case, max_rides) -> None:
 def test_round_trip_two_stage_matches_brute_force(case) -> None:
     seed, n_i, n_r, cap, budget, n_res = case
     n_i = min(n_i, 4)
-    space = random_space(seed, n_interchanges=n_i, n_routes=n_r, n_depots=2, n_packages=1,
-                         size=5000.0, capacity=cap, budget=2 * budget, mode="round_trip",
-                         max_stops=3, vehicle=(1.0, 3.0))
+    space = random_space(
+        seed,
+        n_interchanges=n_i,
+        n_routes=n_r,
+        n_depots=2,
+        n_packages=1,
+        size=5000.0,
+        capacity=cap,
+        budget=2 * budget,
+        mode="round_trip",
+        max_stops=3,
+        vehicle=(1.0, 3.0),
+    )
     budget = 2 * budget
     table = _fill(space, seed + 1, n_res)
     g = 2

@@ -42,9 +42,13 @@ def test_orlib_rcsp_known_optima(i: int) -> None:
     nres = [f"v{r}" for r in range(k)]
     if answers[name] == "INFEASIBLE":
         with pytest.raises(NoPathError):
-            constrained_shortest_path(G, s, t, resources=resources, budgets=upper, node_resources=nres)
+            constrained_shortest_path(
+                G, s, t, resources=resources, budgets=upper, node_resources=nres
+            )
         return
-    cost, path = constrained_shortest_path(G, s, t, resources=resources, budgets=upper, node_resources=nres)
+    cost, path = constrained_shortest_path(
+        G, s, t, resources=resources, budgets=upper, node_resources=nres
+    )
     assert cost == float(answers[name])
     assert path[0] == s and path[-1] == t
     # the returned path is real and within every budget
@@ -74,7 +78,9 @@ def _graphs(draw: st.DrawFn) -> tuple[nx.DiGraph, int, list[float], int]:
 
 @settings(max_examples=150, deadline=None)
 @given(_graphs())
-def test_matches_brute_force_on_simple_paths(case: tuple[nx.DiGraph, int, list[float], int]) -> None:
+def test_matches_brute_force_on_simple_paths(
+    case: tuple[nx.DiGraph, int, list[float], int],
+) -> None:
     G, k, budgets, t = case
     resources = [f"r{r}" for r in range(k)]
     best = math.inf

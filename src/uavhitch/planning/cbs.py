@@ -122,25 +122,21 @@ def plan_cbs(
     failure: str | None = None
     expanded = 0
     while heap:
-        if (
-            time.perf_counter() - t_begin > options.cbs_time_limit
-            or expanded >= options.cbs_max_nodes
-        ):
-            limit = (
-                f"{options.cbs_time_limit:g} s"
-                if expanded < options.cbs_max_nodes
-                else f"{options.cbs_max_nodes} nodes"
-            )
-            failure = str(
-                SearchTimeoutError(f"CBS found no conflict-free round within its limit ({limit})")
-            )
-            break
         _, node = heapq.heappop(heap)
         cons, paths = store.pop(node)
         expanded += 1
         conflict = find_conflict(space, table, paths)
         if conflict is None:
             solution = paths
+            break
+        over_time = time.perf_counter() - t_begin > options.cbs_time_limit
+        if over_time or expanded >= options.cbs_max_nodes:
+            limit = (
+                f"{options.cbs_time_limit:g} s" if over_time else f"{options.cbs_max_nodes} nodes"
+            )
+            failure = str(
+                SearchTimeoutError(f"CBS found no conflict-free round within its limit ({limit})")
+            )
             break
         i, chosen, end = conflict
         for a, s in chosen:
