@@ -4,20 +4,19 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from _planning_synth import random_space
 from _rules import plan_rule_violations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import numpy as np
-
 from uavhitch.planning import (
-    SearchSpace,
-    SpaceRoute,
     PlannerOptions,
     ReservationTable,
     SearchCounters,
+    SearchSpace,
+    SpaceRoute,
     SubtaskPath,
     SubtaskRequest,
     plan_tours,

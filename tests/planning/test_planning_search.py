@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from pathlib import Path
 
@@ -52,7 +53,7 @@ def test_orlib_rcsp_known_optima(i: int) -> None:
     assert cost == float(answers[name])
     assert path[0] == s and path[-1] == t
     # the returned path is real and within every budget
-    edges = list(zip(path[:-1], path[1:], strict=True))
+    edges = list(itertools.pairwise(path))
     assert sum(G.edges[e]["weight"] for e in edges) == cost
     for r in range(k):
         assert sum(G.edges[e][f"r{r}"] for e in edges) <= upper[r]
@@ -85,7 +86,7 @@ def test_matches_brute_force_on_simple_paths(
     resources = [f"r{r}" for r in range(k)]
     best = math.inf
     for p in nx.all_simple_paths(G, 0, t):
-        e = list(zip(p[:-1], p[1:], strict=True))
+        e = list(itertools.pairwise(p))
         if all(sum(G.edges[x][f"r{r}"] for x in e) <= budgets[r] for r in range(k)):
             best = min(best, sum(G.edges[x]["weight"] for x in e))
     if math.isinf(best):
@@ -94,7 +95,7 @@ def test_matches_brute_force_on_simple_paths(
     else:
         cost, path = constrained_shortest_path(G, 0, t, resources=resources, budgets=budgets)
         assert cost == best
-        e = list(zip(path[:-1], path[1:], strict=True))
+        e = list(itertools.pairwise(path))
         assert sum(G.edges[x]["weight"] for x in e) == cost
 
 
