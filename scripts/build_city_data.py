@@ -22,14 +22,19 @@ from pathlib import Path
 from uavhitch.network._coquimbo import file_sha256, find_coquimbo_zip, read_coquimbo
 from uavhitch.network.cities import BUNDLED_FILE, build_coquimbo_payload
 
-DEFAULT_OUT = Path(__file__).resolve().parents[1] / "src" / "uavhitch" / "data" / "cities" / BUNDLED_FILE
+DEFAULT_OUT = (
+    Path(__file__).resolve().parents[1] / "src" / "uavhitch" / "data" / "cities" / BUNDLED_FILE
+)
 
 
 def write_payload(payload: dict, out: Path) -> None:
     """Write a payload as deterministic gzip'd JSON."""
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0, filename="") as handle:
+    with (
+        open(out, "wb") as raw,
+        gzip.GzipFile(fileobj=raw, mode="wb", mtime=0, filename="") as handle,
+    ):
         handle.write(text.encode("utf-8"))
 
 

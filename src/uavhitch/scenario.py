@@ -179,9 +179,7 @@ class Scenario:
         if not self.package_nodes:
             raise InvalidScenarioError("packages: at least one package is needed")
         object.__setattr__(self, "n_uavs", _integer("fleet.n_uavs", self.n_uavs, minimum=1))
-        object.__setattr__(
-            self, "capacity", _integer("fleet.capacity", self.capacity, minimum=1)
-        )
+        object.__setattr__(self, "capacity", _integer("fleet.capacity", self.capacity, minimum=1))
         object.__setattr__(self, "seed", _integer("seed", self.seed, minimum=0))
         if not isinstance(self.uav, UavParams):
             raise InvalidScenarioError("uav: must be a UavParams")
@@ -334,7 +332,9 @@ def snap_to_nodes(
     far = np.flatnonzero(distance > max_snap_m)
     if far.size:
         names = [labels[i] if labels else f"#{i}" for i in far.tolist()]
-        detail = ", ".join(f"{n} ({distance[i]:.0f} m)" for n, i in zip(names, far.tolist(), strict=True))
+        detail = ", ".join(
+            f"{n} ({distance[i]:.0f} m)" for n, i in zip(names, far.tolist(), strict=True)
+        )
         raise InvalidScenarioError(
             f"{field}: {far.size} point(s) farther than max_snap_m={max_snap_m:g} m from "
             f"every road node: {detail}"
@@ -471,7 +471,10 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         )
     network: dict[str, Any] = {}
     for key, value in options.items():
-        network[key] = _node_list(scenario.network, value) if key == "interchange_nodes" else value
+        if key == "interchange_nodes" and isinstance(value, list | tuple):
+            network[key] = _node_list(scenario.network, value)
+        else:
+            network[key] = value
     packages: dict[str, Any] = {"nodes": _node_list(scenario.network, scenario.package_nodes)}
     at_nodes = scenario.network.node_xy(list(scenario.package_nodes))
     if not np.array_equal(at_nodes, scenario.package_xy):
@@ -523,7 +526,9 @@ def _nodes(field: str, value: object) -> list:
         raise InvalidScenarioError(f"{field}: must be a non-empty list of road node ids")
     for node in value:
         if isinstance(node, bool) or not isinstance(node, int | str):
-            raise InvalidScenarioError(f"{field}: node ids must be integers or strings, got {node!r}")
+            raise InvalidScenarioError(
+                f"{field}: node ids must be integers or strings, got {node!r}"
+            )
     return value
 
 
@@ -606,7 +611,9 @@ def load_scenario(path: str | Path, *, use_cache: bool = True) -> Scenario:
     n_uavs = _integer("fleet.n_uavs", fleet["n_uavs"], minimum=1)
     capacity = _integer("fleet.capacity", fleet.get("capacity", 1), minimum=1)
     depots = _table(data, "depots", {"nodes", "lonlat"}, required=True)
-    packages = _table(data, "packages", {"nodes", "lonlat", "csv", "xy", "max_snap_m"}, required=True)
+    packages = _table(
+        data, "packages", {"nodes", "lonlat", "csv", "xy", "max_snap_m"}, required=True
+    )
     for name, table, options in (
         ("depots", depots, ("nodes", "lonlat")),
         ("packages", packages, ("nodes", "lonlat", "csv")),
@@ -628,11 +635,15 @@ def load_scenario(path: str | Path, *, use_cache: bool = True) -> Scenario:
             nodes = _nodes(f"{name}.nodes", table["nodes"])
             missing = [n for n in nodes if n not in network.road]
             if missing:
-                raise InvalidScenarioError(f"{name}.nodes: not road nodes of the network: {missing[:5]}")
+                raise InvalidScenarioError(
+                    f"{name}.nodes: not road nodes of the network: {missing[:5]}"
+                )
             return tuple(nodes), None
         if "csv" in table:
             file = Path(_typed(f"{name}.csv", table["csv"], str))
-            return load_packages_csv(file if file.is_absolute() else base / file, network, max_snap_m=max_snap)
+            return load_packages_csv(
+                file if file.is_absolute() else base / file, network, max_snap_m=max_snap
+            )
         xy = _lonlat_to_xy(network, _lonlat(f"{name}.lonlat", table["lonlat"]), f"{name}.lonlat")
         nodes_t, _ = snap_to_nodes(network, xy, max_snap_m=max_snap, field=f"{name}.lonlat")
         return nodes_t, xy

@@ -32,8 +32,8 @@ def test_default_city_real_size_and_place(coquimbo):
     x = np.array([d["x"] for _, d in road.nodes(data=True)])
     y = np.array([d["y"] for _, d in road.nodes(data=True)])
     # UTM 19 S: about 270-290 km east, 6,670-6,700 km north; city ~18 km x 28 km
-    assert 265e3 < x.min() and x.max() < 295e3
-    assert 6.665e6 < y.min() and y.max() < 6.700e6
+    assert x.min() > 265e3 and x.max() < 295e3
+    assert y.min() > 6.665e6 and y.max() < 6.700e6
     classes = {d["highway"] for _, _, d in road.edges(data=True)}
     assert classes <= set(MAIN_ROAD_CLASSES)
     for _, _, d in road.edges(data=True):
@@ -84,7 +84,9 @@ def test_full_city_from_aequilibrae():
 def test_full_city_without_aequilibrae_says_what_to_install(monkeypatch):
     real = importlib.util.find_spec
     monkeypatch.setattr(
-        importlib.util, "find_spec", lambda name, *a: None if name == "aequilibrae" else real(name, *a)
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "aequilibrae" else real(name, *a),
     )
     with pytest.raises(DataUnavailableError, match=r"pip install --no-deps aequilibrae"):
         load_city("coquimbo-full", use_cache=False)

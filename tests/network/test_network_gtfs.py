@@ -52,7 +52,7 @@ def test_broken_feeds():
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
         archive.writestr("stops.txt", "stop_id\n")
-    with pytest.raises(InvalidInputError, match="lacks routes.txt"):
+    with pytest.raises(InvalidInputError, match=r"lacks routes\.txt"):
         read_gtfs_patterns(buffer.getvalue())
 
 

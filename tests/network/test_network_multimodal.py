@@ -1,4 +1,5 @@
 import dataclasses
+import itertools
 
 import networkx as nx
 import numpy as np
@@ -6,7 +7,7 @@ import pytest
 from conftest import grid_graph
 
 from uavhitch.errors import InvalidGraphError, InvalidInputError
-from uavhitch.network import MultimodalNetwork, build_multimodal_network
+from uavhitch.network import build_multimodal_network
 from uavhitch.network.interchanges import FLOW_VEH_PER_HOUR
 from uavhitch.network.multimodal import road_csr
 from uavhitch.pricing import PricingParams, alpha_from_flow, waiting_time_seconds
@@ -36,7 +37,9 @@ def test_road_path_time_is_the_sum_of_its_edges(default_network):
     a, b = net.interchange_nodes[0], net.interchange_nodes[1]
     path, time = net.road_path(a, b)
     assert path[0] == a and path[-1] == b
-    along = sum(min(d["travel_time"] for d in net.road[u][v].values()) for u, v in zip(path, path[1:]))
+    along = sum(
+        min(d["travel_time"] for d in net.road[u][v].values()) for u, v in itertools.pairwise(path)
+    )
     assert time == pytest.approx(along)
     assert time == pytest.approx(net.road_times([a], [b])[0, 0])
 

@@ -6,7 +6,12 @@ import pytest
 from conftest import grid_graph
 
 from uavhitch.errors import InvalidGraphError, InvalidInputError
-from uavhitch.network import build_multimodal_network, prepare_road_graph, read_graphml, read_osm_xml
+from uavhitch.network import (
+    build_multimodal_network,
+    prepare_road_graph,
+    read_graphml,
+    read_osm_xml,
+)
 
 
 def write_text_graphml(graph, path):
@@ -96,7 +101,14 @@ def test_osm_xml(tmp_path):
     assert graph.graph["crs"] == "EPSG:32719"
     assert 6 not in graph  # footway only
     assert sorted((u, v) for u, v in graph.edges()) == [
-        (1, 2), (1, 5), (2, 1), (2, 3), (3, 2), (3, 4), (4, 5), (5, 1),
+        (1, 2),
+        (1, 5),
+        (2, 1),
+        (2, 3),
+        (3, 2),
+        (3, 4),
+        (4, 5),
+        (5, 1),
     ]
     edge = graph.edges[3, 4, 0]
     assert edge["highway"] == "secondary"
@@ -109,7 +121,7 @@ def test_osm_xml(tmp_path):
     )
     a, b = graph.nodes[1], graph.nodes[2]
     assert math.hypot(a["x"] - b["x"], a["y"] - b["y"]) == pytest.approx(96.4, abs=0.5)
-    prepared, report = prepare_road_graph(graph)
+    _prepared, report = prepare_road_graph(graph)
     assert report.nodes_dropped == 0
     simple = read_osm_xml(path)
     assert 2 not in simple  # interstitial node of way 10 removed
@@ -120,7 +132,9 @@ def test_osm_xml(tmp_path):
 
 def test_broken_osm_files(tmp_path):
     bad = tmp_path / "bad.osm"
-    bad.write_text("<osm><way id='1'><nd ref='7'/><nd ref='8'/><tag k='highway' v='primary'/></way></osm>")
+    bad.write_text(
+        "<osm><way id='1'><nd ref='7'/><nd ref='8'/><tag k='highway' v='primary'/></way></osm>"
+    )
     with pytest.raises(InvalidGraphError, match="way node"):
         read_osm_xml(bad)
     empty = tmp_path / "empty.osm"

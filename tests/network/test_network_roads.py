@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import networkx as nx
@@ -117,7 +118,7 @@ def test_prepare_fills_travel_times_and_keeps_largest_strong_part():
     assert report.nodes_dropped == 1
     assert report.edges_dropped == 1
     assert nx.is_strongly_connected(prepared)
-    for u, v, d in prepared.edges(data=True):
+    for _u, _v, d in prepared.edges(data=True):
         if d.get("travel_time") == 4.0:
             continue
         assert d["travel_time"] == pytest.approx(d["length"] / (d["speed_kph"] / 3.6))
@@ -197,7 +198,7 @@ def test_simplify_preserves_shortest_times_between_kept_nodes(seed, pieces):
             chain_nodes.append(fresh)
             fresh += 1
         chain_nodes.append(v)
-        for a, b in zip(chain_nodes, chain_nodes[1:]):
+        for a, b in itertools.pairwise(chain_nodes):
             t = float(rng.uniform(1, 10))
             graph.add_edge(a, b, length=t * 10, travel_time=t, highway="primary")
     simple = simplify_graph(graph)

@@ -113,7 +113,8 @@ def test_generated_routes_follow_road_shortest_paths(default_network):
     for route in road:
         assert route.times[0] == 0.0
         assert np.all(np.diff(route.times) > 0)
-        for a, b, ta, tb in zip(route.stops, route.stops[1:], route.times, route.times[1:]):
+        pairs = zip(route.stops, route.stops[1:], route.times, route.times[1:], strict=False)
+        for a, b, ta, tb in pairs:
             # consecutive stops are joined by a shortest road path: times = road time
             expected = net.road_times([nodes[a]], [nodes[b]])[0, 0]
             assert tb - ta == pytest.approx(expected, rel=1e-9, abs=1e-6)
@@ -135,12 +136,15 @@ def test_bus_routes_on_the_road_graph(default_network, coquimbo):
         assert len(route.stops) >= 20
         x, y = projection.forward(pattern.lon, pattern.lat)
         # brute force nearest road node of every GTFS stop
-        nearest = [all_nodes[int(np.argmin(np.hypot(all_xy[:, 0] - px, all_xy[:, 1] - py)))] for px, py in zip(x, y)]
+        nearest = [
+            all_nodes[int(np.argmin(np.hypot(all_xy[:, 0] - px, all_xy[:, 1] - py)))]
+            for px, py in zip(x, y, strict=False)
+        ]
         distinct = list(dict.fromkeys(nearest))
         assert [net.interchange_nodes[s] for s in route.stops] == distinct
         hops = [
             net.road_times([net.interchange_nodes[a]], [net.interchange_nodes[b]])[0, 0]
-            for a, b in zip(route.stops, route.stops[1:])
+            for a, b in zip(route.stops, route.stops[1:], strict=False)
         ]
         assert np.allclose(np.diff(route.times), hops)
 
@@ -157,7 +161,10 @@ def test_bus_times_from_schedule(coquimbo):
         x, y = parse_crs(net.road.graph["crs"]).forward(pattern.lon, pattern.lat)
         all_nodes = list(net.node_order)
         all_xy = net.node_xy(all_nodes)
-        nearest = [index[all_nodes[int(np.argmin(np.hypot(all_xy[:, 0] - a, all_xy[:, 1] - b)))]] for a, b in zip(x, y)]
+        nearest = [
+            index[all_nodes[int(np.argmin(np.hypot(all_xy[:, 0] - a, all_xy[:, 1] - b)))]]
+            for a, b in zip(x, y, strict=False)
+        ]
         first = [nearest.index(s) for s in route.stops]
         scheduled = np.diff(np.array(pattern.scheduled_s)[first])
         hops = np.where(scheduled > 0, scheduled, np.diff(by_road.times))

@@ -20,11 +20,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Build the multimodal network of a bundled city or a road graph file.",
     )
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--city", choices=CITIES, default=None, help="bundled city (default coquimbo)")
+    source.add_argument(
+        "--city", choices=CITIES, default=None, help="bundled city (default coquimbo)"
+    )
     source.add_argument("--graphml", type=Path, help="road graph as GraphML (e.g. from OSMnx)")
     source.add_argument("--osm", type=Path, help="road graph as OSM XML (.osm)")
-    parser.add_argument("--interchanges", type=int, default=60, help="interchange points (default 60)")
-    parser.add_argument("--routes", type=int, default=60, help="generated road routes L (default 60)")
+    parser.add_argument(
+        "--interchanges", type=int, default=60, help="interchange points (default 60)"
+    )
+    parser.add_argument(
+        "--routes", type=int, default=60, help="generated road routes L (default 60)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of interchanges and routes")
     parser.add_argument("--no-bus", action="store_true", help="leave out the GTFS bus routes")
     parser.add_argument("--bus-times", choices=("road", "gtfs"), default="road")
@@ -67,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:
-        bbox = summary["bbox_lonlat"]
+        bbox = network.bbox_lonlat()
         print(f"city          {summary['city']}")
         print(f"road graph    {summary['nodes']} nodes, {summary['edges']} edges")
         if bbox:

@@ -55,7 +55,9 @@ def find_coquimbo_zip() -> Path:
         path = Path(location) / "reference_files" / "coquimbo.zip"
         if path.is_file():
             return path
-    raise DataUnavailableError(f"aequilibrae is installed but coquimbo.zip is missing; {_INSTALL_HINT}")
+    raise DataUnavailableError(
+        f"aequilibrae is installed but coquimbo.zip is missing; {_INSTALL_HINT}"
+    )
 
 
 def file_sha256(path: Path) -> str:
@@ -89,7 +91,9 @@ def decode_spatialite_point(blob: bytes) -> tuple[float, float]:
         raise InvalidInputError(f"SpatiaLite blob has an unknown byte order flag {blob[1]}")
     (geometry_class,) = struct.unpack_from(order + "i", blob, 39)
     if geometry_class != 1:
-        raise InvalidInputError(f"SpatiaLite blob is geometry class {geometry_class}, not POINT (1)")
+        raise InvalidInputError(
+            f"SpatiaLite blob is geometry class {geometry_class}, not POINT (1)"
+        )
     x, y = struct.unpack_from(order + "dd", blob, 43)
     return float(x), float(y)
 
@@ -129,7 +133,9 @@ def read_coquimbo(path: Path) -> CoquimboRaw:
     connection = sqlite3.connect(":memory:")
     try:
         connection.deserialize(database)
-        nodes = connection.execute("SELECT node_id, geometry FROM nodes ORDER BY node_id").fetchall()
+        nodes = connection.execute(
+            "SELECT node_id, geometry FROM nodes ORDER BY node_id"
+        ).fetchall()
         links = connection.execute(
             "SELECT a_node, b_node, direction, distance, link_type, modes, speed_ab, speed_ba "
             "FROM links ORDER BY link_id"

@@ -125,7 +125,12 @@ def build_coquimbo_graph(raw: CoquimboRaw, *, main_roads: bool) -> nx.MultiDiGra
                 continue
             kph = float(speed) if np.isfinite(speed) and speed > 0 else DEFAULT_SPEED_KPH[link_type]
             graph.add_edge(
-                u, v, length=length, highway=link_type, speed_kph=kph, travel_time=length / (kph / 3.6)
+                u,
+                v,
+                length=length,
+                highway=link_type,
+                speed_kph=kph,
+                travel_time=length / (kph / 3.6),
             )
     graph.remove_nodes_from([n for n in list(graph.nodes) if graph.degree(n) == 0])
     graph = largest_strongly_connected(graph)
@@ -180,7 +185,9 @@ def build_coquimbo_payload(raw: CoquimboRaw, *, source_sha256: str) -> dict:
 def city_from_payload(payload: dict, *, source: str) -> City:
     """Build a :class:`City` from a bundled payload (see :func:`build_coquimbo_payload`)."""
     if payload.get("format") != PAYLOAD_FORMAT:
-        raise InvalidInputError(f"city data format {payload.get('format')!r} is not {PAYLOAD_FORMAT}")
+        raise InvalidInputError(
+            f"city data format {payload.get('format')!r} is not {PAYLOAD_FORMAT}"
+        )
     graph = nx.MultiDiGraph(crs=payload["crs"])
     nodes = payload["nodes"]
     for i, node in enumerate(nodes["id"]):

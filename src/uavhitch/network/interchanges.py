@@ -66,7 +66,8 @@ def node_road_class(graph: nx.MultiDiGraph, node: Hashable) -> str:
     """The most major road class among a node's edges (``"road"`` if none is known)."""
     classes = [
         c
-        for _, _, d in list(graph.in_edges(node, data=True)) + list(graph.out_edges(node, data=True))
+        for _, _, d in list(graph.in_edges(node, data=True))
+        + list(graph.out_edges(node, data=True))
         if (c := highway_class(d.get("highway"))) is not None
     ]
     return min(classes, key=ROAD_CLASS_RANK.__getitem__) if classes else "road"

@@ -32,7 +32,13 @@ from uavhitch.network.interchanges import (
 )
 from uavhitch.network.projection import parse_crs
 from uavhitch.network.roads import prepare_road_graph
-from uavhitch.network.routes import Route, bus_routes, path_from_predecessors, road_routes, snap_points
+from uavhitch.network.routes import (
+    Route,
+    bus_routes,
+    path_from_predecessors,
+    road_routes,
+    snap_points,
+)
 from uavhitch.pricing import PricingParams, alpha_from_flow, waiting_time_seconds
 
 __all__ = ["MultimodalNetwork", "build_multimodal_network", "road_csr"]
@@ -304,13 +310,18 @@ def build_multimodal_network(
     else:
         graph, report = prepare_road_graph(road)
         if report.nodes_dropped:
-            logger.info("road graph: %d node(s) outside the largest strong part dropped", report.nodes_dropped)
+            logger.info(
+                "road graph: %d node(s) outside the largest strong part dropped",
+                report.nodes_dropped,
+            )
         name = city or str(graph.graph.get("name", "road graph"))
         patterns = tuple(bus_patterns or ())
     if not 0 < vehicle_share <= 1:
         raise InvalidInputError(f"vehicle_share must be in (0, 1], got {vehicle_share}")
     if interchange_nodes is None:
-        chosen = list(select_interchanges(graph, n_interchanges, seed=seed, method=interchange_method))
+        chosen = list(
+            select_interchanges(graph, n_interchanges, seed=seed, method=interchange_method)
+        )
     else:
         chosen = list(interchange_nodes)
         unknown = [n for n in chosen if n not in graph]
@@ -361,7 +372,9 @@ def build_multimodal_network(
                 float(dist.max()),
             )
             stop_indices.append(idx)
-            extra.extend(nodes[i] for i in idx.tolist() if nodes[i] not in chosen and nodes[i] not in extra)
+            extra.extend(
+                nodes[i] for i in idx.tolist() if nodes[i] not in chosen and nodes[i] not in extra
+            )
         if extra:
             bus_alpha, bus_classes = interchange_alpha(
                 graph, extra, vehicle_share=vehicle_share, slot_seconds=pricing.slot_seconds

@@ -82,8 +82,10 @@ class UtmProjection:
         c = _EP2 * cos**2
         a = cos * lam
         m = _meridian_arc(phi)
-        x = _K0 * n * (
-            a + (1 - t + c) * a**3 / 6 + (5 - 18 * t + t**2 + 72 * c - 58 * _EP2) * a**5 / 120
+        x = (
+            _K0
+            * n
+            * (a + (1 - t + c) * a**3 / 6 + (5 - 18 * t + t**2 + 72 * c - 58 * _EP2) * a**5 / 120)
         )
         y = _K0 * (
             m
@@ -137,7 +139,7 @@ def utm_for(lon: ArrayLike, lat: ArrayLike) -> UtmProjection:
     if lon_a.size == 0:
         raise InvalidInputError("cannot choose a projection for zero points")
     mean_lon = float(np.mean(lon_a))
-    zone = min(60, max(1, int(math.floor((mean_lon + 180.0) / 6.0)) + 1))
+    zone = min(60, max(1, math.floor((mean_lon + 180.0) / 6.0) + 1))
     return UtmProjection(zone=zone, south=bool(np.mean(lat_a) < 0))
 
 

@@ -18,6 +18,7 @@ unless ``simplify=False``.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import re
@@ -136,6 +137,7 @@ def read_osm_xml(path: str | Path, *, simplify: bool = True) -> nx.MultiDiGraph:
         refs = [int(nd.attrib["ref"]) for nd in way.iter("nd")]
         missing.update(r for r in refs if r not in coords)
         oneway = (tags.get("oneway") or "").lower()
+        directions: tuple[int, ...]
         if oneway in ("yes", "true", "1"):
             directions = (1,)
         elif oneway in ("-1", "reverse"):
@@ -145,7 +147,7 @@ def read_osm_xml(path: str | Path, *, simplify: bool = True) -> nx.MultiDiGraph:
         else:
             directions = (1, -1)
         speed = _maxspeed(tags.get("maxspeed")) or DEFAULT_SPEED_KPH[klass]
-        for a, b in zip(refs, refs[1:], strict=False):
+        for a, b in itertools.pairwise(refs):
             if a == b:
                 continue
             for direction in directions:

@@ -160,7 +160,9 @@ def validate_road_graph(graph: object) -> None:
             f"{len(not_numeric)} node(s) have non-numeric x/y: {_examples(not_numeric)}"
         )
     if not_finite:
-        problems.append(f"{len(not_finite)} node(s) have NaN or infinite x/y: {_examples(not_finite)}")
+        problems.append(
+            f"{len(not_finite)} node(s) have NaN or infinite x/y: {_examples(not_finite)}"
+        )
 
     multi = graph.is_multigraph()
     edges = graph.edges(keys=True, data=True) if multi else graph.edges(data=True)
@@ -308,8 +310,7 @@ def prepare_road_graph(graph: object) -> tuple[nx.MultiDiGraph, RoadGraphReport]
     )
     if report.nodes_dropped:
         logger.info(
-            "kept the largest strongly connected part: %d of %d nodes (%d dropped), "
-            "%d of %d edges",
+            "kept the largest strongly connected part: %d of %d nodes (%d dropped), %d of %d edges",
             report.nodes_kept,
             report.nodes_in,
             report.nodes_dropped,
@@ -333,7 +334,8 @@ def _is_endpoint(graph: nx.MultiDiGraph, node: Hashable) -> bool:
         return True
     classes = {
         data.get("highway")
-        for _, _, data in list(graph.in_edges(node, data=True)) + list(graph.out_edges(node, data=True))
+        for _, _, data in list(graph.in_edges(node, data=True))
+        + list(graph.out_edges(node, data=True))
     }
     return len(classes) > 1
 

@@ -24,8 +24,9 @@ median GTFS schedule (``"gtfs"``).
 
 from __future__ import annotations
 
+import itertools
 import logging
-from collections.abc import Hashable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -109,9 +110,7 @@ class Route:
         edges = []
         for p, a in enumerate(self.stops):
             for q in range(p + 1, len(self.stops)):
-                edges.append(
-                    (a, self.stops[q], float(wait[a] + self.times[q] - self.times[p]))
-                )
+                edges.append((a, self.stops[q], float(wait[a] + self.times[q] - self.times[p])))
         return edges
 
 
@@ -233,7 +232,9 @@ def road_routes(
                 _, near = tree.query(ixy[current], k=k_query)
                 candidates = [int(c) for c in np.atleast_1d(near) if int(c) not in waypoints]
                 if heading is not None:
-                    candidates = [c for c in candidates if float((ixy[c] - ixy[current]) @ heading) > 0]
+                    candidates = [
+                        c for c in candidates if float((ixy[c] - ixy[current]) @ heading) > 0
+                    ]
                 if not candidates:
                     break
                 nxt = candidates[int(rng.integers(len(candidates)))]
@@ -244,7 +245,7 @@ def road_routes(
             path: list[int] = [int(interchange_index[waypoints[0]])]
             elapsed: list[float] = [0.0]
             on_path = set(path)
-            for a, b in zip(waypoints, waypoints[1:], strict=False):
+            for a, b in itertools.pairwise(waypoints):
                 source, target = int(interchange_index[a]), int(interchange_index[b])
                 dist, pred = shortest_from(source)
                 leg = path_from_predecessors(pred, source, target)[1:]

@@ -58,7 +58,9 @@ def plot_network(
     sources = network.node_index([network.interchange_nodes[s] for s in used])
     predecessors = np.zeros((0, len(nodes)), dtype=np.int64)
     if used:
-        _, predecessors = dijkstra(network.csr, directed=True, indices=sources, return_predecessors=True)
+        _, predecessors = dijkstra(
+            network.csr, directed=True, indices=sources, return_predecessors=True
+        )
     row = {s: i for i, s in enumerate(used)}
 
     def road_line(route: Route) -> np.ndarray:
@@ -73,9 +75,18 @@ def plot_network(
         ax.plot(pts[:, 0], pts[:, 1], "-", color=cmap(k % 20), lw=0.9, alpha=0.7, zorder=2)
     for route in bus_routes:
         pts = road_line(route)
-        ax.plot(pts[:, 0], pts[:, 1], "-", color="crimson", lw=2.2, alpha=0.6, zorder=3, label=route.id)
+        ax.plot(
+            pts[:, 0], pts[:, 1], "-", color="crimson", lw=2.2, alpha=0.6, zorder=3, label=route.id
+        )
     points = ax.scatter(
-        ixy[:, 0], ixy[:, 1], c=network.wait, cmap="viridis", s=22, zorder=4, edgecolors="k", linewidths=0.3
+        ixy[:, 0],
+        ixy[:, 1],
+        c=network.wait,
+        cmap="viridis",
+        s=22,
+        zorder=4,
+        edgecolors="k",
+        linewidths=0.3,
     )
     fig.colorbar(points, ax=ax, shrink=0.6, label="expected wait W_i (s)")
     if depots_xy is not None and len(depots_xy):
