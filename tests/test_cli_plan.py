@@ -10,8 +10,18 @@ import pytest
 from uavhitch.cli import main
 from uavhitch.verify import verify_plan
 
-SMALL = ["--packages", "15", "--uavs", "3", "--depots", "2", "--interchanges", "30",
-         "--routes", "20"]
+SMALL = [
+    "--packages",
+    "15",
+    "--uavs",
+    "3",
+    "--depots",
+    "2",
+    "--interchanges",
+    "30",
+    "--routes",
+    "20",
+]
 
 
 def run_json(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, dict]:
@@ -89,3 +99,15 @@ def test_bad_input_is_one_line_without_traceback(
     assert code == 2
     assert needle in err
     assert "Traceback" not in err
+
+
+def test_simulate_reports_realised_beside_planned(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, s = run_json([*SMALL, "--simulate", "20", "--out", str(tmp_path / "p.json")], capsys)
+    assert code == 0
+    sim = s["simulation"]
+    assert sim["runs"] == 20
+    assert sim["makespan"]["planned"] == s["makespan_s"]
+    lo, hi = sim["makespan"]["ci95"]
+    assert lo <= sim["makespan"]["mean"] <= hi

@@ -92,6 +92,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     out.add_argument("--out", type=Path, default=Path("plan.json"), help="plan file")
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
     out.add_argument("--json", action="store_true", help="print the summary as JSON")
+    out.add_argument(
+        "--simulate",
+        type=int,
+        default=0,
+        metavar="RUNS",
+        help="replay the plan RUNS times with random vehicles and costs (Stage I model)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -106,6 +113,7 @@ def _check_args(args: argparse.Namespace) -> None:
         ("--flight-budget", np.isfinite(args.flight_budget) and args.flight_budget > 0),
         ("--capacity", args.capacity >= 1),
         ("--seed", args.seed >= 0),
+        ("--simulate", args.simulate >= 0),
     ]
     for name, ok in checks:
         if not ok:
@@ -240,10 +248,24 @@ def run(args: argparse.Namespace) -> int:
             title=f"{scenario.network.city}: {result.plan.planner}",
         )
         summary["plot_file"] = str(args.plot)
+    sim = None
+    if args.simulate:
+        from uavhitch.simulate import alpha_by_interchange, simulate_plan
+
+        sim = simulate_plan(
+            result.plan,
+            alpha=alpha_by_interchange(scenario),
+            pricing=scenario.pricing,
+            runs=args.simulate,
+            seed=args.seed,
+        )
+        summary["simulation"] = sim.to_dict()
     if args.json:
         print(json.dumps(summary, indent=1, allow_nan=False))
     else:
         _print_summary(summary, args.out, len(violations))
+        if sim is not None:
+            print(sim.summary())
     if violations:
         for v in violations[:20]:
             print(f"violation: {v}", file=sys.stderr)
