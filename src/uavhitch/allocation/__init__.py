@@ -237,7 +237,8 @@ def allocate(
         A name from :data:`METHODS` or a function with the :class:`AllocationMethod`
         signature.
     seed
-        Seed for methods with randomness (the MCT methods are deterministic).
+        Seed for methods with randomness (``"mct"``'s perturbations on small instances);
+        the same inputs and seed give the same allocation.
     time_limit
         Seconds for time-limited methods (``"routing"``); ignored by the others.
 

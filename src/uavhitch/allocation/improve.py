@@ -182,3 +182,77 @@ def local_search(
         moves=moves, iterations=it, link_evaluations=int(work), budget_exhausted=exhausted
     )
     return orders, costs, stats
+
+
+def _kick(
+    model: WalkModel, orders: list[list[int]], costs: np.ndarray, rng: np.random.Generator
+) -> list[list[int]]:
+    """Move a random run of 1-3 packages of the longest UAV to another UAV's best gap."""
+    out = [list(o) for o in orders]
+    li = int(np.argmax(costs))
+    n_uavs = len(out)
+    if n_uavs < 2 or not out[li]:
+        return out
+    ol = out[li]
+    length = int(rng.integers(1, min(3, len(ol)) + 1))
+    start = int(rng.integers(0, len(ol) - length + 1))
+    run = ol[start : start + length]
+    out[li] = ol[:start] + ol[start + length :]
+    ti = int(rng.integers(0, n_uavs - 1))
+    ti = ti + 1 if ti >= li else ti
+    ot = out[ti]
+    best_j, best_c = 0, np.inf
+    for j in range(len(ot) + 1):
+        c = model.order_cost(ot[:j] + run + ot[j:])
+        if c < best_c:
+            best_j, best_c = j, c
+    out[ti] = ot[:best_j] + run + ot[best_j:]
+    return out
+
+
+def iterated_local_search(
+    model: WalkModel,
+    orders: list[list[int]],
+    *,
+    seed: int,
+    kicks: int,
+    work_budget: float = 1.5e8,
+    target: float = 0.0,
+) -> tuple[list[list[int]], np.ndarray, LocalSearchStats]:
+    """:func:`local_search`, then ``kicks`` rounds of random perturbation + local search.
+
+    Stops early once the makespan reaches ``target`` (a lower bound: then it is optimal).
+
+    A perturbation moves a random run of packages of the longest UAV to a random other
+    UAV (:func:`_kick`); the perturbed solution is improved again and kept when its
+    makespan is not worse than the current one. The best solution seen is returned, so
+    the makespan never exceeds that of plain :func:`local_search`. Deterministic for a
+    given ``seed``.
+    """
+    rng = np.random.default_rng(seed)
+    best, best_c, st = local_search(model, orders, work_budget=work_budget)
+    used = st.link_evaluations * model.link_cost
+    moves, iters = st.moves, st.iterations
+    cur, cur_c = best, best_c
+    done = 0
+    for _ in range(kicks):
+        if used >= work_budget or best_c.max() <= target * (1 + 1e-12):
+            break
+        cand = _kick(model, cur, cur_c, rng)
+        cand, cand_c, st = local_search(model, cand, work_budget=work_budget - used)
+        used += st.link_evaluations * model.link_cost
+        moves += st.moves
+        iters += st.iterations
+        done += 1
+        if cand_c.max() <= cur_c.max() * (1 + 1e-12):
+            cur, cur_c = cand, cand_c
+            if cand_c.max() < best_c.max() * (1 - 1e-12):
+                best, best_c = cand, cand_c
+    stats = LocalSearchStats(
+        moves=moves,
+        iterations=iters,
+        link_evaluations=int(used / model.link_cost),
+        budget_exhausted=used >= work_budget,
+    )
+    logger.debug("ILS: %d kicks, makespan %.6g", done, float(best_c.max()))
+    return best, best_c, stats

@@ -6,9 +6,10 @@ Euler tour ``T`` -> the paper's split (fill each UAV to ``|T|/N``). Its makespan
 
 ``solve_mct``: the same tour ``T``, then (i) the optimal split of the cyclic tour into at
 most ``N`` pieces (never worse than the paper's split), (ii) re-choosing every depot of
-each piece (never worse), (iii) local search on the longest UAV (never worse). The
-result is compared with the paper's split and the better one is returned, so the
-paper's guarantee ``makespan <= OPT_closed + beta + gamma`` is kept.
+each piece (never worse), (iii) local search on the longest UAV, iterated with seeded
+random perturbations on small instances (never worse). The result is compared with the
+paper's split and the better one is returned, so the paper's guarantee
+``makespan <= OPT_closed + beta + gamma`` is kept.
 """
 
 from __future__ import annotations
@@ -20,13 +21,17 @@ import numpy as np
 
 from uavhitch.allocation._model import Subtask, WalkModel
 from uavhitch.allocation.circulation import min_cost_circulation
-from uavhitch.allocation.improve import local_search
+from uavhitch.allocation.improve import iterated_local_search
 from uavhitch.allocation.split import piece_cost, split_optimal, split_paper
 from uavhitch.allocation.tours import GiantTour, giant_tour
 
 __all__ = ["MethodResult", "solve_mct", "solve_mct_paper"]
 
 logger = logging.getLogger(__name__)
+
+MAX_KICKS = 30  # perturbation rounds of the local search on small instances ...
+KICK_WORK = 3000  # ... at most KICK_WORK // M of them ...
+KICK_MAX_PACKAGES = 400  # ... and none above this many packages
 
 
 @dataclass(frozen=True)
@@ -96,7 +101,7 @@ def solve_mct(
     model
         Cost model of the instance.
     seed
-        Unused (the method is deterministic); accepted for the common signature.
+        Seed of the perturbations of the iterated local search (same seed, same result).
     time_limit
         Unused; the local search has a deterministic work budget instead.
     work_budget
@@ -119,10 +124,16 @@ def solve_mct(
     orders = [tour.package[p][real[p]].tolist() for p in pieces]
     orders += [[] for _ in range(n - len(orders))]
     redepot_ms = max(model.order_cost(o) for o in orders)
-    if work_budget is None:
-        orders, costs, ls = local_search(model, orders)
-    else:
-        orders, costs, ls = local_search(model, orders, work_budget=work_budget)
+    m = inst.n_packages
+    kicks = min(MAX_KICKS, KICK_WORK // m) if m <= KICK_MAX_PACKAGES else 0
+    orders, costs, ls = iterated_local_search(
+        model,
+        orders,
+        seed=seed,
+        kicks=kicks,
+        work_budget=1.5e8 if work_budget is None else work_budget,
+        target=float((inst.t_dg.min(axis=0) + inst.t_gd.min(axis=1)).max()),
+    )
     final_ms = float(costs.max())
     stats = {
         "circulation_cost": circ_cost,
