@@ -522,21 +522,30 @@ def _search(
         return {} if arrivals is not None else None
 
     n_r = 1 if max_rides is None else max_rides + 1
-    minf = np.full((n_st + 1, n_r, n_nodes), math.inf)  # least flight popped per state
-    qt = np.full((n_st + 1, n_r, n_nodes), math.inf)  # fastest label queued per state
-    qf = np.full((n_st + 1, n_r, n_nodes), math.inf)
-    # label storage
-    l_t: list[float] = [t0]
-    l_f: list[float] = [0.0]
-    l_s: list[int] = [0]
-    l_r: list[int] = [0]
-    l_node: list[int] = [n_i + start]
-    l_par: list[int] = [-1]
-    l_kind: list[int] = [0]  # 0 stage start, 1 flight, 2 ride
-    l_ride: list[tuple[int, int, int, float]] = [(-1, -1, -1, math.nan)]
+    shape = (n_st + 1, n_r, n_nodes)
+    minf = np.full(shape, math.inf)  # least flight popped per state
+    qt = np.full(shape, math.inf)  # fastest label queued per state ...
+    qf = np.full(shape, math.inf)  # ... and its flight
+    lt = np.full(shape, math.inf)  # leanest label queued per state: its time ...
+    lf = np.full(shape, math.inf)  # ... and its flight
+    n_goal = targets[-1].size
+    if arrivals is not None:
+        # targets that no path can reach within the budget are not waited for
+        n_goal = sum(
+            1 for q in targets[-1].tolist() if space.lb_point_to_point(start, q)[1] <= limit
+        )
+        if n_goal == 0:
+            return arrivals
+    # a label: (time, flight, stage, rides, node, parent, kind, ride edge, board time);
+    # kind 0 stage start, 1 flight, 2 ride
+    labels: list[tuple[float, float, int, int, int, int, int, int, float]] = [
+        (t0, 0.0, 0, 0, n_i + start, -1, 0, -1, math.nan)
+    ]
     heap: list[tuple[float, float, int]] = [(t0 + h[0, n_i + start], t0, 0)]
     pushed = 1
     expanded = 0
+    push = heapq.heappush
+    append = labels.append
 
     def push_many(
         s: int,
@@ -546,91 +555,83 @@ def _search(
         fs: np.ndarray,
         par: int,
         kind: int,
-        ride: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None,
+        edges: np.ndarray | None,
+        tb: float,
     ) -> None:
         nonlocal pushed
-        ok = (fs + hf[s, nodes] <= limit) & (
-            fs < minf[s, : r + 1, nodes].min(axis=1) if r else fs < minf[s, 0, nodes]
-        )
+        best = minf[s, : r + 1, nodes].min(axis=1) if r else minf[s, 0, nodes]
+        ok = (fs + hf[s, nodes] <= limit) & (fs < best)
         ok &= ~((qt[s, r, nodes] <= ts) & (qf[s, r, nodes] <= fs))
+        ok &= ~((lt[s, r, nodes] <= ts) & (lf[s, r, nodes] <= fs))
         idx = np.flatnonzero(ok)
         if idx.size == 0:
             return
-        nodes_l = nodes[idx].tolist()
-        ts_l = ts[idx].tolist()
-        fs_l = fs[idx].tolist()
-        keys = (ts[idx] + h[s, nodes[idx]]).tolist()
-        better = ts[idx] < qt[s, r, nodes[idx]]
-        bn = nodes[idx][better]
-        qt[s, r, bn] = ts[idx][better]
-        qf[s, r, bn] = fs[idx][better]
-        if ride is not None:
-            routes, pa, pb, tb = ride
-            ride_l = list(
-                zip(routes[idx].tolist(), pa[idx].tolist(), pb[idx].tolist(), strict=True)
-            )
+        nd, tt, ff = nodes[idx], ts[idx], fs[idx]
+        faster = tt < qt[s, r, nd]
+        qt[s, r, nd[faster]] = tt[faster]
+        qf[s, r, nd[faster]] = ff[faster]
+        leaner = ff < lf[s, r, nd]
+        lt[s, r, nd[leaner]] = tt[leaner]
+        lf[s, r, nd[leaner]] = ff[leaner]
+        keys = (tt + h[s, nd]).tolist()
+        nd_l, tt_l, ff_l = nd.tolist(), tt.tolist(), ff.tolist()
+        ed_l = edges[idx].tolist() if edges is not None else [-1] * idx.size
+        base = len(labels)
         for k in range(idx.size):
-            lab = len(l_t)
-            l_t.append(ts_l[k])
-            l_f.append(fs_l[k])
-            l_s.append(s)
-            l_r.append(r)
-            l_node.append(nodes_l[k])
-            l_par.append(par)
-            l_kind.append(kind)
-            l_ride.append((*ride_l[k], tb) if ride is not None else (-1, -1, -1, math.nan))
-            heapq.heappush(heap, (keys[k], ts_l[k], lab))
+            append((tt_l[k], ff_l[k], s, r, nd_l[k], par, kind, ed_l[k], tb))
+            push(heap, (keys[k], tt_l[k], base + k))
         pushed += idx.size
 
     all_inter = np.arange(n_i, dtype=np.int64)
+    edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
+    track = max_rides is not None
     goal = -1
     while heap:
         _, t, lab = heapq.heappop(heap)
-        s, r, u, f = l_s[lab], l_r[lab], l_node[lab], l_f[lab]
+        _t, f, s, r, u, _p, kind, _e, _b = labels[lab]
         if s == n_st:
             if arrivals is None:
                 goal = lab
                 break
             if u - n_i not in arrivals:
                 arrivals[u - n_i] = t
-                if len(arrivals) == targets[-1].size:
+                if len(arrivals) >= n_goal:
                     break
             continue
-        best_f = minf[s, : r + 1, u].min()
-        if f >= best_f:
+        if f >= (minf[s, : r + 1, u].min() if r else minf[s, 0, u]):
             continue
         minf[s, r, u] = f
         expanded += 1
-        can_fly = l_kind[lab] != 1 or u >= n_i  # points are stage starts
-        track = max_rides is not None
+        can_fly = kind != 1 or u >= n_i  # points are stage starts
+        may_ride = not track or r < max_rides  # type: ignore[operator]
         # board a vehicle at interchange u (all routes, all later stops)
-        if u < n_i and (not track or r < max_rides):  # type: ignore[operator]
+        if u < n_i and may_ride:
             sl = space.rides_from(u)
             if sl.stop > sl.start:
                 tb = table.earliest_start(u, t, float(wait[u]), forbidden=forbidden.get(u, ()))
                 dest = space.ride_to[sl]
                 ts = tb + wait[u] + space.ride_dt[sl]
-                fs = np.full(dest.size, f)
                 push_many(
                     s,
                     r + 1 if track else 0,
                     dest,
                     ts,
-                    fs,
+                    np.full(dest.size, f),
                     lab,
                     2,
-                    (space.ride_route[sl], space.ride_pos[sl, 0], space.ride_pos[sl, 1], tb),
+                    edge_ids[sl],
+                    tb,
                 )
         if not can_fly:
             continue
         row = space.fly_ii[u] if u < n_i else space.fly_pi[u - n_i]
-        if n_i and (not track or r < max_rides):  # type: ignore[operator]
+        if n_i and may_ride:
             mask = all_inter != u
-            push_many(s, r, all_inter[mask], t + row[mask], f + row[mask], lab, 1, None)
+            push_many(s, r, all_inter[mask], t + row[mask], f + row[mask], lab, 1, None, math.nan)
         # fly to this stage's targets: the label moves on to the next stage
         tg = targets[s]
         frow = space.fly_pi[tg, u] if u < n_i else space.fly_pp[u - n_i, tg]
-        push_many(s + 1, 0, n_i + tg, t + frow, f + frow, lab, 1, None)
+        push_many(s + 1, 0, n_i + tg, t + frow, f + frow, lab, 1, None, math.nan)
 
     if counters is not None:
         counters.searches += 1
@@ -644,28 +645,31 @@ def _search(
     lab = goal
     while lab >= 0:
         chain.append(lab)
-        lab = l_par[lab]
+        lab = labels[lab][5]
     chain.reverse()
     legs: list[PathLeg] = []
     stage_ends: list[tuple[int, float, float]] = []
     occupancy: list[tuple[int, float, float]] = []
     for prev, cur in itertools.pairwise(chain):
-        a, b = l_node[prev], l_node[cur]
-        if l_kind[cur] == 1:
-            legs.append(PathLeg("fly", a, b, l_t[prev], l_t[cur]))
+        pt, _pf, ps, *_ = labels[prev]
+        a = labels[prev][4]
+        ct, cf, cs, _cr, b, _par, ckind, edge, tb = labels[cur]
+        if ckind == 1:
+            legs.append(PathLeg("fly", a, b, pt, ct))
         else:
-            route, _pa, _pb, tb = l_ride[cur]
-            if tb > l_t[prev]:
-                legs.append(PathLeg("hold", a, a, l_t[prev], tb))
+            if tb > pt:
+                legs.append(PathLeg("hold", a, a, pt, tb))
             dep = tb + float(wait[a])
-            legs.append(PathLeg("ride", a, b, tb, l_t[cur], route=route, board=tb, depart=dep))
+            route = int(space.ride_route[edge])
+            legs.append(PathLeg("ride", a, b, tb, ct, route=route, board=tb, depart=dep))
             if dep > tb:
                 occupancy.append((a, tb, dep))
-        if l_s[cur] != l_s[prev]:
-            stage_ends.append((b - n_i, l_t[cur], l_f[cur]))
+        if cs != ps:
+            stage_ends.append((b - n_i, ct, cf))
+    glab = labels[goal]
     return PathResult(
-        arrival=l_t[goal],
-        flight=l_f[goal],
+        arrival=glab[0],
+        flight=glab[1],
         legs=tuple(legs),
         stage_ends=tuple(stage_ends),
         occupancy=tuple(occupancy),
