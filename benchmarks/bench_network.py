@@ -55,7 +55,9 @@ def cpu_model() -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=7)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "network.md")
+    parser.add_argument(
+        "--out", type=Path, default=Path(__file__).parent / "results" / "network.md"
+    )
     args = parser.parse_args()
     runs = args.runs
     os.environ["UAVHITCH_CACHE"] = tempfile.mkdtemp(prefix="uavhitch-bench-")
@@ -85,7 +87,11 @@ def main() -> int:
         ("default network, road graph from cache (load_city + build)", t_cache, "1.00x"),
         ("  of which load_city from cache", t_city_cache, ""),
         ("  of which build_multimodal_network (60 interchanges, 60 routes, bus)", t_multi, ""),
-        ("default network, road graph from bundled file (no cache)", t_bundled, f"{t_bundled / t_cache:.2f}x"),
+        (
+            "default network, road graph from bundled file (no cache)",
+            t_bundled,
+            f"{t_bundled / t_cache:.2f}x",
+        ),
         ("default network from scratch (coquimbo.zip)", t_scratch, f"{t_scratch / t_cache:.2f}x"),
     ]
 
@@ -101,7 +107,11 @@ def main() -> int:
     t_full_multi, _ = median_time(lambda: multimodal(full), full_runs)
     rows += [
         ("full car network (15k nodes) from cache", t_full_cache, "1.00x"),
-        ("full car network from scratch (coquimbo.zip)", t_full_scratch, f"{t_full_scratch / t_full_cache:.2f}x"),
+        (
+            "full car network from scratch (coquimbo.zip)",
+            t_full_scratch,
+            f"{t_full_scratch / t_full_cache:.2f}x",
+        ),
         ("multimodal network on the full car network", t_full_multi, ""),
     ]
 
@@ -112,7 +122,10 @@ def main() -> int:
     t_scipy, _ = median_time(lambda: net.road_times(sources, sources), runs)
 
     def networkx_times() -> object:
-        return [nx.single_source_dijkstra_path_length(net.road, s, weight="travel_time") for s in sources]
+        return [
+            nx.single_source_dijkstra_path_length(net.road, s, weight="travel_time")
+            for s in sources
+        ]
 
     t_nx, _ = median_time(networkx_times, max(3, runs // 2))
     rows += [
@@ -124,7 +137,8 @@ def main() -> int:
         "# Network benchmark",
         "",
         f"Command: `python benchmarks/bench_network.py --runs {runs}`  ",
-        f"Machine: {os.cpu_count()} cores (`nproc`), {cpu_model()}, Python {platform.python_version()}  ",
+        f"Machine: {os.cpu_count()} cores (`nproc`), {cpu_model()}, "
+        f"Python {platform.python_version()}  ",
         f"Medians of {runs} runs ({full_runs} for the full network); ratios against the first row "
         "of each block, same process. Other engineers' jobs shared the 2 cores.",
         "",

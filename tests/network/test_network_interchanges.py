@@ -58,3 +58,15 @@ def test_node_road_class_is_most_major():
     graph.edges[2, 0, 0]["highway"] = "residential"
     assert node_road_class(graph, 0) == "motorway"
     assert node_road_class(graph, 3) == "primary"
+
+
+def test_candidates_restricted_to_road_classes():
+    graph = grid_graph(4)
+    for u, v, k in list(graph.edges(keys=True)):
+        if u >= 4 and v >= 4:  # all but the first row become residential
+            graph.edges[u, v, k]["highway"] = "residential"
+    chosen = select_interchanges(graph, 4, seed=1, classes=("primary",))
+    assert all(node_road_class(graph, n) == "primary" for n in chosen)
+    assert set(chosen) <= {0, 1, 2, 3, 4, 5, 6, 7}  # first row and the nodes linked to it
+    # no node of the class: every node is a candidate
+    assert len(select_interchanges(graph, 16, seed=1, classes=("motorway",))) == 16

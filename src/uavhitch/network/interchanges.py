@@ -25,6 +25,7 @@ service, road    10
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Hashable, Sequence
 from typing import Literal
 
@@ -40,6 +41,8 @@ __all__ = [
     "node_xy",
     "select_interchanges",
 ]
+
+logger = logging.getLogger(__name__)
 
 FLOW_VEH_PER_HOUR: dict[str, float] = {
     "motorway": 900.0,
@@ -79,6 +82,7 @@ def select_interchanges(
     *,
     seed: int = 0,
     method: Literal["farthest", "kmeans++"] = "farthest",
+    classes: Sequence[str] | None = None,
 ) -> tuple[Hashable, ...]:
     """Choose ``n`` road nodes spread over the city, deterministic per seed.
 
@@ -88,12 +92,23 @@ def select_interchanges(
     ``"kmeans++"``: the k-means++ seeding rule — each next node drawn with
     probability proportional to its squared distance to the chosen set.
 
+    With ``classes``, only nodes whose most major road class
+    (:func:`node_road_class`) is one of them are candidates — unless none is, then
+    every node is (logged).
+
     Raises
     ------
     InvalidInputError
         If ``n`` is not in ``1..number of nodes`` or the method is unknown.
     """
     nodes = sorted(graph.nodes)
+    if classes is not None:
+        wanted = set(classes)
+        candidates = [v for v in nodes if node_road_class(graph, v) in wanted]
+        if candidates:
+            nodes = candidates
+        else:
+            logger.info("no node on road classes %s: interchanges from all nodes", sorted(wanted))
     if not 1 <= n <= len(nodes):
         raise InvalidInputError(f"n_interchanges must be in 1..{len(nodes)}, got {n}")
     if method not in ("farthest", "kmeans++"):

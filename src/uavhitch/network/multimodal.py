@@ -22,7 +22,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.network.cities import City
+from uavhitch.network.cities import MAIN_ROAD_CLASSES, City
 from uavhitch.network.gtfs import BusPattern
 from uavhitch.network.interchanges import (
     FLOW_VEH_PER_HOUR,
@@ -252,6 +252,7 @@ def build_multimodal_network(
     n_interchanges: int = 60,
     interchange_nodes: Sequence[Hashable] | None = None,
     interchange_method: Literal["farthest", "kmeans++"] = "farthest",
+    interchange_classes: Sequence[str] | None = MAIN_ROAD_CLASSES,
     alpha: Sequence[float] | None = None,
     vehicle_share: float = 0.05,
     n_routes: int = 60,
@@ -281,6 +282,9 @@ def build_multimodal_network(
         Road node ids to use as the (non-bus) interchanges instead.
     interchange_method
         ``"farthest"`` or ``"kmeans++"``.
+    interchange_classes
+        Spread interchanges over nodes of these road classes only (default the main
+        roads, motorway..tertiary, where vehicles pass often); ``None``: all nodes.
     alpha
         Per-interchange alphas for ``interchange_nodes`` (default: from road class,
         ``vehicle_share`` of the class flow; see
@@ -320,7 +324,13 @@ def build_multimodal_network(
         raise InvalidInputError(f"vehicle_share must be in (0, 1], got {vehicle_share}")
     if interchange_nodes is None:
         chosen = list(
-            select_interchanges(graph, n_interchanges, seed=seed, method=interchange_method)
+            select_interchanges(
+                graph,
+                n_interchanges,
+                seed=seed,
+                method=interchange_method,
+                classes=interchange_classes,
+            )
         )
     else:
         chosen = list(interchange_nodes)
