@@ -102,3 +102,17 @@ def test_osm_input(capsys, tmp_path):
     summary = json.loads(capsys.readouterr().out)
     assert (summary["nodes"], summary["edges"]) == (4, 6)
     assert summary["bbox_lonlat"] == pytest.approx([-71.25, -29.95, -71.248, -29.949])
+
+
+def test_dropped_nodes_are_reported(capsys, tmp_path):
+    graph = nx.MultiDiGraph(name="spur")
+    for i, (x, y) in enumerate([(0, 0), (100, 0), (100, 100), (0, 100), (300, 0)]):
+        graph.add_node(i, x=float(x), y=float(y))
+    for i in range(4):
+        for u, v in ((i, (i + 1) % 4), ((i + 1) % 4, i)):
+            graph.add_edge(u, v, length=100.0, speed_kph=36.0)
+    graph.add_edge(1, 4, length=200.0, speed_kph=36.0)  # one way out: not strongly connected
+    path = tmp_path / "spur.graphml"
+    nx.write_graphml(graph, path)
+    assert main(["network", "--graphml", str(path), "--interchanges", "2", "--routes", "1"]) == 0
+    assert "1 nodes outside the largest strong part dropped" in capsys.readouterr().out

@@ -115,6 +115,8 @@ def test_from_a_plain_graph(tmp_path):
     assert net.bbox_lonlat() is None
     summary = net.summary()
     assert summary["nodes"] == 25 and summary["bbox_lonlat"] is None
+    assert net.road_report is not None and net.road_report.nodes_dropped == 1
+    assert summary["nodes_dropped"] == 1
     bad = grid_graph(2)
     bad.nodes[0]["x"] = float("nan")
     with pytest.raises(InvalidGraphError, match="NaN"):

@@ -75,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         bbox = network.bbox_lonlat()
         print(f"city          {summary['city']}")
-        print(f"road graph    {summary['nodes']} nodes, {summary['edges']} edges")
+        dropped = summary["nodes_dropped"]
+        note = f" ({dropped} nodes outside the largest strong part dropped)" if dropped else ""
+        print(f"road graph    {summary['nodes']} nodes, {summary['edges']} edges{note}")
         if bbox:
             print(f"bbox lon/lat  {bbox[0]:.4f} {bbox[1]:.4f} {bbox[2]:.4f} {bbox[3]:.4f}")
         print(f"interchanges  {summary['interchanges']}")

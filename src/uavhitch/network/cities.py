@@ -18,7 +18,7 @@ Speeds: the OSM speed where the data give one (about 17 % of links), else the cl
 default of :data:`~uavhitch.network.roads.DEFAULT_SPEED_KPH`.
 
 Processed graphs are pickled under ``$UAVHITCH_CACHE`` (default
-``~/.cache/uavhitch``), keyed by the SHA-256 of the source file and
+``~/.cache/uavhitch``), keyed by the SHA-256 of the source file, the uavhitch version and
 :data:`CACHE_VERSION`; an unreadable cache entry is rebuilt.
 
 Data: © OpenStreetMap contributors (ODbL); packaged by AequilibraE (MIT).
@@ -38,6 +38,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from uavhitch import __version__
 from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.network._coquimbo import CoquimboRaw, file_sha256, find_coquimbo_zip, read_coquimbo
 from uavhitch.network.gtfs import BusPattern, read_gtfs_patterns
@@ -261,7 +262,9 @@ def load_city(name: str = "coquimbo", *, use_cache: bool = True) -> City:
                 payload = json.load(handle)
             return city_from_payload(payload, source=f"{BUNDLED_FILE} sha256:{digest[:12]}")
 
-        return _cached(f"coquimbo-{CACHE_VERSION}-{digest[:16]}", build_main, use_cache=use_cache)
+        return _cached(
+            f"coquimbo-{__version__}-{CACHE_VERSION}-{digest[:16]}", build_main, use_cache=use_cache
+        )
     if name == "coquimbo-full":
         zip_path = find_coquimbo_zip()
         digest = file_sha256(zip_path)
@@ -276,6 +279,8 @@ def load_city(name: str = "coquimbo", *, use_cache: bool = True) -> City:
             )
 
         return _cached(
-            f"coquimbo-full-{CACHE_VERSION}-{digest[:16]}", build_full, use_cache=use_cache
+            f"coquimbo-full-{__version__}-{CACHE_VERSION}-{digest[:16]}",
+            build_full,
+            use_cache=use_cache,
         )
     raise InvalidInputError(f"unknown city {name!r}; choose one of {', '.join(CITIES)}")

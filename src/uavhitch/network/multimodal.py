@@ -31,7 +31,7 @@ from uavhitch.network.interchanges import (
     select_interchanges,
 )
 from uavhitch.network.projection import parse_crs
-from uavhitch.network.roads import prepare_road_graph
+from uavhitch.network.roads import RoadGraphReport, prepare_road_graph
 from uavhitch.network.routes import (
     Route,
     bus_routes,
@@ -96,6 +96,9 @@ class MultimodalNetwork:
         The Stage I parameters that gave ``wait``.
     interchange_class
         Road class each interchange's alpha came from (``"given"`` for user alphas).
+    road_report
+        What validation kept of an input graph (``None`` for bundled cities, which
+        are stored already reduced to their largest strong part).
     options
         How the network was built (source and options; written to scenario files by
         :func:`uavhitch.scenario.save_scenario`).
@@ -111,6 +114,7 @@ class MultimodalNetwork:
     pricing: PricingParams = field(default_factory=PricingParams)
     interchange_class: tuple[str, ...] = ()
     options: Mapping[str, object] = field(default_factory=dict)
+    road_report: RoadGraphReport | None = None
     _csr: csr_matrix = field(init=False, repr=False)
     _nodes: tuple = field(init=False, repr=False)
     _index: dict = field(init=False, repr=False)
@@ -226,6 +230,7 @@ class MultimodalNetwork:
             "mean_alpha": float(np.mean(self.alpha)) if self.alpha.size else 0.0,
             "mean_wait_s": float(np.mean(self.wait)) if self.wait.size else 0.0,
             "wait_model": self.pricing.wait_model,
+            "nodes_dropped": self.road_report.nodes_dropped if self.road_report else 0,
         }
 
 
@@ -311,6 +316,7 @@ def build_multimodal_network(
         name = city or road.name
         patterns = tuple(road.bus_patterns) if bus_patterns is None else tuple(bus_patterns)
         graph = road.road
+        report: RoadGraphReport | None = None
     else:
         graph, report = prepare_road_graph(road)
         if report.nodes_dropped:
@@ -417,4 +423,5 @@ def build_multimodal_network(
         routes=routes,
         pricing=pricing,
         interchange_class=classes,
+        road_report=report,
     )
