@@ -15,11 +15,27 @@ from uavhitch.planning import estimate_passage_times, multimodal_search
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(0, 10**6), st.sampled_from(["per_leg", "round_trip"]), st.floats(100.0, 600.0))
-def test_matches_single_pair_searches(seed, mode, budget) -> None:
-    space = random_space(seed, n_interchanges=8, n_routes=4, n_depots=3, n_packages=5, mode=mode,
-                         budget=budget, size=6000.0, vehicle=(1.0, 3.0))
-    times = estimate_passage_times(space)
+@given(
+    st.integers(0, 10**6),
+    st.sampled_from(["per_leg", "round_trip"]),
+    st.floats(100.0, 600.0),
+    st.sampled_from([None, 1]),
+)
+def test_matches_single_pair_searches(seed, mode, budget, max_rides) -> None:
+    """Package-to-depot entries come from searches of the reversed graph; every entry
+    is checked against a forward single-pair search."""
+    space = random_space(
+        seed,
+        n_interchanges=8,
+        n_routes=4,
+        n_depots=3,
+        n_packages=5,
+        mode=mode,
+        budget=budget,
+        size=6000.0,
+        vehicle=(1.0, 3.0),
+    )
+    times = estimate_passage_times(space, max_rides=max_rides)
     k, n = space.n_depots, space.n_points
     leg = budget / 2 if mode == "per_leg" else budget
     assert times.shape == (n, n)
@@ -32,7 +48,7 @@ def test_matches_single_pair_searches(seed, mode, budget) -> None:
                 assert math.isinf(times[u, v])
                 continue
             b = budget if (u < k and v < k) else leg
-            res = multimodal_search(space, u, [[v]], 0.0, b)
+            res = multimodal_search(space, u, [[v]], 0.0, b, max_rides=max_rides)
             want = math.inf if res is None else res.arrival
             assert times[u, v] == pytest.approx(want, rel=1e-12)
 

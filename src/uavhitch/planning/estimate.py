@@ -4,7 +4,9 @@
 depots first, then packages: the shortest multimodal time (flights and rides, each
 ride costing W_i plus the vehicle time) from each depot to each package, from each
 package to each depot and between depots (repositions), within the flight budget and
-ignoring occupancy. Unreachable pairs are ``inf``; package-to-package entries are
+ignoring occupancy, with ``2K`` forward searches (depot to every package, depot to
+every depot) and ``K`` searches of the reversed graph (every package to a depot).
+Unreachable pairs are ``inf``; package-to-package entries are
 ``inf`` (Layer 1 never uses them) and the diagonal is 0.
 """
 
@@ -73,9 +75,18 @@ def estimate_passage_times(
                 space, d, others, 0.0, space.flight_budget, max_rides=max_rides, counters=counters
             ).items():
                 times[d, p] = t
-    for g in packages:
-        for p, t in earliest_arrivals(
-            space, g, depots, 0.0, leg_budget, max_rides=max_rides, counters=counters
-        ).items():
-            times[g, p] = t
+    # every package to depot d in one search of the reversed (static) graph
+    if packages:
+        for d in depots:
+            for p, t in earliest_arrivals(
+                space,
+                d,
+                packages,
+                0.0,
+                leg_budget,
+                max_rides=max_rides,
+                reverse=True,
+                counters=counters,
+            ).items():
+                times[p, d] = t
     return times

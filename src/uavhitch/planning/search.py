@@ -430,13 +430,20 @@ def earliest_arrivals(
     budget: float,
     *,
     max_rides: int | None = None,
+    reverse: bool = False,
     counters: SearchCounters | None = None,
 ) -> dict[int, float]:
     """Earliest arrival at each reachable point of ``targets`` within ``budget``, no occupancy.
 
     One search for all targets: the heuristic is the least lower bound over the
     targets, which is admissible for each, and the search runs until every target's
-    first goal label has left the queue (or the queue is empty).
+    first goal label has left the queue (or the queue is empty); targets that even
+    the static flight bound puts out of reach are not waited for.
+
+    ``reverse``: search the reversed graph, giving for each target ``q`` the earliest
+    time of the way ``q`` → ``start`` (flights are symmetric; a ride a→b becomes b→a
+    with the same cost W_a + vehicle time). Without occupancy the graph is static,
+    so this is exact; it answers "every package to this depot" in one search.
     """
     res = _search(
         space,
@@ -449,6 +456,7 @@ def earliest_arrivals(
         forbidden=None,
         counters=counters,
         collect=True,
+        reverse=reverse,
     )
     return res  # type: ignore[return-value]
 
@@ -465,6 +473,7 @@ def _search(
     forbidden: Mapping[int, Sequence[tuple[float, float]]] | None,
     counters: SearchCounters | None,
     collect: bool,
+    reverse: bool = False,
 ) -> PathResult | dict[int, float] | None:
     arrivals: dict[int, float] | None = {} if collect else None
     n_i = space.n_interchanges
@@ -491,7 +500,7 @@ def _search(
         for p in targets[s].tolist():
             best_t = best_f = math.inf
             for k, q in enumerate(targets[s + 1].tolist()):
-                lt_, lf_ = space.lb_point_to_point(p, q)
+                lt_, lf_ = space.lb_point_to_point(p, q, reverse=reverse)
                 best_t = min(best_t, lt_ + rest_t[s + 1][k])
                 best_f = min(best_f, lf_ + rest_f[s + 1][k])
             rt.append(best_t)
@@ -505,7 +514,7 @@ def _search(
     hf[n_st, :] = 0.0
     for s in range(n_st):
         for k, p in enumerate(targets[s].tolist()):
-            ht, hfl = space.lb_to_point(p)
+            ht, hfl = space.lb_to_point(p, reverse=reverse)
             np.minimum(h[s, :n_i], ht + rest_t[s][k], out=h[s, :n_i])
             np.minimum(hf[s, :n_i], hfl + rest_f[s][k], out=hf[s, :n_i])
         # stage start points: the previous stage's targets (and the start for stage 0)
@@ -513,7 +522,7 @@ def _search(
         for p in starts:
             bt = bf = math.inf
             for k, q in enumerate(targets[s].tolist()):
-                lt_, lf_ = space.lb_point_to_point(p, q) if p != q else (0.0, 0.0)
+                lt_, lf_ = space.lb_point_to_point(p, q, reverse=reverse) if p != q else (0.0, 0.0)
                 bt = min(bt, lt_ + rest_t[s][k])
                 bf = min(bf, lf_ + rest_f[s][k])
             h[s, n_i + p] = bt
@@ -532,7 +541,9 @@ def _search(
     if arrivals is not None:
         # targets that no path can reach within the budget are not waited for
         n_goal = sum(
-            1 for q in targets[-1].tolist() if space.lb_point_to_point(start, q)[1] <= limit
+            1
+            for q in targets[-1].tolist()
+            if space.lb_point_to_point(start, q, reverse=reverse)[1] <= limit
         )
         if n_goal == 0:
             return arrivals
@@ -606,7 +617,25 @@ def _search(
         may_ride = not track or r < max_rides  # type: ignore[operator]
         # board a vehicle at interchange u (all routes, all later stops)
         if u < n_i and may_ride:
-            sl = space.rides_from(u)
+            if reverse:  # static graph: no occupancy, no path kept
+                sl = space.rides_into(u)
+                if sl.stop > sl.start:
+                    dest = space.rev_to[sl]
+                    ts = t + space.rev_cost[sl]
+                    push_many(
+                        s,
+                        r + 1 if track else 0,
+                        dest,
+                        ts,
+                        np.full(dest.size, f),
+                        lab,
+                        2,
+                        None,
+                        math.nan,
+                    )
+                sl = slice(0, 0)
+            else:
+                sl = space.rides_from(u)
             if sl.stop > sl.start:
                 tb = table.earliest_start(u, t, float(wait[u]), forbidden=forbidden.get(u, ()))
                 dest = space.ride_to[sl]

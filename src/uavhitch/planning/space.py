@@ -116,6 +116,12 @@ class SearchSpace:
     """(E, 2) stop positions on the route"""
     ride_start: np.ndarray = field(init=False, repr=False)
     """(I+1,) CSR offsets of ride edges per boarding interchange"""
+    rev_to: np.ndarray = field(init=False, repr=False)
+    """(E,) reversed ride edges grouped by alighting stop: the boarding stop"""
+    rev_cost: np.ndarray = field(init=False, repr=False)
+    """(E,) reversed ride edges: wait at the boarding stop + vehicle time"""
+    rev_start: np.ndarray = field(init=False, repr=False)
+    """(I+1,) CSR offsets of the reversed ride edges per alighting stop"""
     lb_time_ii: np.ndarray = field(init=False, repr=False)
     """(I, I) static shortest times (flights + rides with waits)"""
     lb_flight_ii: np.ndarray = field(init=False, repr=False)
@@ -279,6 +285,10 @@ class SearchSpace:
         )
         starts = np.searchsorted(e_from, np.arange(n_i + 1))
         object.__setattr__(self, "ride_start", starts)
+        rev = np.lexsort((e_from, e_to))
+        object.__setattr__(self, "rev_to", e_from[rev])
+        object.__setattr__(self, "rev_cost", (self.wait[e_from] + e_dt)[rev] if keys else e_dt)
+        object.__setattr__(self, "rev_start", np.searchsorted(e_to[rev], np.arange(n_i + 1)))
         # all-pairs static lower bounds among interchanges (csgraph keeps explicit zeros)
         if n_i:
             rows = np.repeat(np.arange(n_i), n_i)
@@ -310,34 +320,44 @@ class SearchSpace:
         """Slice of the ride-edge arrays whose boarding interchange is ``i``."""
         return slice(int(self.ride_start[i]), int(self.ride_start[i + 1]))
 
-    def lb_to_point(self, p: int) -> tuple[np.ndarray, np.ndarray]:
+    def lb_to_point(self, p: int, *, reverse: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Static ``(time, flight)`` lower bounds from every interchange to point ``p``.
 
         Exact shortest time (and least flight, rides free) ignoring occupancy and
         budgets; used as the A* heuristic (consistent: real edges are never faster)
-        and for flight pruning.
+        and for flight pruning. ``reverse``: in the reversed graph, i.e. the bounds
+        from ``p`` to every interchange.
         """
-        key = ("lb", p)
+        key = ("lb", p, reverse)
         hit = self._cache.get(key)
         if hit is None:
             col = self.fly_pi[p]
-            if self.n_interchanges:
+            if not self.n_interchanges:
+                ht = hf = np.zeros(0)
+            elif reverse:
+                ht = np.minimum(col, (col[:, None] + self.lb_time_ii).min(axis=0))
+                hf = np.minimum(col, (col[:, None] + self.lb_flight_ii).min(axis=0))
+            else:
                 ht = np.minimum(col, (self.lb_time_ii + col[None, :]).min(axis=1))
                 hf = np.minimum(col, (self.lb_flight_ii + col[None, :]).min(axis=1))
-            else:
-                ht = hf = np.zeros(0)
             hit = (ht, hf)
             self._cache[key] = hit
         return hit
 
-    def lb_point_to_point(self, p: int, q: int) -> tuple[float, float]:
+    def lb_point_to_point(self, p: int, q: int, *, reverse: bool = False) -> tuple[float, float]:
         """Static ``(time, flight)`` lower bounds from point ``p`` to point ``q``."""
+        if reverse:
+            p, q = q, p
         ht, hf = self.lb_to_point(q)
         row = self.fly_pi[p]
         direct = float(self.fly_pp[p, q])
         if not self.n_interchanges:
             return direct, direct
         return min(direct, float((row + ht).min())), min(direct, float((row + hf).min()))
+
+    def rides_into(self, i: int) -> slice:
+        """Slice of the reversed ride arrays (``rev_*``) whose alighting stop is ``i``."""
+        return slice(int(self.rev_start[i]), int(self.rev_start[i + 1]))
 
 
 def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
