@@ -31,6 +31,7 @@ import json
 import logging
 import os
 import pickle
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -210,7 +211,7 @@ def _bundled_path() -> Path:
     return Path(str(resources.files("uavhitch") / "data" / "cities" / BUNDLED_FILE))
 
 
-def _cached(key: str, build: object, *, use_cache: bool) -> City:
+def _cached(key: str, build: Callable[[], City], *, use_cache: bool) -> City:
     path = cache_dir() / f"city-{key}.pickle"
     if use_cache and path.is_file():
         try:
@@ -221,7 +222,7 @@ def _cached(key: str, build: object, *, use_cache: bool) -> City:
                 return city
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError) as exc:
             logger.warning("ignoring unreadable cache entry %s: %s", path, exc)
-    city = build()  # type: ignore[operator]
+    city = build()
     if use_cache:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
