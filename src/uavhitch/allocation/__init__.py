@@ -76,6 +76,9 @@ class AllocationStatus(enum.Enum):
     OPTIMAL = "optimal"  # proved: exact solver, or makespan <= lower bound * (1 + 1e-6)
     FEASIBLE = "feasible"  # valid, with the optimality gap reported
 
+    def __str__(self) -> str:
+        return self.value
+
 
 class AllocationMethod(Protocol):
     """Signature shared by the allocation methods of :data:`METHODS`."""

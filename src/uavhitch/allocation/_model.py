@@ -164,18 +164,15 @@ class WalkModel:
         if len(order) == 0:
             return []
         inst = self.inst
+        g = np.asarray(order, dtype=np.int64)
+        # depot between consecutive packages (vectorised argmins), and the return depot
+        d_next = np.argmin(self.a_ext[g[:-1]] + inst.t_dg[:, g[1:]].T, axis=1)
+        ret = self.a_arg[g[:-1], d_next]
+        starts = [int(np.argmin(inst.t_dg[:, g[0]])), *d_next.tolist()]
+        rets = [*ret.tolist(), int(np.argmin(inst.t_gd[g[-1]]))]
         out: list[Subtask] = []
-        g0 = int(order[0])
-        d = int(np.argmin(inst.t_dg[:, g0]))
-        for i, g in enumerate(order):
-            g = int(g)
-            if i + 1 < len(order):
-                h = int(order[i + 1])
-                d_next = int(np.argmin(self.a_ext[g] + inst.t_dg[:, h]))
-                ret = int(self.a_arg[g, d_next])
-            else:
-                ret = d_next = int(np.argmin(inst.t_gd[g]))
-            out.append((d, g, ret))
-            out.extend(self.empty_chain(ret, d_next))
-            d = d_next
+        for i, gi in enumerate(g.tolist()):
+            out.append((starts[i], gi, rets[i]))
+            if i + 1 < len(starts) and rets[i] != starts[i + 1]:
+                out.extend(self.empty_chain(rets[i], starts[i + 1]))
         return out

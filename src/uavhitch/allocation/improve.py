@@ -109,39 +109,52 @@ def local_search(
             best_val = float(val[i, j])
             best = ("intra", int(i), li, int(j), best_val, 0.0)
 
-        # 2./3. relocate and swap with the cheapest other UAVs
+        # 2./3. relocate and swap with the cheapest other UAVs, all receivers at once
         others = [t for t in np.argsort(costs, kind="stable").tolist() if t != li]
-        for ti in others[:n_receivers]:
-            ot = orders[ti]
-            ct = float(costs[ti])
-            pt = _padded(model, ot)
-            xt, yt = pt[:-1], pt[1:]
+        recv = others[:n_receivers]
+        if recv:
+            pts = [_padded(model, orders[t]) for t in recv]
+            sizes = np.array([len(x) - 1 for x in pts])  # gaps per receiver
+            own = np.repeat(np.arange(len(recv)), sizes)
+            xt = np.concatenate([x[:-1] for x in pts])
+            yt = np.concatenate([x[1:] for x in pts])
             base_t = model.links(xt, yt)
-            tx = model.link_matrix(xt, g)  # (|T|+1, n)
-            ty = model.link_matrix(g, yt)  # (n, |T|+1)
-            work += 2 * n * (len(ot) + 1)
-            ins_t = tx.T + ty - base_t[None, :]  # [i, j]
-            new_t = ct + ins_t
+            ct = costs[np.asarray(recv)][own]
+            tx = model.link_matrix(xt, g)  # (G, n)
+            ty = model.link_matrix(g, yt)  # (n, G)
+            work += 2 * n * xt.size
+            new_t = ct[None, :] + tx.T + ty - base_t[None, :]  # [i, gap]
             val = np.maximum(new_l_rem[:, None], new_t)
             i, j = (int(x) for x in np.unravel_index(int(np.argmin(val)), val.shape))
             if val[i, j] < best_val:
                 best_val = float(val[i, j])
-                best = ("move", int(i), ti, int(j), float(new_l_rem[i]), float(new_t[i, j]))
-            if ot:
-                h = pt[1:-1]
-                m_t = len(ot)
-                lh = model.link_matrix(xl, h)  # (n+1, m_t): link(x_i, h_j)
-                hl = model.link_matrix(h, yl)  # (m_t, n+1): link(h_j, y_{i+1})
-                work += 2 * m_t * (n + 1)
-                # L with h_j at position i: cost_l - base_l[i] - base_l[i+1] + lh[i,j] + hl[j,i+1]
+                off = int(np.concatenate([[0], np.cumsum(sizes)])[own[j]])
+                best = ("move", i, recv[own[j]], j - off, float(new_l_rem[i]), 0.0)
+            # swaps: every package position of every receiver
+            offs = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+            prev_g = np.concatenate(
+                [o + np.arange(sz - 1) for o, sz in zip(offs, sizes, strict=True)]
+            ).astype(np.int64)
+            if prev_g.size:
+                next_g = prev_g + 1
+                h = yt[prev_g]  # the package after gap prev_g
+                lh = model.link_matrix(xl, h)  # (n+1, P)
+                hl = model.link_matrix(h, yl)  # (P, n+1)
+                work += 2 * h.size * (n + 1)
                 sw_l = cl - (base_l[:-1] + base_l[1:])[:, None] + lh[:-1, :] + hl[:, 1:].T
-                # T with g_i at position j: uses tx[j, i] and ty[i, j+1]
-                sw_t = ct - (base_t[:-1] + base_t[1:])[None, :] + tx[:-1, :].T + ty[:, 1:]
+                sw_t = (
+                    ct[prev_g][None, :]
+                    - (base_t[prev_g] + base_t[next_g])[None, :]
+                    + tx[prev_g, :].T
+                    + ty[:, next_g]
+                )
                 val = np.maximum(sw_l, sw_t)
                 i, j = (int(x) for x in np.unravel_index(int(np.argmin(val)), val.shape))
                 if val[i, j] < best_val:
                     best_val = float(val[i, j])
-                    best = ("swap", int(i), ti, int(j), float(sw_l[i, j]), float(sw_t[i, j]))
+                    r = int(own[prev_g[j]])
+                    pos = int(prev_g[j] - int(np.concatenate([[0], np.cumsum(sizes)])[r]))
+                    best = ("swap", i, recv[r], pos, float(sw_l[i, j]), float(sw_t[i, j]))
         if best is None:
             break
         kind, bi, ti, bj, _, _ = best

@@ -31,7 +31,7 @@ logger = logging.getLogger(__name__)
 
 MAX_KICKS = 30  # perturbation rounds of the local search on small instances ...
 KICK_WORK = 3000  # ... at most KICK_WORK // M of them ...
-KICK_MAX_PACKAGES = 400  # ... and none above this many packages
+KICK_MAX_PACKAGES = 200  # ... and none above this many packages
 
 
 @dataclass(frozen=True)
