@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import grid_graph
+from network_helpers import grid_graph
 from scipy.spatial.distance import cdist, pdist
 
 from uavhitch.errors import InvalidInputError

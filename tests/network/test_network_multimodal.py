@@ -4,7 +4,7 @@ import itertools
 import networkx as nx
 import numpy as np
 import pytest
-from conftest import grid_graph
+from network_helpers import grid_graph
 
 from uavhitch.errors import InvalidGraphError, InvalidInputError
 from uavhitch.network import build_multimodal_network

@@ -3,7 +3,7 @@ import textwrap
 
 import networkx as nx
 import pytest
-from conftest import grid_graph
+from network_helpers import grid_graph
 
 from uavhitch.errors import InvalidGraphError, InvalidInputError
 from uavhitch.network import (

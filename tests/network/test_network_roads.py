@@ -4,9 +4,9 @@ import math
 import networkx as nx
 import numpy as np
 import pytest
-from conftest import grid_graph
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from network_helpers import grid_graph
 
 from uavhitch.errors import InvalidGraphError
 from uavhitch.network.roads import (
