@@ -21,6 +21,7 @@ seeds / repetitions, on one core.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import subprocess
@@ -119,6 +120,7 @@ def table1(graph, seeds: int, lines: list[str]) -> None:
         "|---|" + "---|" * len(K_GRID),
     ]
     gaps: dict[tuple[int, int], tuple[float, float, float]] = {}
+    speedups: list[float] = []
     for m in M_GRID:
         cells = []
         for ki, k in enumerate(K_GRID):
@@ -139,6 +141,7 @@ def table1(graph, seeds: int, lines: list[str]) -> None:
                 statistics.median(g_p),
                 statistics.median(imp),
             )
+            speedups.append(PAPER_TABLE1[m][ki] / statistics.median(tm))
             cells.append(
                 f"{statistics.median(tm):.4f} / {statistics.median(tp):.4f} "
                 f"({PAPER_TABLE1[m][ki]:.3f})"
@@ -146,6 +149,10 @@ def table1(graph, seeds: int, lines: list[str]) -> None:
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
         print(lines[-1], file=sys.stderr)
     lines += [
+        "",
+        f"Paper's time / `mct` time over the 49 cells: median {statistics.median(speedups):.0f}x,"
+        f" smallest {min(speedups):.1f}x (different machines and N; the paper's code is",
+        "not available, so this only places the orders of magnitude).",
         "",
         "Makespan: median gap to the lower bound of `mct` / of `mct_paper`, and median",
         "improvement of `mct` over the paper's split (same instances).",
@@ -262,11 +269,17 @@ def main() -> int:
         "",
     ]
     t0 = time.perf_counter()
+    load0 = os.getloadavg()
     large(reps, lines)
     table1(graph, seeds, lines)
     improvement_by_n(graph, seeds, lines)
     routing_baseline(graph, lines, limits)
-    lines.append(f"Total benchmark wall time: {time.perf_counter() - t0:.0f} s.")
+    load1 = os.getloadavg()
+    lines.append(
+        f"Total benchmark wall time: {time.perf_counter() - t0:.0f} s. Load average "
+        f"(1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}: the machine is shared, "
+        "so single timings can be inflated by other processes."
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
