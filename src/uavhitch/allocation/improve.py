@@ -6,7 +6,8 @@ first "re-depoted", then improved by moves that involve the longest UAV ``L``:
 
 * relocate a package inside ``L`` (or-opt of one package);
 * relocate a package of ``L`` to the best position of another UAV ``T``;
-* swap a package of ``L`` with one of ``T`` (each takes the other's position).
+* swap a package of ``L`` with one of ``T`` (each takes the other's position);
+* exchange tails (2-opt*): ``L[:i] + T[j:]`` and ``T[:j] + L[i:]``.
 
 Every move is evaluated exactly (vectorised over all packages and positions) and the
 one giving the smallest ``max(new cost of L, new cost of T)`` is applied if that is
@@ -17,6 +18,7 @@ up. Candidate receivers ``T`` are the ``n_receivers`` cheapest other UAVs.
 
 from __future__ import annotations
 
+import itertools
 import logging
 from dataclasses import dataclass
 
@@ -27,6 +29,8 @@ from uavhitch.allocation._model import WalkModel
 __all__ = ["LocalSearchStats", "local_search"]
 
 logger = logging.getLogger(__name__)
+
+_ALL_RECEIVERS_WORK = 5_000  # try every UAV as receiver while |L| * M stays below this
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,7 @@ def local_search(
     model: WalkModel,
     orders: list[list[int]],
     *,
-    n_receivers: int = 4,
+    n_receivers: int | None = None,
     work_budget: float = 1.5e8,
 ) -> tuple[list[list[int]], np.ndarray, LocalSearchStats]:
     """Lower the makespan of ``orders`` (one package order per UAV) by local moves.
@@ -60,7 +64,8 @@ def local_search(
     orders
         One list of local package indices per UAV (lists may be empty); not modified.
     n_receivers
-        How many of the cheapest other UAVs are tried as receivers per iteration.
+        How many of the cheapest other UAVs are tried as receivers per iteration
+        (default: all on small instances, else the 4 cheapest).
     work_budget
         Maximum number of elementary operations spent (a link evaluation costs 1 with
         the dense link table, ``K`` without).
@@ -111,7 +116,15 @@ def local_search(
 
         # 2./3. relocate and swap with the cheapest other UAVs, all receivers at once
         others = [t for t in np.argsort(costs, kind="stable").tolist() if t != li]
-        recv = others[:n_receivers]
+        n_recv = n_receivers
+        m_all = sum(len(o) for o in orders)
+        if n_recv is None:
+            n_recv = (
+                len(others)
+                if model.dense is not None and len(g) * m_all <= _ALL_RECEIVERS_WORK
+                else 4
+            )
+        recv = others[:n_recv]
         if recv:
             pts = [_padded(model, orders[t]) for t in recv]
             sizes = np.array([len(x) - 1 for x in pts])  # gaps per receiver
@@ -130,6 +143,29 @@ def local_search(
                 best_val = float(val[i, j])
                 off = int(np.concatenate([[0], np.cumsum(sizes)])[own[j]])
                 best = ("move", i, recv[own[j]], j - off, float(new_l_rem[i]), 0.0)
+            # tail exchange (2-opt*): L[:i] + T[j:] and T[:j] + L[i:]
+            gap_off = np.concatenate([[0], np.cumsum(sizes)])
+            pre_t = np.concatenate(
+                [
+                    np.concatenate([[0.0], np.cumsum(base_t[a:b])[:-1]])
+                    for a, b in itertools.pairwise(gap_off)
+                ]
+            )  # links of T before gap j
+            tot_t = costs[np.asarray(recv)][own]
+            suf_t = tot_t - pre_t - base_t  # links of T after gap j
+            pre_l = np.concatenate([[0.0], np.cumsum(base_l)[:-1]])
+            suf_l = cl - pre_l - base_l
+            cross_lt = model.link_matrix(xl, yt)  # (n+1, G): link(L[i-1], T[j])
+            cross_tl = model.link_matrix(xt, yl)  # (G, n+1): link(T[j-1], L[i])
+            work += 2 * (n + 1) * xt.size
+            ex_l = pre_l[:, None] + cross_lt + suf_t[None, :]
+            ex_t = pre_t[None, :] + cross_tl.T + suf_l[:, None]
+            val = np.maximum(ex_l, ex_t)
+            i, j = (int(x) for x in np.unravel_index(int(np.argmin(val)), val.shape))
+            if val[i, j] < best_val:
+                best_val = float(val[i, j])
+                r = int(own[j])
+                best = ("cross", i, recv[r], j - int(gap_off[r]), float(ex_l[i, j]), 0.0)
             # swaps: every package position of every receiver
             offs = np.concatenate([[0], np.cumsum(sizes)[:-1]])
             prev_g = np.concatenate(
@@ -171,6 +207,9 @@ def local_search(
             ot = list(orders[ti])
             ot.insert(j, gi)
             orders[ti] = ot
+        elif kind == "cross":
+            ot = list(orders[ti])
+            orders[li], orders[ti] = ol[:i] + ot[j:], ot[:j] + ol[i:]
         else:
             ot = list(orders[ti])
             hj = ot[j]
@@ -269,3 +308,28 @@ def iterated_local_search(
     )
     logger.debug("ILS: %d kicks, makespan %.6g", done, float(best_c.max()))
     return best, best_c, stats
+
+
+def greedy_insertion(model: WalkModel, n_uavs: int) -> list[list[int]]:
+    """Min-max greedy construction: packages by decreasing round-trip cost, each inserted
+    at the position and UAV that give the smallest resulting UAV cost (LPT-like)."""
+    inst = model.inst
+    trip = inst.t_dg.min(axis=0) + inst.t_gd.min(axis=1)
+    order = np.lexsort((np.arange(trip.size), -trip))
+    orders: list[list[int]] = [[] for _ in range(n_uavs)]
+    costs = np.zeros(n_uavs)
+    pads = [_padded(model, o) for o in orders]
+    for g in order.tolist():
+        xt = np.concatenate([p[:-1] for p in pads])
+        yt = np.concatenate([p[1:] for p in pads])
+        own = np.repeat(np.arange(n_uavs), [p.size - 1 for p in pads])
+        gg = np.array([g])
+        delta = model.link_matrix(xt, gg)[:, 0] + model.link_matrix(gg, yt)[0] - model.links(xt, yt)
+        new = costs[own] + delta
+        j = int(np.argmin(new))
+        u = int(own[j])
+        pos = j - int(np.flatnonzero(own == u)[0])
+        orders[u].insert(pos, g)
+        costs[u] = new[j]
+        pads[u] = _padded(model, orders[u])
+    return orders

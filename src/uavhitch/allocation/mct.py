@@ -7,7 +7,8 @@ Euler tour ``T`` -> the paper's split (fill each UAV to ``|T|/N``). Its makespan
 ``solve_mct``: the same tour ``T``, then (i) the optimal split of the cyclic tour into at
 most ``N`` pieces (never worse than the paper's split), (ii) re-choosing every depot of
 each piece (never worse), (iii) local search on the longest UAV, iterated with seeded
-random perturbations on small instances (never worse). The result is compared with the
+random perturbations on small instances, where a greedy min-max insertion is also
+improved as a second start and the better one kept (never worse). The result is compared with the
 paper's split and the better one is returned, so the paper's guarantee
 ``makespan <= OPT_closed + beta + gamma`` is kept.
 """
@@ -21,7 +22,11 @@ import numpy as np
 
 from uavhitch.allocation._model import Subtask, WalkModel
 from uavhitch.allocation.circulation import min_cost_circulation
-from uavhitch.allocation.improve import iterated_local_search
+from uavhitch.allocation.improve import (
+    LocalSearchStats,
+    greedy_insertion,
+    iterated_local_search,
+)
 from uavhitch.allocation.split import piece_cost, split_optimal, split_paper
 from uavhitch.allocation.tours import GiantTour, giant_tour
 
@@ -125,15 +130,26 @@ def solve_mct(
     orders += [[] for _ in range(n - len(orders))]
     redepot_ms = max(model.order_cost(o) for o in orders)
     m = inst.n_packages
-    kicks = min(MAX_KICKS, KICK_WORK // m) if m <= KICK_MAX_PACKAGES else 0
-    orders, costs, ls = iterated_local_search(
-        model,
-        orders,
-        seed=seed,
-        kicks=kicks,
-        work_budget=1.5e8 if work_budget is None else work_budget,
-        target=float((inst.t_dg.min(axis=0) + inst.t_gd.min(axis=1)).max()),
-    )
+    small = m <= KICK_MAX_PACKAGES
+    kicks = min(MAX_KICKS, KICK_WORK // m) if small else 0
+    budget = 1.5e8 if work_budget is None else work_budget
+    target = float((inst.t_dg.min(axis=0) + inst.t_gd.min(axis=1)).max())
+    starts = [orders, greedy_insertion(model, n)] if small else [orders]
+    best: tuple[list[list[int]], np.ndarray, LocalSearchStats] | None = None
+    for k, start in enumerate(starts):  # each start improved; the best one kept
+        res = iterated_local_search(
+            model,
+            start,
+            seed=seed + k,
+            kicks=kicks // len(starts),
+            work_budget=budget / len(starts),
+            target=target,
+        )
+        if best is None or res[1].max() < best[1].max():
+            best = res
+    if best is None:  # pragma: no cover - starts is never empty
+        raise RuntimeError("no local search start")
+    orders, costs, ls = best
     final_ms = float(costs.max())
     stats = {
         "circulation_cost": circ_cost,
