@@ -62,7 +62,7 @@ def _prefilled(space, seed: int) -> ReservationTable:
     st.integers(0, 10**5),
     st.sampled_from([1, 2]),
     st.sampled_from(["per_leg", "round_trip"]),
-    st.integers(2, 4),
+    st.integers(2, 6),
 )
 def test_cabps_never_beats_cbs_round_optimum(seed, capacity, mode, n) -> None:
     space = _congested(seed, capacity, mode)
@@ -155,4 +155,9 @@ def test_cbs_pipeline_plans_are_valid() -> None:
     res = plan_tours(space, tours, planner="cbs")
     data = json.loads(res.plan.to_json())
     assert verify_plan(data) == [] and plan_rule_violations(data) == []
-    assert res.counters.cbs_nodes >= 1
+    cab = plan_tours(space, tours, planner="cabps")
+    assert res.plan.delivered == cab.plan.delivered
+    # the conflicting pair of _two_uavs is merged into one CBS group and resolved
+    space2, _ = _two_uavs()
+    res2 = plan_tours(space2, [[(0, 1, 0)], [(0, 2, 0)]], planner="cbs")
+    assert res2.counters.cbs_nodes >= 2 and res2.plan.delivered == 2

@@ -18,6 +18,8 @@ each other at first and the high level resolves conflicts.
   overflows; so every conflict-free plan satisfies some child, and best-first on the
   sum of costs (each node's low-level paths are optimal under its constraints, the
   low level being exact and FIFO with forbidden start intervals) returns an optimum.
+* Ties between nodes of equal cost go to the one with fewer conflicts (then the
+  older node), which keeps the search best-first on cost.
 * Low level: :func:`uavhitch.planning._subtask.search_subtask` with the agent's
   forbidden start intervals (the UAV holds through them).
 * Limits: :attr:`PlannerOptions.cbs_time_limit` seconds (default 10) and
@@ -46,7 +48,7 @@ from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import SearchCounters
 from uavhitch.planning.space import SearchSpace
 
-__all__ = ["find_conflict", "plan_cbs"]
+__all__ = ["count_conflicts", "find_conflict", "plan_cbs"]
 
 logger = logging.getLogger(__name__)
 
@@ -95,6 +97,29 @@ def find_conflict(
     return found
 
 
+def count_conflicts(
+    space: SearchSpace, table: ReservationTable, paths: Mapping[int, SubtaskPath]
+) -> int:
+    """How many occupancy starts of ``paths`` find their interchange already full.
+
+    Used only to break ties between conflict-tree nodes of equal cost (fewer
+    conflicts first), which keeps CBS optimal.
+    """
+    by_i: dict[int, list[tuple[float, float]]] = {}
+    for p in paths.values():
+        for i, s, e in p.occupancy:
+            by_i.setdefault(i, []).append((s, e))
+    n = 0
+    for i, mine in by_i.items():
+        lo = min(s for s, _ in mine)
+        hi = max(e for _, e in mine)
+        ivs = mine + [(s, e) for s, e in table.intervals(i) if e > lo and s < hi]
+        for s, _ in mine:
+            if sum(1 for a, b in ivs if a <= s < b) > space.capacity:
+                n += 1
+    return n
+
+
 def plan_cbs(
     space: SearchSpace,
     requests: Sequence[SubtaskRequest],
@@ -103,8 +128,16 @@ def plan_cbs(
     options: PlannerOptions,
     counters: SearchCounters,
 ) -> list[Outcome]:
-    """The ``cbs`` planner: an optimal (sum of end times) conflict-free round."""
+    """The ``cbs`` planner: an optimal (sum of end times) conflict-free round.
+
+    Independence detection (Standley 2010) splits the round: every agent starts alone
+    with its own optimum; when the paths of different groups conflict, their groups
+    merge and CBS re-solves the merged group. The objective is a sum over agents and
+    each group's optimum bounds its agents' cost in any joint plan from below, so the
+    union of the group optima, once conflict-free, is optimal for the round.
+    """
     t_begin = time.perf_counter()
+    deadline = t_begin + options.cbs_time_limit
     outcomes: list[Outcome | None] = [None] * len(requests)
     root: dict[int, SubtaskPath] = {}
     for a, req in enumerate(requests):
@@ -112,54 +145,41 @@ def plan_cbs(
             root[a] = search_subtask(space, req, table, max_rides=None, counters=counters)
         except NoPathError as exc:  # infeasible whatever the others do: holds use no flight
             outcomes[a] = SubtaskFailure(req, str(exc))
-    # a CT node: (cost, seq, constraints per agent, paths per agent)
-    seq = 0
-    heap: list[tuple[float, int]] = [(_cost(root), seq)]
-    store: dict[
-        int, tuple[dict[int, dict[int, tuple[tuple[float, float], ...]]], dict[int, SubtaskPath]]
-    ] = {seq: ({}, root)}
-    solution: dict[int, SubtaskPath] | None = None
+    group_of = {a: a for a in root}
+    members: dict[int, list[int]] = {a: [a] for a in root}
+    solution: dict[int, SubtaskPath] | None = dict(root)
     failure: str | None = None
-    expanded = 0
-    while heap:
-        _, node = heapq.heappop(heap)
-        cons, paths = store.pop(node)
-        expanded += 1
-        conflict = find_conflict(space, table, paths)
-        if conflict is None:
-            solution = paths
+    while solution is not None:
+        found = find_conflict(space, table, solution)
+        if found is None:
             break
-        over_time = time.perf_counter() - t_begin > options.cbs_time_limit
-        if over_time or expanded >= options.cbs_max_nodes:
-            limit = (
-                f"{options.cbs_time_limit:g} s" if over_time else f"{options.cbs_max_nodes} nodes"
-            )
-            failure = str(
-                SearchTimeoutError(f"CBS found no conflict-free round within its limit ({limit})")
-            )
+        # the chosen agents alone overflow the interchange, and no group's own
+        # solution does: they belong to two groups or more
+        gids = sorted({group_of[a] for a, _ in found[1]})
+        if len(gids) < 2:  # pragma: no cover - a group's own solution is conflict-free
+            raise RuntimeError("CBS group solution has an internal conflict")
+        keep = gids[0]
+        for g in gids[1:]:
+            for a in members.pop(g):
+                group_of[a] = keep
+                members[keep].append(a)
+        group = sorted(members[keep])
+        sub, failure = _cbs_group(
+            space,
+            requests,
+            group,
+            {a: root[a] for a in group},
+            table,
+            deadline,
+            options,
+            counters,
+        )
+        if sub is None:
+            solution = None
             break
-        i, chosen, end = conflict
-        for a, s in chosen:
-            mine = dict(cons.get(a, {}))
-            mine[i] = tuple(sorted((*mine.get(i, ()), (s, end))))
-            try:
-                path = search_subtask(
-                    space, requests[a], table, max_rides=None, forbidden=mine, counters=counters
-                )
-            except NoPathError:  # pragma: no cover - constraints only delay, they never cut flight
-                continue
-            child_cons = dict(cons)
-            child_cons[a] = mine
-            child_paths = dict(paths)
-            child_paths[a] = path
-            seq += 1
-            store[seq] = (child_cons, child_paths)
-            heapq.heappush(heap, (_cost(child_paths), seq))
-    counters.cbs_nodes += expanded
+        solution.update(sub)
     elapsed = time.perf_counter() - t_begin
     share = elapsed / max(1, len(requests))
-    if solution is None and failure is None and root:
-        failure = str(SearchTimeoutError("CBS exhausted its conflict tree"))  # pragma: no cover
     result: list[Outcome] = []
     for a, req in enumerate(requests):
         out = outcomes[a]
@@ -174,6 +194,68 @@ def plan_cbs(
     if failure:
         logger.warning("%s (round of %d subtasks)", failure, len(requests))
     return result
+
+
+def _cbs_group(
+    space: SearchSpace,
+    requests: Sequence[SubtaskRequest],
+    group: Sequence[int],
+    root: dict[int, SubtaskPath],
+    table: ReservationTable,
+    deadline: float,
+    options: PlannerOptions,
+    counters: SearchCounters,
+) -> tuple[dict[int, SubtaskPath] | None, str | None]:
+    """Best-first CBS over the agents of ``group``; ``(None, reason)`` past the limits."""
+    seq = 0
+    heap: list[tuple[float, int, int]] = [(_cost(root), count_conflicts(space, table, root), seq)]
+    store: dict[
+        int, tuple[dict[int, dict[int, tuple[tuple[float, float], ...]]], dict[int, SubtaskPath]]
+    ] = {seq: ({}, root)}
+    expanded = 0
+    try:
+        while heap:
+            _, _, node = heapq.heappop(heap)
+            cons, paths = store.pop(node)
+            expanded += 1
+            conflict = find_conflict(space, table, paths)
+            if conflict is None:
+                return paths, None
+            over_time = time.perf_counter() > deadline
+            if over_time or expanded >= options.cbs_max_nodes:
+                limit = (
+                    f"{options.cbs_time_limit:g} s"
+                    if over_time
+                    else f"{options.cbs_max_nodes} nodes"
+                )
+                msg = f"CBS found no conflict-free round within its limit ({limit})"
+                return None, str(SearchTimeoutError(msg))
+            i, chosen, end = conflict
+            for a, s in chosen:
+                mine = dict(cons.get(a, {}))
+                mine[i] = tuple(sorted((*mine.get(i, ()), (s, end))))
+                try:
+                    path = search_subtask(
+                        space,
+                        requests[a],
+                        table,
+                        max_rides=None,
+                        forbidden=mine,
+                        counters=counters,
+                    )
+                except NoPathError:  # pragma: no cover - constraints only delay
+                    continue
+                child_cons = dict(cons)
+                child_cons[a] = mine
+                child_paths = dict(paths)
+                child_paths[a] = path
+                seq += 1
+                store[seq] = (child_cons, child_paths)
+                key = (_cost(child_paths), count_conflicts(space, table, child_paths), seq)
+                heapq.heappush(heap, key)
+    finally:
+        counters.cbs_nodes += expanded
+    return None, str(SearchTimeoutError("CBS exhausted its conflict tree"))  # pragma: no cover
 
 
 def _cost(paths: Mapping[int, SubtaskPath]) -> float:
