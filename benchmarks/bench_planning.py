@@ -140,7 +140,8 @@ def bench_space(label: str, space: SearchSpace, reps: int) -> list[str]:
         "",
         f"I = {space.n_interchanges} interchanges, {len(space.routes)} routes, "
         f"{space.ride_to.size} ride edges, K = {space.n_depots}, M = {space.n_packages}, "
-        f"N = {space.n_uavs}, T̄ = {space.flight_budget:g} s ({space.budget_mode}), C̄ = {space.capacity}. "
+        f"N = {space.n_uavs}, T̄ = {space.flight_budget:g} s ({space.budget_mode}), "
+        f"C̄ = {space.capacity}. "
         f"Passage-time estimate (Layer 1 input): median {statistics.median(est):.3f} s.",
         "",
         "| planner | median ms / subtask | max ms | whole plan s | vs CABPS | delivered | failed "
@@ -239,9 +240,11 @@ def bench_cabps_vs_cbs(n_cases: int) -> list[str]:
     ]
     if gaps:
         lines += [
-            f"| round sum of end times, (CABPS - CBS) / CBS | {statistics.median(gaps) * 100:.2f} % "
+            "| round sum of end times, (CABPS - CBS) / CBS | "
+            f"{statistics.median(gaps) * 100:.2f} % "
             f"| {max(gaps) * 100:.2f} % |",
-            f"| compute time CBS / CABPS (round) | {statistics.median(ratios):.1f}x | {max(ratios):.1f}x |",
+            f"| compute time CBS / CABPS (round) | {statistics.median(ratios):.1f}x "
+            f"| {max(ratios):.1f}x |",
         ]
     if mk_gaps:
         lines.append(
@@ -269,7 +272,8 @@ def machine() -> list[str]:
         pass
     nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
     return [
-        f"Machine: {cpu}, nproc = {nproc}, Python {platform.python_version()}, numpy {np.__version__}."
+        f"Machine: {cpu}, nproc = {nproc}, Python {platform.python_version()}, "
+        f"numpy {np.__version__}."
     ]
 
 
