@@ -131,6 +131,7 @@ def plan_tours(
     planner: str | Planner = "cabps",
     options: PlannerOptions | None = None,
     payment: np.ndarray | None = None,
+    unallocated: Mapping[int, str] | None = None,
 ) -> PlanningResult:
     """Plan every UAV's subtasks in rounds (Algorithm 1, lines 2–10).
 
@@ -152,6 +153,9 @@ def plan_tours(
     payment
         Optional ``(I,)`` expected payment per hitch at each interchange; the plan's
         metrics then include ``expected_payment``.
+    unallocated
+        Failure reasons of packages (package index ``0..M-1``) that no tour contains;
+        others not in any tour fail with "not allocated to any UAV".
 
     Returns
     -------
@@ -252,7 +256,8 @@ def plan_tours(
     runtime = time.perf_counter() - t_start
     for g in range(m):
         if g not in seen:
-            failed.append((g, -1, "not allocated to any UAV"))
+            reason = (unallocated or {}).get(g, "not allocated to any UAV")
+            failed.append((g, -1, reason))
     plan = _build_plan(space, name, done, failed, payment)
     logger.info("planned %d subtasks with %s in %.3f s", len(timings), name, runtime)
     return PlanningResult(
@@ -376,14 +381,26 @@ def plan_scenario(
     space = SearchSpace.from_scenario(scenario)
     times = estimate_passage_times(space)
     k, m = space.n_depots, space.n_packages
-    alloc = allocate(
-        times,
-        list(range(k)),
-        list(range(k, k + m)),
-        space.n_uavs,
-        method=allocation_method,
-        seed=int(getattr(scenario, "seed", 0)),
-    )
+    unreachable = {
+        g: "unreachable: no depot-package-depot way within the flight budget "
+        "(Layer 1 passage-time estimate)"
+        for g in range(m)
+        if not (np.isfinite(times[:k, k + g]).any() and np.isfinite(times[k + g, :k]).any())
+    }
+    reachable = [k + g for g in range(m) if g not in unreachable]
+    tours: Sequence[Tour] = [() for _ in range(space.n_uavs)]
+    alloc_makespan = alloc_lb = 0.0
+    if reachable:  # allocate only what can be served (allocate refuses an empty set)
+        alloc = allocate(
+            times,
+            list(range(k)),
+            reachable,
+            space.n_uavs,
+            method=allocation_method,
+            seed=int(getattr(scenario, "seed", 0)),
+        )
+        tours = alloc.tours
+        alloc_makespan, alloc_lb = float(alloc.makespan), float(alloc.lower_bound)
     payment = None
     if with_payment:
         from uavhitch.pricing import expected_payment_per_hitch
@@ -393,7 +410,14 @@ def plan_scenario(
         )
         if not np.isfinite(payment).all():
             payment = None
-    result = plan_tours(space, alloc.tours, planner=planner, options=options, payment=payment)
+    result = plan_tours(
+        space,
+        tours,
+        planner=planner,
+        options=options,
+        payment=payment,
+        unallocated=unreachable,
+    )
     return PlanningResult(
         plan=result.plan,
         timings=result.timings,
@@ -402,8 +426,8 @@ def plan_scenario(
         runtime=result.runtime,
         rounds=result.rounds,
         extra={
-            "allocation_makespan": float(alloc.makespan),
-            "allocation_lower_bound": float(alloc.lower_bound),
+            "allocation_makespan": alloc_makespan,
+            "allocation_lower_bound": alloc_lb,
             "times": times,
         },
     )
