@@ -208,3 +208,27 @@ def test_hold_when_interchange_is_full() -> None:
     assert held.occupancy == ((0, 100.0, 160.0),)
     # too little flight for anything
     assert multimodal_search(space, 0, [[1]], 0.0, 5.0, table) is None
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"start": 9}, "point indices"),
+        ({"stages": [[7]]}, "point indices"),
+        ({"stages": []}, "at least one stage"),
+        ({"stages": [[]]}, "at least one target"),
+        ({"budget": float("nan")}, "finite"),
+        ({"t0": float("inf")}, "finite"),
+        ({"max_rides": -1}, "max_rides"),
+    ],
+)
+def test_search_bad_input(kwargs, match) -> None:
+    from uavhitch.errors import InvalidInputError
+
+    space = random_space(1, n_depots=1, n_packages=1)
+    args = {"start": 0, "stages": [[1]], "t0": 0.0, "budget": 100.0} | kwargs
+    mr = args.pop("max_rides", None)
+    with pytest.raises(InvalidInputError, match=match):
+        multimodal_search(
+            space, args["start"], args["stages"], args["t0"], args["budget"], max_rides=mr
+        )

@@ -484,6 +484,15 @@ def _search(
     targets = [np.asarray(sorted(set(int(p) for p in st)), dtype=np.int64) for st in stages]
     if any(t.size == 0 for t in targets):
         raise InvalidInputError("every stage needs at least one target point")
+    n_p = space.n_points
+    if not 0 <= int(start) < n_p or any(((t < 0) | (t >= n_p)).any() for t in targets):
+        raise InvalidInputError(f"start and target points must be point indices 0..{n_p - 1}")
+    if not (math.isfinite(t0) and math.isfinite(budget) and budget >= 0):
+        raise InvalidInputError(
+            f"t0 and budget must be finite (budget >= 0), got {t0!r}, {budget!r}"
+        )
+    if max_rides is not None and max_rides < 0:
+        raise InvalidInputError(f"max_rides must be None or >= 0, got {max_rides!r}")
     if table is None:
         table = ReservationTable(n_i, space.capacity)
     forbidden = forbidden or {}
