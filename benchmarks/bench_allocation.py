@@ -121,6 +121,7 @@ def table1(graph, seeds: int, lines: list[str]) -> None:
     ]
     gaps: dict[tuple[int, int], tuple[float, float, float]] = {}
     speedups: list[float] = []
+    speedups_paper: list[float] = []
     for m in M_GRID:
         cells = []
         for ki, k in enumerate(K_GRID):
@@ -142,6 +143,7 @@ def table1(graph, seeds: int, lines: list[str]) -> None:
                 statistics.median(imp),
             )
             speedups.append(PAPER_TABLE1[m][ki] / statistics.median(tm))
+            speedups_paper.append(PAPER_TABLE1[m][ki] / statistics.median(tp))
             cells.append(
                 f"{statistics.median(tm):.4f} / {statistics.median(tp):.4f} "
                 f"({PAPER_TABLE1[m][ki]:.3f})"
@@ -150,9 +152,12 @@ def table1(graph, seeds: int, lines: list[str]) -> None:
         print(lines[-1], file=sys.stderr)
     lines += [
         "",
-        f"Paper's time / `mct` time over the 49 cells: median {statistics.median(speedups):.0f}x,"
-        f" smallest {min(speedups):.1f}x (different machines and N; the paper's code is",
-        "not available, so this only places the orders of magnitude).",
+        "Paper's time / our time over the 49 cells: `mct_paper` (the same algorithm) median "
+        f"{statistics.median(speedups_paper):.0f}x, smallest {min(speedups_paper):.1f}x;",
+        f"`mct` median {statistics.median(speedups):.0f}x, smallest {min(speedups):.1f}x",
+        "(`mct` spends a fixed, deterministic budget of perturbation rounds on instances",
+        "with M <= 200). Different machines and an unstated N in the paper: this only",
+        "places the orders of magnitude.",
         "",
         "Makespan: median gap to the lower bound of `mct` / of `mct_paper`, and median",
         "improvement of `mct` over the paper's split (same instances).",
