@@ -79,8 +79,34 @@ def _default_context() -> multiprocessing.context.BaseContext:
 # --------------------------------------------------------------------------- local
 
 
-def _worker_main(conn: multiprocessing.connection.Connection) -> None:
+def _die_with_parent(parent_pid: int) -> None:
+    """On Linux, have the kernel kill this worker when the sweep process dies.
+
+    A killed sweep then leaves no worker computing on (nor holding the results
+    file's lock, which forked workers share). Elsewhere a worker ends when it next
+    finds its pipe closed.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - unusual libc
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(0)
+
+
+def _worker_main(
+    conn: multiprocessing.connection.Connection,
+    parent_end: multiprocessing.connection.Connection,
+    parent_pid: int,
+) -> None:
     """A local worker: receive tasks, send rows, until told to stop."""
+    # Close our copy of the parent's end, so that we see EOF when the parent goes.
+    parent_end.close()
+    _die_with_parent(parent_pid)
     # Ctrl-C goes to the whole process group; the parent handles it and stops us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     while True:
@@ -134,7 +160,9 @@ class LocalExecutor:
 
     def _start(self) -> _Slot:
         parent, child = self._ctx.Pipe(duplex=True)
-        process = self._ctx.Process(target=_worker_main, args=(child,), daemon=True)
+        process = self._ctx.Process(
+            target=_worker_main, args=(child, parent, os.getpid()), daemon=True
+        )
         process.start()
         child.close()
         return _Slot(process=process, conn=parent)
@@ -212,7 +240,10 @@ class LocalExecutor:
 # --------------------------------------------------------------------------- dask
 
 
-def _child_entry(task: Task, conn: multiprocessing.connection.Connection) -> None:
+def _child_entry(
+    task: Task, conn: multiprocessing.connection.Connection, parent_pid: int
+) -> None:
+    _die_with_parent(parent_pid)
     conn.send(execute_task(task))
     conn.close()
 
@@ -227,7 +258,7 @@ def _can_fork_child() -> bool:
 def _run_forked(task: Task) -> Row:
     ctx = multiprocessing.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    process = ctx.Process(target=_child_entry, args=(task, child), daemon=False)
+    process = ctx.Process(target=_child_entry, args=(task, child, os.getpid()), daemon=False)
     start = time.monotonic()
     process.start()
     child.close()

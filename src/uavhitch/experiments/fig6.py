@@ -1,12 +1,113 @@
-"""Placeholder: written against uavhitch.planning once it exists."""
+"""Fig. 6: delivery failure rate against the number of transit edges.
+
+Direct flight, single-hop (Algorithm 3) and multi-hop CABPS (Algorithm 4) plan the
+same scenarios (runs that differ only in the planner share their seed) with a small
+flight budget, for a growing number of interchange routes (``n_routes``, the
+"transit edges"). The paper: multi-hop failures fall to 0 % against about 70 % for
+direct flight and 65 % for single-hop.
+
+The failure rate of a setting is the mean package failure rate over its runs, a run
+that raised or passed its time limit counting as 100 % (it delivered nothing).
+"""
 
 from __future__ import annotations
 
-from uavhitch.experiments.runner import Experiment
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from uavhitch.experiments._stage2 import (
+    STAGE2_PARAMETERS,
+    STAGE2_REQUIRES,
+    build_scenario,
+    counts_note,
+    failure_rate_with_failed_runs,
+    plan_metrics,
+    plot_lines,
+)
+from uavhitch.experiments.results import SettingSummary, write_table
+from uavhitch.experiments.runner import Experiment, ExperimentConfig
+
+__all__ = ["EXPERIMENT", "PAPER_FIG6", "run"]
+
+#: What the paper states about Fig. 6 (final failure rates, read from its text).
+PAPER_FIG6 = {"direct": 0.70, "single_hop": 0.65, "cabps": 0.0}
+
+_LABELS = {"direct": "direct flight", "single_hop": "single-hop", "cabps": "multi-hop (CABPS)",
+           "cbs": "multi-hop (CBS)"}  # fmt: skip
+
+
+def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
+    """One run: a fresh scenario planned with the setting's planner."""
+    return plan_metrics(build_scenario(setting, seed), setting)
+
+
+def summarize(
+    summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
+) -> list[Path]:
+    """Write ``fig6.png`` and ``fig6.md``/``.csv`` (failure rate by routes × planner)."""
+    routes = sorted({int(s.setting["n_routes"]) for s in summaries})
+    planners = list(dict.fromkeys(str(s.setting["planner"]) for s in summaries))
+    cell = {(int(s.setting["n_routes"]), str(s.setting["planner"])): s for s in summaries}
+    rows = []
+    for r in routes:
+        row: list[Any] = [r]
+        for p in planners:
+            s = cell.get((r, p))
+            row.append(
+                None if s is None else f"{100 * failure_rate_with_failed_runs(s):.1f} % "
+                f"({s.ok_fraction()})"
+            )
+        rows.append(row)
+    md = out_dir / "fig6.md"
+    notes = [
+        "Package failure rate (a failed or timed-out run counts as 100 %); runs ok / total "
+        "in brackets. Paper (final values): direct about 70 %, single-hop about 65 %, "
+        "multi-hop 0 %.",
+        counts_note(config),
+    ]
+    write_table(
+        ["routes"] + [_LABELS.get(p, p) for p in planners],
+        rows,
+        markdown=md,
+        title="Fig. 6: delivery failure rate",
+        notes=notes,
+    )
+    csv_path = out_dir / "fig6.csv"
+    write_table(
+        ["n_routes", "planner", "n_total", "n_ok", "n_failed", "n_timeout", "failure_rate",
+         "failure_rate_ok_runs", "rides_per_delivery", "plan_valid_mean", "paper_final"],
+        [
+            [int(s.setting["n_routes"]), s.setting["planner"], s.n_total, s.n_ok, s.n_failed,
+             s.n_timeout, failure_rate_with_failed_runs(s), s.mean("failure_rate"),
+             s.mean("rides_per_delivery"), s.mean("plan_valid"),
+             PAPER_FIG6.get(str(s.setting["planner"]))]
+            for s in summaries
+        ],
+        csv_path=csv_path,
+    )  # fmt: skip
+    fig = out_dir / "fig6.png"
+    plot_lines(
+        summaries,
+        x_key="n_routes",
+        line_key="planner",
+        y=failure_rate_with_failed_runs,
+        path=fig,
+        xlabel="number of interchange routes (transit edges)",
+        ylabel="package delivery failure rate (%)",
+        title="Fig. 6: failure rate vs transit edges",
+        line_label=lambda p: _LABELS.get(p, p),
+        percent=True,
+    )
+    return [md, csv_path, fig]
+
 
 EXPERIMENT = Experiment(
     name="fig6",
     runner="uavhitch.experiments.fig6:run",
-    parameters={},
-    requires=("uavhitch.planning:plan_scenario",),
+    parameters=STAGE2_PARAMETERS,
+    summarize=summarize,
+    requires=STAGE2_REQUIRES,
+    paired=("planner",),
+    description="Fig. 6: failure rate against transit edges for direct, single-hop, multi-hop",
 )

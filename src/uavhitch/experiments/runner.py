@@ -213,7 +213,7 @@ _QUICK_KEYS = {"runs", "time_limit", "fixed", "grid"}
 def _config_text(source: str | os.PathLike[str]) -> tuple[str, str]:
     """The TOML text of a checked-in config name or a path, and where it came from."""
     path = Path(source)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or os.sep in str(source) or "/" in str(source):
         if not path.is_file():
             raise InvalidInputError(f"config file {path} does not exist")
         return path.read_text(encoding="utf-8"), str(path)
@@ -318,6 +318,10 @@ class Experiment:
         (:meth:`check_available`).
     config
         The name of its checked-in config (defaults to ``name``).
+    paired
+        Setting keys left out of the seed: runs that differ only in these keys share
+        their seed and so their generated scenario (e.g. ``("planner",)`` compares
+        planners on the same scenarios). They remain part of the run's key.
     """
 
     name: str
@@ -327,8 +331,14 @@ class Experiment:
     requires: tuple[str, ...] = ()
     config: str | None = None
     description: str = ""
+    paired: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        unknown = sorted(set(self.paired) - set(self.parameters))
+        if unknown:
+            raise InvalidInputError(
+                f"experiment {self.name!r}: paired keys {', '.join(unknown)} are not parameters"
+            )
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise InvalidInputError(f"experiment name must be a plain word, got {self.name!r}")
         module, sep, func = self.runner.partition(":")
@@ -372,6 +382,11 @@ class Experiment:
                     problems.append(f"{name} must be {names}, got {value!r}")
         if problems:
             raise InvalidInputError(f"{where}: " + "; ".join(problems))
+
+    def seed(self, setting: Mapping[str, Any], run: int) -> int:
+        """The seed of one run (:func:`derive_seed`, without the ``paired`` keys)."""
+        seeded = {k: v for k, v in setting.items() if k not in self.paired}
+        return derive_seed(self.name, seeded, run)
 
     def load_config(self, *, quick: bool = False) -> ExperimentConfig:
         """Load and check this experiment's checked-in config."""
@@ -421,7 +436,10 @@ class Task:
 
 
 def expand_tasks(experiment: Experiment, config: ExperimentConfig) -> list[Task]:
-    """Every task of the sweep, run-major: all settings' run 0, then run 1, ..."""
+    """Every task of the sweep, run-major: all settings' run 0, then run 1, ...
+
+    Seeds come from :meth:`Experiment.seed` (stable, see :func:`derive_seed`).
+    """
     settings = config.settings()
     return [
         Task(
@@ -429,7 +447,7 @@ def expand_tasks(experiment: Experiment, config: ExperimentConfig) -> list[Task]
             runner=experiment.runner,
             setting=setting,
             run=run,
-            seed=derive_seed(experiment.name, setting, run),
+            seed=experiment.seed(setting, run),
             time_limit=float(config.time_limit),
         )
         for run in range(config.runs)

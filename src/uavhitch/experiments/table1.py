@@ -138,10 +138,22 @@ def build_instance(setting: Mapping[str, Any], rng: np.random.Generator) -> np.n
     return _euclidean(xy[points], speed)
 
 
+@functools.lru_cache(maxsize=1)
+def _warm_up(method: str) -> None:
+    """Call the allocation once on a tiny instance, so that lazy imports (OR-Tools)
+    and first-call costs of a fresh worker process are not timed."""
+    from uavhitch.allocation import allocate
+
+    rng = np.random.default_rng(0)
+    times = _euclidean(rng.uniform(0.0, 1000.0, size=(5, 2)), 10.0)
+    allocate(times, [0, 1], [2, 3, 4], 2, method=method, seed=0)
+
+
 def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
     """One run of Table 1: a fresh random instance, the allocation timed alone."""
     from uavhitch.allocation import allocate
 
+    _warm_up(str(setting["method"]))
     rng = np.random.default_rng(seed)
     times = build_instance(setting, rng)
     k, m = int(setting["K"]), int(setting["M"])

@@ -1,12 +1,150 @@
-"""Placeholder: written against uavhitch.planning once it exists."""
+"""Table 2: computation and delivery times against the fleet N and depots K (M = 100).
+
+For every (N, K) the paper reports, over 50 runs, the average computation time of a
+subtask's path planning, the average delivery time of a subtask and the maximum
+delivery time of any UAV (the makespan). Each run here plans a fresh scenario with
+CABPS (Algorithm 1 → Algorithm 4; see :mod:`uavhitch.experiments._stage2` for the
+scenario and the metrics). Runs that differ only in N share their seed, so for one K
+every fleet size plans the same depots and packages.
+"""
 
 from __future__ import annotations
 
-from uavhitch.experiments.runner import Experiment
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from uavhitch.experiments._stage2 import (
+    STAGE2_PARAMETERS,
+    STAGE2_REQUIRES,
+    build_scenario,
+    counts_note,
+    failure_rate_with_failed_runs,
+    plan_metrics,
+)
+from uavhitch.experiments.results import SettingSummary, write_table
+from uavhitch.experiments.runner import Experiment, ExperimentConfig
+
+__all__ = ["EXPERIMENT", "PAPER_TABLE2", "run"]
+
+#: The paper's Table 2: (avg computation s, avg delivery s, max delivery s) by N, K.
+PAPER_TABLE2: dict[int, dict[int, tuple[float, float, float]]] = {
+    1: {1: (0.237, 52.0, 5202), 3: (0.037, 27.8, 2779), 5: (0.005, 15.4, 1541),
+        10: (0.005, 12.9, 1289), 20: (0.003, 9.5, 945), 30: (0.0002, 7.5, 747)},
+    5: {1: (0.236, 52.1, 1244), 3: (0.038, 27.8, 666), 5: (0.005, 15.3, 404),
+        10: (0.005, 12.7, 312), 20: (0.003, 9.2, 220), 30: (0.0001, 7.0, 170)},
+    10: {1: (0.243, 52.2, 688), 3: (0.038, 27.8, 383), 5: (0.004, 15.2, 224),
+         10: (0.005, 12.6, 182), 20: (0.002, 8.6, 128), 30: (0.0002, 6.5, 96)},
+    20: {1: (0.244, 52.3, 392), 3: (0.038, 27.7, 223), 5: (0.004, 15.0, 139),
+         10: (0.005, 12.3, 112), 20: (0.002, 8.3, 78), 30: (0.0001, 6.0, 60)},
+    30: {1: (0.245, 52.5, 301), 3: (0.039, 27.7, 179), 5: (0.004, 14.8, 108),
+         10: (0.005, 12.1, 94), 20: (0.002, 8.1, 64), 30: (0.0001, 5.8, 50)},
+}  # fmt: skip
+
+
+def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
+    """One run: a fresh scenario planned with the setting's planner."""
+    return plan_metrics(build_scenario(setting, seed), setting)
+
+
+def _triple(s: SettingSummary) -> str:
+    if not s.n_ok:
+        return f"— ({s.ok_fraction()})"
+    return (
+        f"{{{s.mean('compute_per_subtask_s'):.4f}, {s.mean('delivery_per_subtask_s'):.1f}, "
+        f"{s.mean('makespan_s'):.0f}}} ({s.ok_fraction()})"
+    )
+
+
+def summarize(
+    summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
+) -> list[Path]:
+    """Write ``table2.md`` (the paper's layout) and ``table2.csv`` (one row per setting)."""
+    ns = sorted({int(s.setting["N"]) for s in summaries})
+    ks = sorted({int(s.setting["K"]) for s in summaries})
+    cell = {(int(s.setting["N"]), int(s.setting["K"])): s for s in summaries}
+    rows = [[n] + [_triple(cell[(n, k)]) if (n, k) in cell else None for k in ks] for n in ns]
+    paper_rows = [
+        [n] + [
+            "{%g, %g, %g}" % PAPER_TABLE2[n][k] if k in PAPER_TABLE2.get(n, {}) else None
+            for k in ks
+        ]
+        for n in ns
+    ]
+    md = out_dir / "table2.md"
+    notes = [
+        "Cells: {avg computation time per subtask (s), avg delivery time per subtask (s), "
+        "max delivery time = makespan (s)} over the successful runs (n_ok/n_total).",
+        counts_note(config),
+    ]
+    write_table(
+        ["N"] + [f"K={k}" for k in ks],
+        rows,
+        markdown=md,
+        title="Table 2 (this run)",
+        notes=notes,
+    )
+    paper_md = out_dir / "table2-paper.md"
+    write_table(
+        ["N"] + [f"K={k}" for k in ks], paper_rows, markdown=paper_md, title="Table 2 (paper)"
+    )
+    header = [
+        "N", "K", "n_total", "n_ok", "n_failed", "n_timeout",
+        "compute_per_subtask_s", "delivery_per_subtask_s", "makespan_s", "makespan_std_s",
+        "package_failure_rate", "rides_per_delivery", "plan_valid_mean",
+        "paper_compute_s", "paper_delivery_s", "paper_makespan_s",
+    ]  # fmt: skip
+    csv_rows = []
+    for s in summaries:
+        n, k = int(s.setting["N"]), int(s.setting["K"])
+        paper = PAPER_TABLE2.get(n, {}).get(k, (None, None, None))
+        mk = s.metrics.get("makespan_s")
+        csv_rows.append(
+            [
+                n, k, s.n_total, s.n_ok, s.n_failed, s.n_timeout,
+                s.mean("compute_per_subtask_s"), s.mean("delivery_per_subtask_s"),
+                s.mean("makespan_s"), mk.std if mk else None,
+                failure_rate_with_failed_runs(s), s.mean("rides_per_delivery"),
+                s.mean("plan_valid"), *paper,
+            ]
+        )  # fmt: skip
+    csv_path = out_dir / "table2.csv"
+    write_table(header, csv_rows, csv_path=csv_path)
+    fig = out_dir / "table2.png"
+    _plot(summaries, ns, ks, fig)
+    return [md, paper_md, csv_path, fig]
+
+
+def _plot(summaries: Sequence[SettingSummary], ns: list[int], ks: list[int], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cell = {(int(s.setting["N"]), int(s.setting["K"])): s for s in summaries}
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0))
+    for n in ns:
+        xs = [k for k in ks if (n, k) in cell]
+        axes[0].plot(xs, [cell[(n, k)].mean("makespan_s") for k in xs], "o-", label=f"N={n}")
+        axes[1].plot(
+            xs, [cell[(n, k)].mean("delivery_per_subtask_s") for k in xs], "o-", label=f"N={n}"
+        )
+    axes[0].set(xlabel="depots K", ylabel="max delivery time (s)", title="Makespan")
+    axes[1].set(xlabel="depots K", ylabel="delivery time per subtask (s)", title="Per subtask")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
 
 EXPERIMENT = Experiment(
     name="table2",
     runner="uavhitch.experiments.table2:run",
-    parameters={},
-    requires=("uavhitch.planning:plan_scenario",),
+    parameters=STAGE2_PARAMETERS,
+    summarize=summarize,
+    requires=STAGE2_REQUIRES,
+    paired=("N",),
+    description="Table 2: computation and delivery times against UAVs N and depots K",
 )
