@@ -120,3 +120,22 @@ def test_custom_method_and_registry() -> None:
     a = allocate(t, depots, packages, 2, method=METHODS["mct_paper"])
     check_allocation(t, depots, packages, 2, a)
     assert "allocation (" in a.summary()
+
+
+def test_result_pickles_and_checks_itself() -> None:
+    import dataclasses
+    import pickle
+
+    from uavhitch.errors import InvalidInputError
+
+    t, depots, packages = euclid_instance(30, 3, seed=8)
+    a = allocate(t, depots, packages, 3)
+    b = pickle.loads(pickle.dumps(a))
+    assert b == a
+    assert str(a.status) in ("optimal", "feasible")
+    with pytest.raises(InvalidInputError, match="max"):
+        dataclasses.replace(a, makespan=a.makespan + 1)
+    first = a.tours[0][0]
+    broken = ((first, (first[2] + 1000, None, first[2])),)
+    with pytest.raises(InvalidInputError, match="not continuous"):
+        dataclasses.replace(a, tours=broken + a.tours[1:])

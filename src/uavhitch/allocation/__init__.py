@@ -151,7 +151,8 @@ class Allocation:
     paper_bound
         ``alpha``, ``beta``, ``gamma`` of the paper's bound (MCT methods), else ``None``.
     stats
-        Method counters (circulation cost, split makespans, moves, ...).
+        Method counters (circulation cost, split makespans, moves, ...); a plain dict
+        so that the result pickles (treat it as read-only).
     """
 
     tours: tuple[Tour, ...]
@@ -164,7 +165,7 @@ class Allocation:
     runtime: float
     unreachable: tuple[int, ...] = ()
     paper_bound: PaperBound | None = None
-    stats: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    stats: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(self.costs) != len(self.tours):
@@ -311,5 +312,5 @@ def allocate(
         runtime=runtime,
         unreachable=inst.unreachable,
         paper_bound=pb,
-        stats=MappingProxyType(stats),
+        stats=stats,
     )
