@@ -65,7 +65,9 @@ ENGINE = Experiment(
 )
 
 
-def engine_config(modes: list[str], *, runs: int = 2, xs: tuple[int, ...] = (1, 2)) -> ExperimentConfig:
+def engine_config(
+    modes: list[str], *, runs: int = 2, xs: tuple[int, ...] = (1, 2)
+) -> ExperimentConfig:
     return ExperimentConfig(
         name="engine", runs=runs, time_limit=1.0, grid={"mode": modes, "x": list(xs)}
     )
@@ -87,14 +89,23 @@ def test_seed_derivation_is_stable_and_order_independent() -> None:
     seeds = {derive_seed("table1", {"M": m, "K": 2}, r) for m in range(20) for r in range(50)}
     assert len(seeds) == 1000
     assert all(0 <= s < 2**31 for s in seeds)
-    assert derive_seed("table1", {"M": 10, "K": 2}, 0) != derive_seed("pricing", {"M": 10, "K": 2}, 0)
+    assert derive_seed("table1", {"M": 10, "K": 2}, 0) != derive_seed(
+        "pricing", {"M": 10, "K": 2}, 0
+    )
     with pytest.raises(InvalidInputError):
         derive_seed("table1", {}, -1)
 
 
 def test_tasks_are_run_major_with_derived_seeds() -> None:
     tasks = expand_tasks(ENGINE, engine_config(["ok"], runs=3))
-    assert [(t.setting["x"], t.run) for t in tasks] == [(1, 0), (2, 0), (1, 1), (2, 1), (1, 2), (2, 2)]
+    assert [(t.setting["x"], t.run) for t in tasks] == [
+        (1, 0),
+        (2, 0),
+        (1, 1),
+        (2, 1),
+        (1, 2),
+        (2, 2),
+    ]
     for t in tasks:
         assert t.seed == derive_seed("engine", t.setting, t.run)
         assert t.key == run_key("engine", t.setting, t.run)
@@ -160,7 +171,9 @@ def test_bad_configs_are_refused_with_the_reason(tmp_path: Path, text: str, mess
 
 
 def test_quick_section_checks(tmp_path: Path) -> None:
-    base = "[experiment]\nname='engine'\nruns=5\ntime_limit=1\n[fixed]\nmode='ok'\n[grid]\nx=[1,2,3]\n"
+    base = (
+        "[experiment]\nname='engine'\nruns=5\ntime_limit=1\n[fixed]\nmode='ok'\n[grid]\nx=[1,2,3]\n"
+    )
     with pytest.raises(InvalidInputError, match="no \\[quick\\]"):
         load_config(write_toml(tmp_path, base), quick=True)
     typo = base + "[quick]\nruns=1\n[quick.grid]\ny=[1]\n"
@@ -193,7 +206,9 @@ def test_unknown_experiment_and_unavailable_components() -> None:
         parameters={"mode": str, "x": int},
         requires=("uavhitch.no_such_module", "uavhitch.errors:NoSuchThing"),
     )
-    with pytest.raises(DataUnavailableError, match="not available yet.*no_such_module.*NoSuchThing"):
+    with pytest.raises(
+        DataUnavailableError, match=r"not available yet.*no_such_module.*NoSuchThing"
+    ):
         missing.check_available()
 
 
@@ -236,7 +251,9 @@ def test_results_file_appends_and_repairs_a_torn_last_line(tmp_path: Path) -> No
 
 def test_results_file_refuses_a_corrupt_middle_line(tmp_path: Path) -> None:
     path = tmp_path / "r.jsonl"
-    path.write_bytes(record(0).to_json_line().encode() + b"garbage\n" + record(1).to_json_line().encode())
+    path.write_bytes(
+        record(0).to_json_line().encode() + b"garbage\n" + record(1).to_json_line().encode()
+    )
     with pytest.raises(InvalidInputError, match="line 2 is not a valid row"):
         ResultsFile(path)
     with pytest.raises(InvalidInputError, match="line 2"):
@@ -245,9 +262,8 @@ def test_results_file_refuses_a_corrupt_middle_line(tmp_path: Path) -> None:
 
 def test_results_file_is_locked_against_a_second_sweep(tmp_path: Path) -> None:
     path = tmp_path / "r.jsonl"
-    with ResultsFile(path):
-        with pytest.raises(InvalidInputError, match="in use by another sweep"):
-            ResultsFile(path)
+    with ResultsFile(path), pytest.raises(InvalidInputError, match="in use by another sweep"):
+        ResultsFile(path)
     with ResultsFile(path):  # released
         pass
 
@@ -308,7 +324,9 @@ def test_local_executor_counts_failures_timeouts_and_crashes(tmp_path: Path) -> 
         by_mode.setdefault(r.setting["mode"], []).append(r)
     assert [r.status for r in by_mode["ok"]] == ["ok", "ok"]
     assert all(r.status == "failed" and "deliberate" in (r.error or "") for r in by_mode["raise"])
-    assert all(r.status == "timeout" and "time limit of 1 s" in (r.error or "") for r in by_mode["sleep"])
+    assert all(
+        r.status == "timeout" and "time limit of 1 s" in (r.error or "") for r in by_mode["sleep"]
+    )
     assert all(1.0 <= r.compute_seconds < 5.0 for r in by_mode["sleep"])
     assert all(r.status == "failed" and "exit code 3" in (r.error or "") for r in by_mode["crash"])
     assert len(load_results(sweep.path)) == 8
@@ -388,8 +406,12 @@ def test_resume_after_a_real_kill(tmp_path: Path) -> None:
 
 
 def test_changing_a_fixed_value_changes_the_keys(tmp_path: Path) -> None:
-    a = ExperimentConfig(name="engine", runs=1, time_limit=1.0, fixed={"mode": "ok"}, grid={"x": [1]})
-    b = ExperimentConfig(name="engine", runs=1, time_limit=1.0, fixed={"mode": "raise"}, grid={"x": [1]})
+    a = ExperimentConfig(
+        name="engine", runs=1, time_limit=1.0, fixed={"mode": "ok"}, grid={"x": [1]}
+    )
+    b = ExperimentConfig(
+        name="engine", runs=1, time_limit=1.0, fixed={"mode": "raise"}, grid={"x": [1]}
+    )
     run_sweep(ENGINE, a, out_dir=tmp_path, executor=LocalExecutor(1))
     second = run_sweep(ENGINE, b, out_dir=tmp_path, executor=LocalExecutor(1))
     assert second.n_skipped == 0 and second.n_run == 1

@@ -36,9 +36,7 @@ def register(subparsers: Any) -> None:
         metavar="EXPERIMENT",
         help="pricing, table1, table2, fig6, fig7, fig8 or all",
     )
-    parser.add_argument(
-        "--quick", action="store_true", help="the reduced version (about a minute)"
-    )
+    parser.add_argument("--quick", action="store_true", help="the reduced version (about a minute)")
     parser.add_argument("--runs", type=int, default=None, help="runs per setting (paper: 50)")
     parser.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: all CPUs)"
@@ -72,7 +70,7 @@ def register(subparsers: Any) -> None:
 def _format_seconds(seconds: float | None) -> str:
     if seconds is None or not math.isfinite(seconds):
         return "--:--:--"
-    s = int(round(seconds))
+    s = round(seconds)
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
@@ -114,9 +112,7 @@ def _check_args(args: argparse.Namespace) -> None:
         raise InvalidInputError(f"--runs must be >= 1, got {args.runs}")
     if args.workers is not None and args.workers < 1:
         raise InvalidInputError(f"--workers must be >= 1, got {args.workers}")
-    if args.time_limit is not None and not (
-        math.isfinite(args.time_limit) and args.time_limit > 0
-    ):
+    if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise InvalidInputError(f"--time-limit must be a positive number, got {args.time_limit}")
     if args.scheduler is not None and args.workers is not None:
         raise InvalidInputError("--workers is for the local pool; a Dask cluster has its own")

@@ -27,9 +27,9 @@ from pathlib import Path
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.runner import (
+    Executor,
     Experiment,
     ExperimentConfig,
-    Executor,
     Progress,
     SweepResult,
     Task,
@@ -116,7 +116,5 @@ def run_experiment(
     if config is None:
         config = experiment.load_config(quick=quick)
     config = config.with_overrides(runs=runs, time_limit=time_limit)
-    sweep = run_sweep(
-        experiment, config, out_dir=out_dir, executor=executor, progress=progress
-    )
+    sweep = run_sweep(experiment, config, out_dir=out_dir, executor=executor, progress=progress)
     return sweep, summarize_sweep(experiment, sweep, out_dir=out_dir)

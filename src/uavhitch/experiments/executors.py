@@ -150,6 +150,7 @@ class LocalExecutor:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise InvalidInputError(f"workers must be an integer >= 1, got {workers!r}")
         self.workers = workers
+        self._ctx: Any
         if start_method is None:
             self._ctx = _default_context()
         else:
@@ -185,11 +186,11 @@ class LocalExecutor:
                         if not slot.process.is_alive():
                             self._kill(slot)
                             slot = slots[i] = self._start()
-                        task = queue.popleft()
-                        slot.task = task
+                        nxt = queue.popleft()
+                        slot.task = nxt
                         slot.started = time.monotonic()
-                        slot.deadline = slot.started + task.time_limit
-                        slot.conn.send(task)
+                        slot.deadline = slot.started + nxt.time_limit
+                        slot.conn.send(nxt)
                 busy = [s for s in slots if s.task is not None]
                 if not busy:
                     break
@@ -240,9 +241,7 @@ class LocalExecutor:
 # --------------------------------------------------------------------------- dask
 
 
-def _child_entry(
-    task: Task, conn: multiprocessing.connection.Connection, parent_pid: int
-) -> None:
+def _child_entry(task: Task, conn: multiprocessing.connection.Connection, parent_pid: int) -> None:
     _die_with_parent(parent_pid)
     conn.send(execute_task(task))
     conn.close()

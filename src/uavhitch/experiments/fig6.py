@@ -55,8 +55,9 @@ def summarize(
         for p in planners:
             s = cell.get((r, p))
             row.append(
-                None if s is None else f"{100 * failure_rate_with_failed_runs(s):.1f} % "
-                f"({s.ok_fraction()})"
+                None
+                if s is None
+                else f"{100 * failure_rate_with_failed_runs(s):.1f} % ({s.ok_fraction()})"
             )
         rows.append(row)
     md = out_dir / "fig6.md"

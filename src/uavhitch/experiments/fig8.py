@@ -52,9 +52,7 @@ def vehicles_only(scenario: Any, *, seed: int) -> tuple[float, float]:
     points = list(scenario.depot_nodes) + list(scenario.package_nodes)
     times = scenario.network.road_times(points, points)
     k, m = len(scenario.depot_nodes), len(scenario.package_nodes)
-    alloc = allocate(
-        times, list(range(k)), list(range(k, k + m)), int(scenario.n_uavs), seed=seed
-    )
+    alloc = allocate(times, list(range(k)), list(range(k, k + m)), int(scenario.n_uavs), seed=seed)
     per = [
         float(times[d, g] + times[g, d2])
         for tour in alloc.tours

@@ -148,8 +148,7 @@ class ExperimentConfig:
             or self.time_limit <= 0
         ):
             raise InvalidInputError(
-                f"{where}: time_limit must be a positive number of seconds, "
-                f"got {self.time_limit!r}"
+                f"{where}: time_limit must be a positive number of seconds, got {self.time_limit!r}"
             )
         for name, value in self.fixed.items():
             _check_value(name, value, where=f"{where} [fixed]")
@@ -218,9 +217,7 @@ def _config_text(source: str | os.PathLike[str]) -> tuple[str, str]:
             raise InvalidInputError(f"config file {path} does not exist")
         return path.read_text(encoding="utf-8"), str(path)
     name = str(source)
-    resource = importlib.resources.files("uavhitch.experiments").joinpath(
-        "configs", f"{name}.toml"
-    )
+    resource = importlib.resources.files("uavhitch.experiments").joinpath("configs", f"{name}.toml")
     if not resource.is_file():
         raise InvalidInputError(f"no checked-in config named {name!r}")
     return resource.read_text(encoding="utf-8"), f"uavhitch/experiments/configs/{name}.toml"
@@ -269,7 +266,10 @@ def load_config(source: str | os.PathLike[str], *, quick: bool = False) -> Exper
         unknown = sorted(set(q) - _QUICK_KEYS)
         if unknown:
             raise InvalidInputError(f"{where}: unknown [quick] key(s) {', '.join(unknown)}")
-        for name, table, base in (("fixed", q.get("fixed", {}), fixed), ("grid", q.get("grid", {}), grid)):
+        for name, table, base in (
+            ("fixed", q.get("fixed", {}), fixed),
+            ("grid", q.get("grid", {}), grid),
+        ):
             extra = sorted(set(table) - set(base))
             if extra:
                 raise InvalidInputError(
@@ -464,7 +464,7 @@ def _resolve(ref: str) -> RunFunction:
     fn = getattr(importlib.import_module(module), func)
     if not callable(fn):
         raise InvalidInputError(f"runner {ref!r} is not callable")
-    return fn  # type: ignore[no-any-return]
+    return fn
 
 
 def failure_row(task: Task, status: str, error: str, seconds: float) -> dict[str, Any]:

@@ -85,7 +85,7 @@ def _road_network(name: str) -> tuple[Any, np.ndarray, Any]:
     return csr, xy, tuple(nodes)
 
 
-def road_time_matrix(csr: Any, points: Sequence[int]) -> np.ndarray:
+def road_time_matrix(csr: Any, points: Sequence[int] | np.ndarray) -> np.ndarray:
     """Shortest road times (s) between the given node indices, Dijkstra from each.
 
     Parameters

@@ -47,6 +47,10 @@ def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
     return plan_metrics(build_scenario(setting, seed), setting)
 
 
+def _paper_cell(values: tuple[float, float, float]) -> str:
+    return "{" + ", ".join(f"{v:g}" for v in values) + "}"
+
+
 def _triple(s: SettingSummary) -> str:
     if not s.n_ok:
         return f"— ({s.ok_fraction()})"
@@ -65,10 +69,8 @@ def summarize(
     cell = {(int(s.setting["N"]), int(s.setting["K"])): s for s in summaries}
     rows = [[n] + [_triple(cell[(n, k)]) if (n, k) in cell else None for k in ks] for n in ns]
     paper_rows = [
-        [n] + [
-            "{%g, %g, %g}" % PAPER_TABLE2[n][k] if k in PAPER_TABLE2.get(n, {}) else None
-            for k in ks
-        ]
+        [n]
+        + [_paper_cell(PAPER_TABLE2[n][k]) if k in PAPER_TABLE2.get(n, {}) else None for k in ks]
         for n in ns
     ]
     md = out_dir / "table2.md"
