@@ -102,7 +102,7 @@ _cases = st.tuples(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(_cases, st.sampled_from([None, 1, 0]))
 def test_leg_matches_brute_force(case, max_rides) -> None:
     seed, n_i, n_r, cap, budget, n_res = case
@@ -147,7 +147,7 @@ def test_leg_matches_brute_force(case, max_rides) -> None:
         assert got.arrival == pytest.approx(t0 + space.fly_pp[0, 1])
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(_cases)
 def test_round_trip_two_stage_matches_brute_force(case) -> None:
     seed, n_i, n_r, cap, budget, n_res = case

@@ -36,7 +36,7 @@ _scenarios = st.fixed_dictionaries(
 )
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(_scenarios, st.integers(1, 4), st.sampled_from(sorted(PLANNERS)))
 def test_every_planner_gives_valid_plans(params, n_uavs, name) -> None:
     space = random_space(size=5000.0, vehicle=(1.0, 3.0), **params)
