@@ -139,7 +139,8 @@ def test_table1_config_is_the_papers_grid() -> None:
     config = load_config("table1")
     assert config.grid["M"] == (10, 20, 50, 100, 200, 400, 600)
     assert config.grid["K"] == (2, 3, 4, 5, 10, 15, 20)
-    assert len(config.settings()) == 49
+    assert config.grid["method"] == ("mct_paper", "mct")
+    assert len(config.settings()) == 98
 
 
 def write_toml(tmp_path: Path, text: str) -> Path:
@@ -263,7 +264,7 @@ def test_results_file_refuses_a_corrupt_middle_line(tmp_path: Path) -> None:
 def test_results_file_is_locked_against_a_second_sweep(tmp_path: Path) -> None:
     path = tmp_path / "r.jsonl"
     with ResultsFile(path), pytest.raises(InvalidInputError, match="in use by another sweep"):
-        ResultsFile(path)
+        ResultsFile(path, lock_timeout=0.2)
     with ResultsFile(path):  # released
         pass
 
@@ -423,3 +424,18 @@ def test_local_executor_argument_checks() -> None:
         LocalExecutor(0)
     with pytest.raises(InvalidInputError, match="start method"):
         LocalExecutor(1, start_method="teleport")
+
+
+def test_run_task_with_limit_in_a_fresh_interpreter(monkeypatch: pytest.MonkeyPatch) -> None:
+    # What a daemonic Dask worker (which may not fork) does: one interpreter per run.
+    from uavhitch.experiments import executors
+
+    monkeypatch.setattr(executors, "_can_fork_child", lambda: False)
+    ok = Task("engine", f"{__name__}:engine_run", {"mode": "ok", "x": 2}, 0, 1001, 60.0)
+    row = run_task_with_limit(ok)
+    assert row["status"] == "ok" and row["metrics"]["value"] == 4
+    crash = Task("engine", f"{__name__}:engine_run", {"mode": "crash", "x": 1}, 0, 0, 60.0)
+    row = run_task_with_limit(crash)
+    assert row["status"] == "failed" and "exit code 3" in row["error"]
+    sleeper = Task("engine", f"{__name__}:engine_run", {"mode": "sleep", "x": 1}, 0, 0, 1.5)
+    assert run_task_with_limit(sleeper)["status"] == "timeout"

@@ -61,13 +61,14 @@ def test_quick_table1_end_to_end(tmp_path: Path) -> None:
     sweep, _ = run_experiment(
         "table1", out_dir=tmp_path, quick=True, runs=1, executor=LocalExecutor(2)
     )
-    assert sweep.count("ok") == len(sweep.records) == 9
+    assert sweep.count("ok") == len(sweep.records) == 18
+    assert {r.setting["method"] for r in sweep.records} == {"mct_paper", "mct"}
     for r in sweep.records:
         m = r.metrics
         assert m["makespan_s"] >= m["lower_bound_s"] * (1 - 1e-9) > 0
         assert m["runtime_s"] > 0
     text = (tmp_path / "table1" / "table1.md").read_text()
-    assert "[paper 5.989]" in text and "(1/1)" in text
+    assert "[paper 5.989]" in text and "(1/1)" in text and "method 'mct_paper'" in text
     assert (tmp_path / "table1" / "table1.png").stat().st_size > 0
 
 
@@ -152,7 +153,7 @@ def test_quick_experiments_on_dask_match_the_local_pool(tmp_path: Path, dask_cli
         if name == "table1":  # a smaller grid keeps the single Dask thread quick
             config = ExperimentConfig(
                 name="table1", runs=1, time_limit=60.0, fixed=config.fixed,
-                grid={"M": (10, 100), "K": (2, 5)},
+                grid={"method": ("mct",), "M": (10, 100), "K": (2, 5)},
             )  # fmt: skip
         on_dask = run_sweep(
             experiment, config, out_dir=tmp_path / "dask", executor=DaskExecutor(dask_client)
@@ -255,3 +256,10 @@ def test_cli_custom_config(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     bad.write_text(config.read_text().replace("side = 1000.0\n", ""))
     assert main(["reproduce", "table1", "--config", str(bad), "--out", str(out)]) == 2
     assert "missing parameter(s) side" in capsys.readouterr().err
+
+
+def test_dask_executor_unreachable_scheduler() -> None:
+    pytest.importorskip("dask.distributed")
+    executor = DaskExecutor("tcp://127.0.0.1:9", connect_timeout=1.0)
+    with pytest.raises(DataUnavailableError, match="cannot reach the Dask scheduler"):
+        executor.run([], lambda row: None)

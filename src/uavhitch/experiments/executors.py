@@ -304,12 +304,16 @@ def _run_subprocess(task: Task) -> Row:
         row_path = os.path.join(tmp, "row.pickle")
         with open(task_path, "wb") as f:
             pickle.dump(task, f)
+        # The child sees this process's import path (e.g. files a Dask client uploaded).
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
         try:
             proc = subprocess.run(
                 [sys.executable, "-c", _SUBPROCESS_CODE, task_path, row_path],
                 timeout=task.time_limit,
                 capture_output=True,
                 check=False,
+                env=env,
             )
         except subprocess.TimeoutExpired:
             # subprocess.run has killed the child.

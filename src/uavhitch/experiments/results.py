@@ -23,6 +23,7 @@ import json
 import logging
 import math
 import os
+import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -245,10 +246,13 @@ class ResultsFile:
     ----------
     path
         The ``.jsonl`` file; created (with its folder) if missing.
+    lock_timeout
+        Seconds to wait for the lock held by another process.
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, lock_timeout: float = 5.0) -> None:
         self.path = Path(path)
+        self._lock_timeout = float(lock_timeout)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_APPEND, 0o644)
         try:
@@ -279,12 +283,19 @@ class ResultsFile:
             return
         if self._fd is None:  # pragma: no cover - defensive
             return
-        try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError as exc:
-            raise InvalidInputError(
-                f"{self.path} is in use by another sweep; wait for it or use another --out"
-            ) from exc
+        # Workers of a sweep that was just killed may hold the lock for a moment more
+        # (they die with it, asynchronously): retry for a few seconds.
+        deadline = time.monotonic() + self._lock_timeout
+        while True:
+            try:
+                fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return
+            except BlockingIOError as exc:
+                if time.monotonic() >= deadline:
+                    raise InvalidInputError(
+                        f"{self.path} is in use by another sweep; wait for it or use another --out"
+                    ) from exc
+                time.sleep(0.05)
 
     def _read_all(self) -> bytes:
         fd = self._fd

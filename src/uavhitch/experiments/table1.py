@@ -177,16 +177,9 @@ def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
     }
 
 
-def summarize(
-    summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
-) -> list[Path]:
-    """Write ``table1.md``/``.csv`` (mean runtime by M × K, with n_ok/n) and the figure."""
-    ms = sorted({int(s.setting["M"]) for s in summaries})
-    ks = sorted({int(s.setting["K"]) for s in summaries})
-    cell = {(int(s.setting["M"]), int(s.setting["K"])): s for s in summaries}
-    header = ["M"] + [f"K={k}" for k in ks]
+def _grid_rows(items: Sequence[SettingSummary], ms: list[int], ks: list[int]) -> list[list[Any]]:
+    cell = {(int(s.setting["M"]), int(s.setting["K"])): s for s in items}
     rows: list[list[Any]] = []
-    csv_rows: list[list[Any]] = []
     for m in ms:
         row: list[Any] = [m]
         for k in ks:
@@ -194,88 +187,98 @@ def summarize(
             if s is None:
                 row.append(None)
                 continue
-            mean = s.mean("runtime_s")
-            paper = PAPER_TABLE1.get(m, {}).get(k)
-            text = f"{mean:.4f}" if s.n_ok else "—"
+            text = f"{s.mean('runtime_s'):.4f}" if s.n_ok else "—"
             text += f" ({s.ok_fraction()})"
+            paper = PAPER_TABLE1.get(m, {}).get(k)
             if paper is not None:
                 text += f" [paper {paper:.3f}]"
             row.append(text)
         rows.append(row)
+    return rows
+
+
+def _by_method(summaries: Sequence[SettingSummary]) -> dict[str, list[SettingSummary]]:
+    groups: dict[str, list[SettingSummary]] = {}
+    for s in summaries:
+        groups.setdefault(str(s.setting["method"]), []).append(s)
+    return groups
+
+
+def summarize(
+    summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
+) -> list[Path]:
+    """Write ``table1.md`` (mean runtime by M × K per method, with n_ok/n), the CSV
+    (one row per setting) and the figure."""
+    ms = sorted({int(s.setting["M"]) for s in summaries})
+    ks = sorted({int(s.setting["K"]) for s in summaries})
+    header = ["M"] + [f"K={k}" for k in ks]
+    fixed = ", ".join(f"{k} = {v}" for k, v in config.fixed.items())
+    parts = []
+    for method, items in _by_method(summaries).items():
+        md_part = out_dir / f".table1-{method}.md"
+        write_table(
+            header,
+            _grid_rows(items, ms, ks),
+            markdown=md_part,
+            title=f"Table 1: task allocation time (s), method {method!r}",
+        )
+        parts.append(md_part.read_text(encoding="utf-8"))
+        md_part.unlink()
+    notes = (
+        f"Mean allocation time in seconds over the successful runs (n_ok/n_total), with "
+        f"the paper's Table 1 value in brackets. Fixed: {fixed}. Runs per setting: "
+        f"{config.runs}; time limit {config.time_limit:g} s.\n"
+    )
+    md = out_dir / "table1.md"
+    md.write_text("\n".join(parts) + "\n" + notes, encoding="utf-8")
     long_header = [
-        "M",
-        "K",
-        "n_total",
-        "n_ok",
-        "n_failed",
-        "n_timeout",
-        "runtime_mean_s",
-        "runtime_std_s",
-        "runtime_max_s",
-        "gap_mean",
-        "paper_runtime_s",
-    ]
+        "method", "M", "K", "n_total", "n_ok", "n_failed", "n_timeout", "runtime_mean_s",
+        "runtime_std_s", "runtime_max_s", "gap_mean", "gap_max", "paper_runtime_s",
+    ]  # fmt: skip
+    csv_rows: list[list[Any]] = []
     for s in summaries:
         m, k = int(s.setting["M"]), int(s.setting["K"])
-        rt = s.metrics.get("runtime_s")
+        rt, gap = s.metrics.get("runtime_s"), s.metrics.get("gap")
         csv_rows.append(
             [
-                m,
-                k,
-                s.n_total,
-                s.n_ok,
-                s.n_failed,
-                s.n_timeout,
-                rt.mean if rt else None,
-                rt.std if rt else None,
-                rt.max if rt else None,
-                s.mean("gap"),
+                s.setting["method"], m, k, s.n_total, s.n_ok, s.n_failed, s.n_timeout,
+                rt.mean if rt else None, rt.std if rt else None, rt.max if rt else None,
+                gap.mean if gap else None, gap.max if gap else None,
                 PAPER_TABLE1.get(m, {}).get(k),
             ]
-        )
-    fixed = ", ".join(f"{k} = {v}" for k, v in config.fixed.items())
-    notes = [
-        f"Mean allocation time in seconds over the successful runs (n_ok/n_total), "
-        f"with the paper's Table 1 value in brackets. Fixed: {fixed}. "
-        f"Runs per setting: {config.runs}; time limit {config.time_limit:g} s."
-    ]
-    md, csv_path = out_dir / "table1.md", out_dir / "table1.csv"
-    write_table(
-        header,
-        rows,
-        markdown=md,
-        title="Table 1: task allocation time (s)",
-        notes=notes,
-    )
-    # The CSV has one row per setting (machine-readable, with the paper's value).
+        )  # fmt: skip
+    csv_path = out_dir / "table1.csv"
     write_table(long_header, csv_rows, csv_path=csv_path)
     fig = out_dir / "table1.png"
-    _plot(summaries, ms, ks, fig)
+    _plot(_by_method(summaries), ms, ks, fig)
     return [md, csv_path, fig]
 
 
-def _plot(summaries: Sequence[SettingSummary], ms: list[int], ks: list[int], path: Path) -> None:
+def _plot(
+    groups: Mapping[str, Sequence[SettingSummary]], ms: list[int], ks: list[int], path: Path
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cell = {(int(s.setting["M"]), int(s.setting["K"])): s for s in summaries}
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, axes = plt.subplots(1, len(groups), figsize=(6.0 * len(groups), 4.4), squeeze=False)
     cmap = plt.get_cmap("viridis")
-    for i, k in enumerate(ks):
-        color = cmap(i / max(1, len(ks) - 1))
-        ours = [cell[(m, k)].mean("runtime_s") if (m, k) in cell else np.nan for m in ms]
-        ax.plot(ms, ours, "o-", color=color, label=f"K={k}")
-        paper = [PAPER_TABLE1.get(m, {}).get(k, np.nan) for m in ms]
-        ax.plot(ms, paper, "x--", color=color, alpha=0.5)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("packages M")
-    ax.set_ylabel("allocation time (s)")
-    ax.set_title("Table 1: allocation time (solid: this run, dashed: paper)")
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(True, which="both", alpha=0.3)
+    for ax, (method, items) in zip(axes[0], groups.items(), strict=True):
+        cell = {(int(s.setting["M"]), int(s.setting["K"])): s for s in items}
+        for i, k in enumerate(ks):
+            color = cmap(i / max(1, len(ks) - 1))
+            ours = [cell[(m, k)].mean("runtime_s") if (m, k) in cell else np.nan for m in ms]
+            ax.plot(ms, ours, "o-", color=color, label=f"K={k}")
+            paper = [PAPER_TABLE1.get(m, {}).get(k, np.nan) for m in ms]
+            ax.plot(ms, paper, "x--", color=color, alpha=0.5)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("packages M")
+        ax.set_ylabel("allocation time (s)")
+        ax.set_title(f"Table 1, {method} (solid: this run, dashed: paper)", fontsize=10)
+        ax.legend(fontsize=7, ncol=2)
+        ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
