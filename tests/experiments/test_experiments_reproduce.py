@@ -263,3 +263,29 @@ def test_dask_executor_unreachable_scheduler() -> None:
     executor = DaskExecutor("tcp://127.0.0.1:9", connect_timeout=1.0)
     with pytest.raises(DataUnavailableError, match="cannot reach the Dask scheduler"):
         executor.run([], lambda row: None)
+
+
+@pytest.mark.parametrize("name", ["table2", "fig7", "fig8"])
+def test_quick_stage2_experiments_end_to_end(tmp_path: Path, name: str) -> None:
+    available(name)
+    sweep, written = run_experiment(
+        name, out_dir=tmp_path, quick=True, runs=1, executor=LocalExecutor(2)
+    )
+    assert len(sweep.records) == len(sweep.config.settings())
+    assert all(p.exists() and p.stat().st_size > 0 for p in written)
+    ok = [r for r in sweep.records if r.status == "ok"]
+    assert ok, f"every quick {name} run failed"
+    for r in ok:
+        m = r.metrics
+        assert m["plan_valid"] == 1  # the independent verifier accepts every plan
+        assert m["delivered"] + m["failed"] == m["packages"] == r.setting["M"]
+        if name == "fig7":
+            assert m["max_wait_s"] == pytest.approx(r.setting["max_wait"])
+        if name == "fig8":
+            assert m["uav_speed"] == pytest.approx(1.3 * m["vehicle_speed"])
+            assert m["vehicle_makespan_s"] > 0
+    if name == "table2":  # N only splits the work: same scenario seed for every N
+        seeds = {(r.setting["K"], r.run): set() for r in sweep.records}
+        for r in sweep.records:
+            seeds[(r.setting["K"], r.run)].add(r.seed)
+        assert all(len(v) == 1 for v in seeds.values())
