@@ -99,7 +99,12 @@ def tours_for(space: SearchSpace) -> tuple[tuple, float]:
     return alloc.tours, t_est
 
 
-def bench_space(label: str, space: SearchSpace, reps: int) -> list[str]:
+def bench_space(
+    label: str,
+    space: SearchSpace,
+    reps: int,
+    planners: tuple[str, ...] = ("direct", "single_hop", "cabps", "cbs"),
+) -> list[str]:
     tours, _ = tours_for(space)
     est = []
     for _ in range(reps):
@@ -108,7 +113,7 @@ def bench_space(label: str, space: SearchSpace, reps: int) -> list[str]:
         est.append(time.perf_counter() - t0)
     rows = []
     base = None
-    for name in ("direct", "single_hop", "cabps", "cbs"):
+    for name in planners:
         per_sub, whole = [], []
         res = None
         for _ in range(reps if name != "cbs" else 1):
@@ -164,19 +169,28 @@ def bench_city(reps: int) -> list[str]:
     except ImportError as exc:  # pragma: no cover
         return [f"(bundled city skipped: {exc})", ""]
     net = build_network("coquimbo", n_interchanges=60, n_routes=60, seed=0)
-    sc = make_scenario(
-        net,
-        n_depots=5,
-        n_packages=100,
-        n_uavs=30,
-        uav=UavParams(speed=15.0, flight_budget=600.0),
-        seed=0,
-    )
-    return bench_space(
-        "Bundled city: Coquimbo main roads (uavhitch.scenario, seed 0)",
-        SearchSpace.from_scenario(sc),
-        reps,
-    )
+    lines: list[str] = []
+    for mode, cap, planners in (
+        ("per_leg", 1, ("direct", "single_hop", "cabps", "cbs")),
+        ("round_trip", 1, ("direct", "single_hop", "cabps")),
+        ("per_leg", 2, ("cabps",)),
+    ):
+        sc = make_scenario(
+            net,
+            n_depots=5,
+            n_packages=100,
+            n_uavs=30,
+            capacity=cap,
+            uav=UavParams(speed=15.0, flight_budget=600.0, budget_mode=mode),
+            seed=0,
+        )
+        lines += bench_space(
+            f"Bundled city: Coquimbo main roads (uavhitch.scenario, seed 0), {mode}, C̄ = {cap}",
+            SearchSpace.from_scenario(sc),
+            reps,
+            planners,
+        )
+    return lines
 
 
 def bench_cabps_vs_cbs(n_cases: int) -> list[str]:
@@ -280,6 +294,7 @@ def machine() -> list[str]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=("synthetic", "city", "cbs"), help="run one part")
     args = ap.parse_args()
     reps = 1 if args.quick else 3
     lines = [
@@ -293,13 +308,17 @@ def main() -> int:
         "Tours come from `uavhitch.allocation.allocate` (MCT) on `estimate_passage_times`.",
         "",
     ]
-    for n_i in (60, 120, 200):
+    parts = {args.only} if args.only else {"synthetic", "city", "cbs"}
+    for n_i in (60, 120, 200) if "synthetic" in parts else ():
         lines += bench_space(
             f"Synthetic city, I = {n_i}", synthetic_space(7, n_interchanges=n_i), reps
         )
-    lines += bench_city(reps)
-    lines += bench_cabps_vs_cbs(6 if args.quick else 12)
-    OUT.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    if "city" in parts:
+        lines += bench_city(reps)
+    if "cbs" in parts:
+        lines += bench_cabps_vs_cbs(6 if args.quick else 12)
+    out = OUT if not args.only else OUT.with_name(f"planning-{args.only}.md")
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0
 

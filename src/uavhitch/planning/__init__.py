@@ -39,6 +39,7 @@ from uavhitch.planning.search import (
     PathResult,
     SearchCounters,
     constrained_shortest_path,
+    earliest_arrivals,
     multimodal_search,
     read_orlib_rcsp,
 )
@@ -62,6 +63,7 @@ __all__ = [
     "SubtaskRequest",
     "SubtaskTiming",
     "constrained_shortest_path",
+    "earliest_arrivals",
     "estimate_passage_times",
     "get_planner",
     "multimodal_search",
