@@ -65,8 +65,13 @@ def test_extra_metric_cannot_overwrite_required() -> None:
     p = example_plan()
     with pytest.raises(InvalidInputError, match="makespan"):
         Plan.build(
-            planner="x", params=p.params, nodes=p.nodes, routes=p.routes, uavs=p.uavs,
-            failed=p.failed, extra_metrics={"makespan": 0.0},
+            planner="x",
+            params=p.params,
+            nodes=p.nodes,
+            routes=p.routes,
+            uavs=p.uavs,
+            failed=p.failed,
+            extra_metrics={"makespan": 0.0},
         )
 
 

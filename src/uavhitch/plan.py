@@ -273,7 +273,9 @@ class Plan:
                 {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]}
                 for u in self.uavs
             ],
-            "failed": [{"package": f.package, "uav": f.uav, "reason": f.reason} for f in self.failed],
+            "failed": [
+                {"package": f.package, "uav": f.uav, "reason": f.reason} for f in self.failed
+            ],
             "metrics": dict(self.metrics),
         }
 
@@ -304,7 +306,7 @@ class Plan:
         params = PlanParams(
             uav_speed=p.number("uav_speed"),
             flight_budget=p.number("flight_budget"),
-            budget_mode=mode,  # type: ignore[arg-type]
+            budget_mode=mode,
             capacity=p.get("capacity", int),
         )
         nodes: dict[str, PlanNode] = {}
@@ -313,7 +315,7 @@ class Plan:
             if kind not in ("depot", "package", "interchange"):
                 raise InvalidInputError(f"{nr.where}.kind must be depot, package or interchange")
             wait = nr.number("wait") if "wait" in nr.data else None
-            nodes[nid] = PlanNode(kind, nr.number("x"), nr.number("y"), wait)  # type: ignore[arg-type]
+            nodes[nid] = PlanNode(kind, nr.number("x"), nr.number("y"), wait)
         routes: dict[str, PlanRoute] = {}
         for rid, rr in r.sub("routes").items():
             stops = tuple(rr.items_of("stops", str))
@@ -398,12 +400,24 @@ def _node_to_dict(n: PlanNode) -> dict[str, Any]:
 
 def _leg_to_dict(leg: Leg) -> dict[str, Any]:
     if isinstance(leg, FlyLeg):
-        return {"kind": "fly", "from": leg.from_, "to": leg.to, "depart": leg.depart,
-                "arrive": leg.arrive}
+        return {
+            "kind": "fly",
+            "from": leg.from_,
+            "to": leg.to,
+            "depart": leg.depart,
+            "arrive": leg.arrive,
+        }
     if isinstance(leg, HoldLeg):
         return {"kind": "hold", "at": leg.at, "start": leg.start, "end": leg.end}
-    return {"kind": "ride", "route": leg.route, "from": leg.from_, "to": leg.to,
-            "board": leg.board, "depart": leg.depart, "arrive": leg.arrive}
+    return {
+        "kind": "ride",
+        "route": leg.route,
+        "from": leg.from_,
+        "to": leg.to,
+        "board": leg.board,
+        "depart": leg.depart,
+        "arrive": leg.arrive,
+    }
 
 
 def _subtask_to_dict(s: Subtask) -> dict[str, Any]:
@@ -425,8 +439,12 @@ def _leg_from(r: _Reader) -> Leg:
         return HoldLeg(r.get("at", str), r.number("start"), r.number("end"))
     if kind == "ride":
         return RideLeg(
-            r.get("route", str), r.get("from", str), r.get("to", str),
-            r.number("board"), r.number("depart"), r.number("arrive"),
+            r.get("route", str),
+            r.get("from", str),
+            r.get("to", str),
+            r.number("board"),
+            r.number("depart"),
+            r.number("arrive"),
         )
     raise InvalidInputError(f"{r.where}.kind must be fly, hold or ride, got {kind!r}")
 
@@ -446,7 +464,9 @@ class _Reader:
         value = self.data[key]
         # bool is an int in Python but never a valid number or id here
         if isinstance(value, bool) or not isinstance(value, types):
-            raise InvalidInputError(f"{self.where}.{key} has the wrong type ({type(value).__name__})")
+            raise InvalidInputError(
+                f"{self.where}.{key} has the wrong type ({type(value).__name__})"
+            )
         return value
 
     def number(self, key: str) -> float:
