@@ -214,3 +214,34 @@ def test_bad_inputs() -> None:
         random_space(1, mode="both")
     with pytest.raises(InvalidInputError, match="cbs_time_limit"):
         PlannerOptions(cbs_time_limit=0)
+
+
+def test_congestion_gives_holds_that_the_checkers_need() -> None:
+    """Two UAVs want the same interchange at once (capacity 1): the second holds. Removing
+    the hold (boarding at arrival) must break rule 8 in both checkers."""
+    from uavhitch.planning import SpaceRoute
+
+    space = SearchSpace(
+        depot_xy=[[0.0, 0.0]],
+        package_xy=[[6000.0, 600.0], [6000.0, -600.0]],
+        interchange_xy=[[150.0, 0.0], [6000.0, 0.0]],
+        wait=[100.0, 100.0],
+        routes=[
+            SpaceRoute("east", (0, 1), np.array([0.0, 100.0])),
+            SpaceRoute("west", (1, 0), np.array([0.0, 100.0])),
+        ],
+        uav_speed=15.0,
+        flight_budget=500.0,
+        capacity=1,
+    )
+    res = plan_tours(space, [[(0, 1, 0)], [(0, 2, 0)]], planner="cabps")
+    _check(res.plan)
+    data = json.loads(res.plan.to_json())
+    legs = data["uavs"][1]["subtasks"][0]["legs"]
+    assert [leg["kind"] for leg in legs[:3]] == ["fly", "hold", "ride"]
+    assert res.plan.metrics["total_hold_time"] >= 100.0 - 1e-9
+    # tamper: drop the hold and board on arrival (occupying the interchange meanwhile)
+    hold = legs.pop(1)
+    legs[1]["board"] = hold["start"]
+    assert any("capacity" in v.lower() for v in verify_plan(data))
+    assert any("capacity" in v for v in plan_rule_violations(data))
