@@ -24,7 +24,6 @@ Continuity (decisions where the paper is silent):
 from __future__ import annotations
 
 import logging
-import math
 import statistics
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -431,6 +430,3 @@ def plan_scenario(
             "times": times,
         },
     )
-
-
-_ = math  # math is used in type-free helpers above
