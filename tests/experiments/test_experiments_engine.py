@@ -439,3 +439,21 @@ def test_run_task_with_limit_in_a_fresh_interpreter(monkeypatch: pytest.MonkeyPa
     assert row["status"] == "failed" and "exit code 3" in row["error"]
     sleeper = Task("engine", f"{__name__}:engine_run", {"mode": "sleep", "x": 1}, 0, 0, 1.5)
     assert run_task_with_limit(sleeper)["status"] == "timeout"
+
+
+def test_tables_in_markdown_and_csv(tmp_path: Path) -> None:
+    from uavhitch.experiments.results import markdown_table, write_table
+
+    text = markdown_table(["a", "b"], [[1, 0.123456], [None, float("nan")]], title="T")
+    assert text.splitlines() == [
+        "### T",
+        "",
+        "| a | b |",
+        "|---|---|",
+        "| 1 | 0.1235 |",
+        "| — | — |",
+    ]
+    write_table(["a", "b"], [[1, 2.5]], markdown=tmp_path / "t.md", csv_path=tmp_path / "t.csv")
+    assert (tmp_path / "t.csv").read_text() == "a,b\n1,2.5\n"
+    with pytest.raises(InvalidInputError, match="as many cells as the header"):
+        markdown_table(["a"], [[1, 2]])

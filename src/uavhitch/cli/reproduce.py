@@ -55,7 +55,10 @@ def register(subparsers: Any) -> None:
         type=float,
         default=None,
         metavar="SECONDS",
-        help="per-run time limit; a run past it is killed and counted (default: 300)",
+        help=(
+            "per-run time limit; a run past it is killed and counted as a timeout "
+            "(default: the config's, 300 s for the paper's settings)"
+        ),
     )
     parser.add_argument(
         "--config",

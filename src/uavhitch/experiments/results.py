@@ -41,6 +41,7 @@ __all__ = [
     "canonical_json",
     "iter_by",
     "load_results",
+    "markdown_table",
     "run_key",
     "setting_id",
     "summarize",
@@ -475,6 +476,28 @@ def iter_by(
     yield from groups.values()
 
 
+def markdown_table(
+    header: Sequence[str],
+    rows: Sequence[Sequence[Any]],
+    *,
+    title: str = "",
+    notes: Sequence[str] = (),
+) -> str:
+    """One table as Markdown text (optional ``###`` title and note lines below it)."""
+    if any(len(r) != len(header) for r in rows):
+        raise InvalidInputError("every table row must have as many cells as the header")
+    lines = []
+    if title:
+        lines += [f"### {title}", ""]
+    lines.append("| " + " | ".join(header) + " |")
+    lines.append("|" + "|".join("---" for _ in header) + "|")
+    lines += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
+    if notes:
+        lines.append("")
+        lines += list(notes)
+    return "\n".join(lines) + "\n"
+
+
 def write_table(
     header: Sequence[str],
     rows: Sequence[Sequence[Any]],
@@ -484,21 +507,10 @@ def write_table(
     title: str = "",
     notes: Sequence[str] = (),
 ) -> None:
-    """Write one table as Markdown (with an optional title and notes) and/or as CSV."""
-    if any(len(r) != len(header) for r in rows):
-        raise InvalidInputError("every table row must have as many cells as the header")
-    cells = [[_cell(c) for c in r] for r in rows]
-    lines = []
-    if title:
-        lines += [f"### {title}", ""]
-    lines.append("| " + " | ".join(header) + " |")
-    lines.append("|" + "|".join("---" for _ in header) + "|")
-    lines += ["| " + " | ".join(r) + " |" for r in cells]
-    if notes:
-        lines.append("")
-        lines += list(notes)
+    """Write one table as Markdown (:func:`markdown_table`) and/or as CSV."""
+    text = markdown_table(header, rows, title=title, notes=notes)
     if markdown is not None:
-        Path(markdown).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        Path(markdown).write_text(text, encoding="utf-8")
     if csv_path is None:
         return
     buf = io.StringIO()

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.experiments.results import SettingSummary, write_table
+from uavhitch.experiments.results import SettingSummary, markdown_table, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
 __all__ = ["EXPERIMENT", "PAPER_TABLE1", "road_time_matrix", "run"]
@@ -215,15 +215,13 @@ def summarize(
     fixed = ", ".join(f"{k} = {v}" for k, v in config.fixed.items())
     parts = []
     for method, items in _by_method(summaries).items():
-        md_part = out_dir / f".table1-{method}.md"
-        write_table(
-            header,
-            _grid_rows(items, ms, ks),
-            markdown=md_part,
-            title=f"Table 1: task allocation time (s), method {method!r}",
+        parts.append(
+            markdown_table(
+                header,
+                _grid_rows(items, ms, ks),
+                title=f"Table 1: task allocation time (s), method {method!r}",
+            )
         )
-        parts.append(md_part.read_text(encoding="utf-8"))
-        md_part.unlink()
     notes = (
         f"Mean allocation time in seconds over the successful runs (n_ok/n_total), with "
         f"the paper's Table 1 value in brackets. Fixed: {fixed}. Runs per setting: "
