@@ -8,8 +8,9 @@ the order of ``requests``. It commits the occupancy of every placed path to ``ta
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from uavhitch.errors import InvalidInputError, NoPathError
@@ -25,6 +26,7 @@ __all__ = [
     "SubtaskPath",
     "SubtaskRequest",
     "budget_reason",
+    "plan_each",
     "search_subtask",
 ]
 
@@ -130,69 +132,38 @@ def search_subtask(
     of a search is non-decreasing in its start time (FIFO). ``round_trip``: one
     two-stage search d→g→(any depot) under T̄. A reposition: d→d' under T̄.
     """
+
+    def search(start: int, stages: Sequence[Sequence[int]], t0: float, budget: float) -> PathResult:
+        res = multimodal_search(
+            space,
+            start,
+            stages,
+            t0,
+            budget,
+            table,
+            max_rides=max_rides,
+            forbidden=forbidden,
+            counters=counters,
+        )
+        if res is None:
+            raise NoPathError(budget_reason(space, request))
+        return res
+
     d = space.depot_point(request.depot_from)
     depots = list(range(space.n_depots))
     if request.package is None:
         if request.depot_to == request.depot_from:
             return SubtaskPath(request, request.depot_to, request.start, math.nan, (), (), 0.0)
-        res = multimodal_search(
-            space,
-            d,
-            [[request.depot_to]],
-            request.start,
-            space.flight_budget,
-            table,
-            max_rides=max_rides,
-            forbidden=forbidden,
-            counters=counters,
-        )
-        if res is None:
-            raise NoPathError(budget_reason(space, request))
+        res = search(d, [[request.depot_to]], request.start, space.flight_budget)
         return _path(request, [res], request.depot_to, math.nan)
     g = space.package_point(request.package)
     if space.budget_mode == "round_trip":
-        res = multimodal_search(
-            space,
-            d,
-            [[g], depots],
-            request.start,
-            space.flight_budget,
-            table,
-            max_rides=max_rides,
-            forbidden=forbidden,
-            counters=counters,
-        )
-        if res is None:
-            raise NoPathError(budget_reason(space, request))
+        res = search(d, [[g], depots], request.start, space.flight_budget)
         back = res.stage_ends[-1][0]
         return _path(request, [res], space.depot_point(back), res.stage_ends[0][1])
     out_b, back_b = space.leg_budgets()
-    first = multimodal_search(
-        space,
-        d,
-        [[g]],
-        request.start,
-        out_b,
-        table,
-        max_rides=max_rides,
-        forbidden=forbidden,
-        counters=counters,
-    )
-    if first is None:
-        raise NoPathError(budget_reason(space, request))
-    second = multimodal_search(
-        space,
-        g,
-        [[request.depot_to]],
-        first.arrival,
-        back_b,
-        table,
-        max_rides=max_rides,
-        forbidden=forbidden,
-        counters=counters,
-    )
-    if second is None:
-        raise NoPathError(budget_reason(space, request))
+    first = search(d, [[g]], request.start, out_b)
+    second = search(g, [[request.depot_to]], first.arrival, back_b)
     return _path(request, [first, second], request.depot_to, first.arrival)
 
 
@@ -227,3 +198,34 @@ def make_path(
     )
     end = legs[-1].end if legs else request.start
     return SubtaskPath(request, depot_to, end, arrive_package, tuple(legs), occ, flight)
+
+
+def plan_each(
+    space: SearchSpace,
+    requests: Sequence[SubtaskRequest],
+    table: ReservationTable,
+    plan_one: Callable[[SubtaskRequest], SubtaskPath | None],
+) -> list[Outcome]:
+    """Plan ``requests`` one at a time, in the given (priority) order.
+
+    The per-request loop of the prioritized planners (direct, single-hop, CABPS).
+    ``plan_one`` returns the request's path, or returns ``None`` / raises
+    :class:`NoPathError` when none fits; the failure's reason is the exception's
+    message, or :func:`budget_reason` for ``None``. Each placed path reserves its
+    occupancy in ``table`` (line 4 of Algorithm 1) before the next request is planned
+    and is never replanned; each outcome carries the wall-clock seconds spent on it.
+    """
+    out: list[Outcome] = []
+    for req in requests:
+        t = time.perf_counter()
+        try:
+            path = plan_one(req)
+        except NoPathError as exc:
+            out.append(SubtaskFailure(req, str(exc), time.perf_counter() - t))
+            continue
+        if path is None:
+            out.append(SubtaskFailure(req, budget_reason(space, req), time.perf_counter() - t))
+            continue
+        table.add_all(path.occupancy)
+        out.append(replace(path, seconds=time.perf_counter() - t))
+    return out

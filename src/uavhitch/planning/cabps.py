@@ -12,16 +12,13 @@ until a slot is free.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
-from dataclasses import replace
 
-from uavhitch.errors import NoPathError
 from uavhitch.planning._subtask import (
     Outcome,
     PlannerOptions,
-    SubtaskFailure,
     SubtaskRequest,
+    plan_each,
     search_subtask,
 )
 from uavhitch.planning.reservations import ReservationTable
@@ -40,14 +37,10 @@ def plan_cabps(
     counters: SearchCounters,
 ) -> list[Outcome]:
     """The ``cabps`` planner: prioritized exact multi-hop search with reservations."""
-    out: list[Outcome] = []
-    for req in requests:  # priority order given by Algorithm 1
-        t = time.perf_counter()
-        try:
-            path = search_subtask(space, req, table, max_rides=None, counters=counters)
-        except NoPathError as exc:
-            out.append(SubtaskFailure(req, str(exc), time.perf_counter() - t))
-            continue
-        table.add_all(path.occupancy)  # update I_c; never replanned
-        out.append(replace(path, seconds=time.perf_counter() - t))
-    return out
+    # priority order given by Algorithm 1; each placed path updates I_c, never replanned
+    return plan_each(
+        space,
+        requests,
+        table,
+        lambda req: search_subtask(space, req, table, max_rides=None, counters=counters),
+    )

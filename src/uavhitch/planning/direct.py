@@ -8,20 +8,17 @@ points never helps (triangle inequality), so this equals the exact search with n
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 
 from uavhitch.planning._subtask import (
     Outcome,
     PlannerOptions,
-    SubtaskFailure,
     SubtaskPath,
     SubtaskRequest,
-    budget_reason,
     make_path,
+    plan_each,
 )
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import _SLACK, PathLeg, SearchCounters
@@ -75,14 +72,9 @@ def plan_direct(
     counters: SearchCounters,
 ) -> list[Outcome]:
     """The ``direct`` planner: straight flights only (uses no interchange)."""
-    out: list[Outcome] = []
-    for req in requests:
-        t = time.perf_counter()
-        path = direct_subtask(space, req)
-        sec = time.perf_counter() - t
+
+    def plan_one(req: SubtaskRequest) -> SubtaskPath | None:
         counters.searches += 1
-        if path is None:
-            out.append(SubtaskFailure(req, budget_reason(space, req), sec))
-        else:
-            out.append(replace(path, seconds=sec))
-    return out
+        return direct_subtask(space, req)
+
+    return plan_each(space, requests, table, plan_one)

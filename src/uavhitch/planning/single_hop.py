@@ -20,9 +20,7 @@ per leg.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 
@@ -30,11 +28,11 @@ from uavhitch.errors import NoPathError
 from uavhitch.planning._subtask import (
     Outcome,
     PlannerOptions,
-    SubtaskFailure,
     SubtaskPath,
     SubtaskRequest,
     budget_reason,
     make_path,
+    plan_each,
     search_subtask,
 )
 from uavhitch.planning.reservations import ReservationTable
@@ -142,14 +140,6 @@ def plan_single_hop(
     counters: SearchCounters,
 ) -> list[Outcome]:
     """The ``single_hop`` planner: Algorithm 3 per leg, placed paths reserve their waits."""
-    out: list[Outcome] = []
-    for req in requests:
-        t = time.perf_counter()
-        try:
-            path = single_hop_subtask(space, req, table, counters)
-        except NoPathError as exc:
-            out.append(SubtaskFailure(req, str(exc), time.perf_counter() - t))
-            continue
-        table.add_all(path.occupancy)
-        out.append(replace(path, seconds=time.perf_counter() - t))
-    return out
+    return plan_each(
+        space, requests, table, lambda req: single_hop_subtask(space, req, table, counters)
+    )
