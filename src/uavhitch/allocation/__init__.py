@@ -47,10 +47,16 @@ from typing import Protocol
 import numpy as np
 
 from uavhitch.allocation._model import Subtask, WalkModel
-from uavhitch.allocation._validate import Instance, validate_instance
+from uavhitch.allocation._validate import (
+    REASON_NO_ROUND_TRIP,
+    Instance,
+    UnservableError,
+    validate_instance,
+)
 from uavhitch.allocation.bounds import PaperBound, lower_bound, paper_bound
 from uavhitch.allocation.circulation import min_cost_circulation
 from uavhitch.allocation.exact import solve_exact
+from uavhitch.allocation.groups import depot_groups, reasons_mapping, solve_groups
 from uavhitch.allocation.mct import MethodResult, solve_mct, solve_mct_paper
 from uavhitch.errors import InvalidInputError
 
@@ -59,6 +65,7 @@ __all__ = [
     "Allocation",
     "AllocationMethod",
     "AllocationStatus",
+    "UnservableError",
     "allocate",
     "tour_cost",
 ]
@@ -147,12 +154,20 @@ class Allocation:
     runtime
         Wall-clock seconds of the whole call.
     unreachable
-        Packages (caller's indices) with no finite round trip from any depot; excluded.
+        Sorted packages (caller's indices) in no tour: no finite round trip from any
+        depot, only one-way trips between depot groups, or a depot group without a UAV
+        (:mod:`uavhitch.allocation.groups`); the reason of each is in
+        ``excluded_reasons``.
     paper_bound
         ``alpha``, ``beta``, ``gamma`` of the paper's bound (MCT methods), else ``None``.
     stats
         Method counters (circulation cost, split makespans, moves, ...); a plain dict
-        so that the result pickles (treat it as read-only).
+        so that the result pickles (treat it as read-only). With several depot groups
+        the counters are summed over the groups (maxima for ``*makespan``) and
+        ``depot_groups``, ``served_depot_groups``, ``split_lower_bound`` are added.
+    excluded_reasons
+        Package (caller's index) -> why it is in no tour; keys = ``unreachable``. A plain
+        dict (read-only by convention) so that the result pickles.
     """
 
     tours: tuple[Tour, ...]
@@ -166,8 +181,13 @@ class Allocation:
     unreachable: tuple[int, ...] = ()
     paper_bound: PaperBound | None = None
     stats: Mapping[str, float] = field(default_factory=dict)
+    excluded_reasons: Mapping[int, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.excluded_reasons and set(self.excluded_reasons) != set(self.unreachable):
+            raise InvalidInputError(
+                "Allocation.excluded_reasons must give a reason for exactly the unreachable"
+            )
         if len(self.costs) != len(self.tours):
             raise InvalidInputError("Allocation needs one cost per tour")
         if self.tours and not math.isclose(
@@ -254,8 +274,19 @@ def allocate(
     ------
     InvalidInputError
         For bad input (the message names every problem) or an unknown method.
-    InfeasibleError
-        If no package is reachable, or the reachable ones cannot be served.
+    UnservableError
+        (an :class:`~uavhitch.errors.InfeasibleError`) only if NO package can be
+        allocated at all; its ``reasons`` maps every package to why. Callers that must
+        always produce a plan (:func:`uavhitch.planning.pipeline.plan_scenario`) catch it
+        and record every package as failed with its reason.
+
+    Notes
+    -----
+    When the depots cannot all reach each other by empty moves they are split into
+    depot groups, solved separately with a min-max fleet split, and the packages that no
+    group can serve are excluded with a reason (:mod:`uavhitch.allocation.groups`; the
+    ``paper_bound`` is then ``None``). With all depots mutually reachable the result is
+    exactly that of Algorithm 2 on the whole instance.
     """
     t0 = time.perf_counter()
     if isinstance(method, str):
@@ -269,6 +300,11 @@ def allocate(
     else:
         raise InvalidInputError(f"method must be a name or a function, got {method!r}")
     inst = validate_instance(times, depots, packages, n_uavs)
+    groups = depot_groups(inst.t_dd)
+    pb: PaperBound | None = None
+    if len(groups) > 1:
+        return _allocate_groups(inst, groups, name, func, seed, time_limit, t0)
+    excluded = dict.fromkeys(inst.unreachable, REASON_NO_ROUND_TRIP)
     model = WalkModel.build(inst)
     res = func(model, seed=seed, time_limit=time_limit)
     tours = [_to_global(inst, t) for t in res.tours]
@@ -280,15 +316,31 @@ def allocate(
     hub = min_cost_circulation(inst, model.dist, hub_capacity=inst.n_uavs, rounding="floor")
     lb, flow_lb, trip_lb = lower_bound(inst, hub)
     lb = min(lb, makespan) if res.proven_optimal else lb
-    gap = (makespan - lb) / lb if lb > 0 else (0.0 if makespan == 0 else math.inf)
-    status = (
-        AllocationStatus.OPTIMAL
-        if res.proven_optimal or makespan <= lb * (1 + OPTIMAL_RTOL)
-        else AllocationStatus.FEASIBLE
-    )
     pb = paper_bound(inst, model.dist, res.n_merges) if res.n_merges is not None else None
     stats = dict(res.stats)
     stats.update({"flow_lower_bound": flow_lb, "trip_lower_bound": trip_lb})
+    return _finish(inst, name, tours, lb, res.proven_optimal, excluded, pb, stats, t0)
+
+
+def _finish(
+    inst: Instance,
+    name: str,
+    tours: list[Tour],
+    lb: float,
+    proven_optimal: bool,
+    excluded: dict[int, str],
+    pb: PaperBound | None,
+    stats: dict[str, float],
+    t0: float,
+) -> Allocation:
+    costs = tuple(tour_cost(inst.times, t) for t in tours)
+    makespan = max(costs)
+    gap = (makespan - lb) / lb if lb > 0 else (0.0 if makespan == 0 else math.inf)
+    status = (
+        AllocationStatus.OPTIMAL
+        if proven_optimal or makespan <= lb * (1 + OPTIMAL_RTOL)
+        else AllocationStatus.FEASIBLE
+    )
     runtime = time.perf_counter() - t0
     logger.info(
         "allocate(%s): M=%d K=%d N=%d makespan %.6g lb %.6g gap %.3f%% in %.4f s",
@@ -310,7 +362,42 @@ def allocate(
         status=status,
         method=name,
         runtime=runtime,
-        unreachable=inst.unreachable,
+        unreachable=tuple(sorted(excluded)),
         paper_bound=pb,
         stats=stats,
+        excluded_reasons=reasons_mapping(excluded),
     )
+
+
+def _allocate_groups(
+    inst: Instance,
+    groups: list[np.ndarray],
+    name: str,
+    func: AllocationMethod,
+    seed: int,
+    time_limit: float | None,
+    t0: float,
+) -> Allocation:
+    """Several depot groups (:mod:`uavhitch.allocation.groups`); one solve per group size."""
+
+    def solve(model: WalkModel) -> tuple[list[list[Subtask]], bool, dict[str, float]]:
+        res = func(model, seed=seed, time_limit=time_limit)
+        if len(res.tours) > model.inst.n_uavs:
+            raise InvalidInputError(
+                f"method {name!r} returned {len(res.tours)} tours for {model.inst.n_uavs} UAVs"
+            )
+        return res.tours, res.proven_optimal, dict(res.stats)
+
+    out = solve_groups(inst, groups, solve)
+    if not out.tours:
+        raise UnservableError(
+            f"no package can be allocated: {len(out.excluded)} package(s) excluded "
+            f"(depots form {len(groups)} groups that cannot reach each other)",
+            out.excluded,
+        )
+    tours = list(out.tours) + [() for _ in range(inst.n_uavs - len(out.tours))]
+    makespan = max(tour_cost(inst.times, t) for t in tours)
+    lb = min(out.lower_bound, makespan) if out.proven_optimal else out.lower_bound
+    stats = dict(out.stats)
+    stats.update({"flow_lower_bound": out.flow_bound, "trip_lower_bound": out.trip_bound})
+    return _finish(inst, name, tours, lb, out.proven_optimal, out.excluded, None, stats, t0)

@@ -7,16 +7,38 @@ Every problem found in one call is reported at once in a single
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from uavhitch.errors import InfeasibleError, InvalidInputError
 
-__all__ = ["Instance", "validate_instance"]
+__all__ = ["REASON_NO_ROUND_TRIP", "Instance", "UnservableError", "validate_instance"]
 
 logger = logging.getLogger(__name__)
+
+
+REASON_NO_ROUND_TRIP = "unreachable: no finite round trip depot -> package -> depot from any depot"
+
+
+class UnservableError(InfeasibleError):
+    """No package at all can be allocated; ``reasons`` maps each package to why.
+
+    Parameters
+    ----------
+    message
+        The error message.
+    reasons
+        Caller's package index -> reason (as in ``Allocation.excluded_reasons``).
+    """
+
+    def __init__(self, message: str, reasons: Mapping[int, str]) -> None:
+        super().__init__(message)
+        self.reasons: dict[int, str] = {int(g): reasons[g] for g in sorted(reasons)}
+
+    def __reduce__(self) -> tuple[type, tuple[str, dict[int, str]]]:
+        return (type(self), (str(self), self.reasons))
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,8 +140,8 @@ def validate_instance(
     InvalidInputError
         Listing every problem found (shape, NaN, negative times, empty or bad index
         lists, a point that is both depot and package, ``n_uavs < 1``).
-    InfeasibleError
-        If every package is unreachable.
+    UnservableError
+        (an :class:`~uavhitch.errors.InfeasibleError`) if every package is unreachable.
     """
     problems: list[str] = []
     try:
@@ -170,8 +192,9 @@ def validate_instance(
             list(unreachable)[:20],
         )
     if not ok.any():
-        raise InfeasibleError(
-            f"no package has a finite round trip from any depot (all {len(pkg)} unreachable)"
+        raise UnservableError(
+            f"no package has a finite round trip from any depot (all {len(pkg)} unreachable)",
+            dict.fromkeys(unreachable, REASON_NO_ROUND_TRIP),
         )
     t_dd = arr[np.ix_(d, d)].copy()
     np.fill_diagonal(t_dd, 0.0)
