@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.experiments.results import SettingSummary
+from uavhitch.experiments.results import SettingSummary, saved_figure
 
 logger = logging.getLogger(__name__)
 
@@ -213,32 +213,24 @@ def plot_lines(
     percent: bool = False,
 ) -> None:
     """One line per value of ``line_key``: ``y(summary)`` against ``setting[x_key]``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     groups: dict[str, list[SettingSummary]] = {}
     for s in summaries:
         label = line_label(s.setting[line_key]) if line_key else ""
         groups.setdefault(label, []).append(s)
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    for label, items in groups.items():
-        items = sorted(items, key=lambda s: s.setting[x_key])
-        xs = [s.setting[x_key] for s in items]
-        ys = [y(s) for s in items]
-        if percent:
-            ys = [100.0 * v for v in ys]
-        ax.plot(xs, ys, "o-", label=label or None)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, alpha=0.3)
-    if line_key:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    with saved_figure(path, figsize=(6.4, 4.4)) as (_, ax):
+        for label, items in groups.items():
+            items = sorted(items, key=lambda s: s.setting[x_key])
+            xs = [s.setting[x_key] for s in items]
+            ys = [y(s) for s in items]
+            if percent:
+                ys = [100.0 * v for v in ys]
+            ax.plot(xs, ys, "o-", label=label or None)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, alpha=0.3)
+        if line_key:
+            ax.legend(fontsize=8)
 
 
 def counts_note(config: Any) -> str:

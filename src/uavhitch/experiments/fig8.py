@@ -34,7 +34,7 @@ from uavhitch.experiments._stage2 import (
     plan_metrics,
     vehicle_speed,
 )
-from uavhitch.experiments.results import SettingSummary, write_table
+from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
 __all__ = ["EXPERIMENT", "run", "vehicles_only"]
@@ -149,28 +149,20 @@ def summarize(
 
 
 def _plot(items: Sequence[SettingSummary], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     xs = [float(s.setting["max_flight_m"]) / 1000.0 for s in items]
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    ax.plot(xs, [s.mean("delivery_per_subtask_s") for s in items], "o-", label="UAV + hitching")
-    ax.plot(
-        xs,
-        [s.mean("vehicle_delivery_per_subtask_s") for s in items],
-        "s--",
-        label="vehicles only",
-    )
-    ax.set_xlabel("maximum flight distance (km)")
-    ax.set_ylabel("average delivery time per subtask (s)")
-    ax.set_title("Fig. 8: delivery time vs maximum flight distance", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    with saved_figure(path, figsize=(6.4, 4.4)) as (_, ax):
+        ax.plot(xs, [s.mean("delivery_per_subtask_s") for s in items], "o-", label="UAV + hitching")
+        ax.plot(
+            xs,
+            [s.mean("vehicle_delivery_per_subtask_s") for s in items],
+            "s--",
+            label="vehicles only",
+        )
+        ax.set_xlabel("maximum flight distance (km)")
+        ax.set_ylabel("average delivery time per subtask (s)")
+        ax.set_title("Fig. 8: delivery time vs maximum flight distance", fontsize=10)
+        ax.grid(True, alpha=0.3)
+        ax.legend()
 
 
 EXPERIMENT = Experiment(

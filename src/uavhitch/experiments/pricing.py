@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from uavhitch.experiments.results import SettingSummary, write_table
+from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
 __all__ = ["EXPERIMENT", "run"]
@@ -160,11 +160,6 @@ def summarize(
 
 
 def _plot(summaries: Sequence[SettingSummary], config: ExperimentConfig, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from uavhitch import pricing
 
     b, rho = float(config.fixed["b"]), float(config.fixed["rho"])
@@ -173,46 +168,43 @@ def _plot(summaries: Sequence[SettingSummary], config: ExperimentConfig, path: P
     with _quiet("uavhitch.pricing"):
         cf = pricing.closed_form(alpha_fig, b=b, rho=rho, horizon=horizon)
     t = np.arange(horizon + 1)
-    fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.6))
-    ax = axes[0, 0]
-    ax.plot(t, cf.prices, "-", color="C0")
-    ax.axhline(b, color="grey", lw=0.8, ls=":")
-    ax.set(xlabel="slot t", ylabel="price p(t)", title=f"Fig. 2: p(t), alpha = {alpha_fig:g}")
-    ax = axes[0, 1]
-    ax.plot(t, cf.response_times, "-", color="C1")
-    ax.set(xlabel="slot t", ylabel="W̄(t) (slots)", title="Fig. 3: response time W̄(t)")
-    ax = axes[1, 0]
-    ax.plot(t, cf.Q, "-", label="Q_t (eq 8)")
-    ax.plot(t, cf.M, "-", label="M_t (eq 9)")
-    ax.set(xlabel="slot t", title=f"Fig. 4: Q_t, M_t (b = {b:g}, rho = {rho:g})")
-    ax.legend()
-    ax = axes[1, 1]
-    alphas = [float(s.setting["alpha"]) for s in summaries]
-    analytic = [s.mean("analytic_wait_slots") for s in summaries]
-    sim = [s.metrics.get("mc_wait_slots") for s in summaries]
-    ax.plot(alphas, analytic, "-", color="C2", label="E[N], analytic (planner)")
-    ax.errorbar(
-        alphas,
-        [m.mean if m else math.nan for m in sim],
-        yerr=[m.std if m else 0.0 for m in sim],
-        fmt="o",
-        color="C2",
-        ms=4,
-        label="E[N], simulated (± sd over runs)",
-    )
-    ax.plot(
-        alphas,
-        [s.mean("paper_steady_wait_slots") for s in summaries],
-        "--",
-        color="C3",
-        label="paper W̄ (eq 23)",
-    )
-    ax.set_yscale("log")
-    ax.set(xlabel="traffic density alpha", ylabel="slots", title="UAV waiting time")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    with saved_figure(path, 2, 2, figsize=(9.0, 6.6)) as (_, axes):
+        ax = axes[0, 0]
+        ax.plot(t, cf.prices, "-", color="C0")
+        ax.axhline(b, color="grey", lw=0.8, ls=":")
+        ax.set(xlabel="slot t", ylabel="price p(t)", title=f"Fig. 2: p(t), alpha = {alpha_fig:g}")
+        ax = axes[0, 1]
+        ax.plot(t, cf.response_times, "-", color="C1")
+        ax.set(xlabel="slot t", ylabel="W̄(t) (slots)", title="Fig. 3: response time W̄(t)")
+        ax = axes[1, 0]
+        ax.plot(t, cf.Q, "-", label="Q_t (eq 8)")
+        ax.plot(t, cf.M, "-", label="M_t (eq 9)")
+        ax.set(xlabel="slot t", title=f"Fig. 4: Q_t, M_t (b = {b:g}, rho = {rho:g})")
+        ax.legend()
+        ax = axes[1, 1]
+        alphas = [float(s.setting["alpha"]) for s in summaries]
+        analytic = [s.mean("analytic_wait_slots") for s in summaries]
+        sim = [s.metrics.get("mc_wait_slots") for s in summaries]
+        ax.plot(alphas, analytic, "-", color="C2", label="E[N], analytic (planner)")
+        ax.errorbar(
+            alphas,
+            [m.mean if m else math.nan for m in sim],
+            yerr=[m.std if m else 0.0 for m in sim],
+            fmt="o",
+            color="C2",
+            ms=4,
+            label="E[N], simulated (± sd over runs)",
+        )
+        ax.plot(
+            alphas,
+            [s.mean("paper_steady_wait_slots") for s in summaries],
+            "--",
+            color="C3",
+            label="paper W̄ (eq 23)",
+        )
+        ax.set_yscale("log")
+        ax.set(xlabel="traffic density alpha", ylabel="slots", title="UAV waiting time")
+        ax.legend(fontsize=7)
 
 
 EXPERIMENT = Experiment(

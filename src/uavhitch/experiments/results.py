@@ -1,4 +1,4 @@
-"""The append-only results file of a sweep, and summary tables over it.
+"""The append-only results file of a sweep, and summary tables and figures over it.
 
 A sweep writes one JSON object per finished run, one per line (JSON Lines), to
 ``<out>/<experiment>/results.jsonl``. Each row is written with a single ``write`` call
@@ -25,6 +25,7 @@ import math
 import os
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeAlias
@@ -43,6 +44,7 @@ __all__ = [
     "load_results",
     "markdown_table",
     "run_key",
+    "saved_figure",
     "setting_id",
     "summarize",
     "write_table",
@@ -518,6 +520,26 @@ def write_table(
     writer.writerow(header)
     writer.writerows([[_csv_cell(c) for c in r] for r in rows])
     Path(csv_path).write_text(buf.getvalue(), encoding="utf-8")
+
+
+@contextmanager
+def saved_figure(
+    path: str | os.PathLike[str], nrows: int = 1, ncols: int = 1, **subplots: Any
+) -> Iterator[tuple[Any, Any]]:
+    """``(figure, axes)`` of ``plt.subplots(nrows, ncols, **subplots)`` (Agg backend),
+    laid out tight, saved to ``path`` at 120 dpi and closed when the block ends."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(nrows, ncols, **subplots)
+    try:
+        yield fig, axes
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def _cell(value: Any) -> str:

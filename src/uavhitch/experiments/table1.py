@@ -38,7 +38,12 @@ from typing import Any
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.experiments.results import SettingSummary, markdown_table, write_table
+from uavhitch.experiments.results import (
+    SettingSummary,
+    markdown_table,
+    saved_figure,
+    write_table,
+)
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
 __all__ = ["EXPERIMENT", "PAPER_TABLE1", "road_time_matrix", "run"]
@@ -255,31 +260,26 @@ def summarize(
 def _plot(
     groups: Mapping[str, Sequence[SettingSummary]], ms: list[int], ks: list[int], path: Path
 ) -> None:
-    import matplotlib
+    n = len(groups)
+    with saved_figure(path, 1, n, figsize=(6.0 * n, 4.4), squeeze=False) as (_, axes):
+        import matplotlib.pyplot as plt  # after saved_figure chose the Agg backend
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(groups), figsize=(6.0 * len(groups), 4.4), squeeze=False)
-    cmap = plt.get_cmap("viridis")
-    for ax, (method, items) in zip(axes[0], groups.items(), strict=True):
-        cell = {(int(s.setting["M"]), int(s.setting["K"])): s for s in items}
-        for i, k in enumerate(ks):
-            color = cmap(i / max(1, len(ks) - 1))
-            ours = [cell[(m, k)].mean("runtime_s") if (m, k) in cell else np.nan for m in ms]
-            ax.plot(ms, ours, "o-", color=color, label=f"K={k}")
-            paper = [PAPER_TABLE1.get(m, {}).get(k, np.nan) for m in ms]
-            ax.plot(ms, paper, "x--", color=color, alpha=0.5)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("packages M")
-        ax.set_ylabel("allocation time (s)")
-        ax.set_title(f"Table 1, {method} (solid: this run, dashed: paper)", fontsize=10)
-        ax.legend(fontsize=7, ncol=2)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+        cmap = plt.get_cmap("viridis")
+        for ax, (method, items) in zip(axes[0], groups.items(), strict=True):
+            cell = {(int(s.setting["M"]), int(s.setting["K"])): s for s in items}
+            for i, k in enumerate(ks):
+                color = cmap(i / max(1, len(ks) - 1))
+                ours = [cell[(m, k)].mean("runtime_s") if (m, k) in cell else np.nan for m in ms]
+                ax.plot(ms, ours, "o-", color=color, label=f"K={k}")
+                paper = [PAPER_TABLE1.get(m, {}).get(k, np.nan) for m in ms]
+                ax.plot(ms, paper, "x--", color=color, alpha=0.5)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("packages M")
+            ax.set_ylabel("allocation time (s)")
+            ax.set_title(f"Table 1, {method} (solid: this run, dashed: paper)", fontsize=10)
+            ax.legend(fontsize=7, ncol=2)
+            ax.grid(True, which="both", alpha=0.3)
 
 
 EXPERIMENT = Experiment(

@@ -22,7 +22,7 @@ from uavhitch.experiments._stage2 import (
     failure_rate_with_failed_runs,
     plan_metrics,
 )
-from uavhitch.experiments.results import SettingSummary, write_table
+from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
 __all__ = ["EXPERIMENT", "PAPER_TABLE2", "run"]
@@ -118,27 +118,19 @@ def summarize(
 
 
 def _plot(summaries: Sequence[SettingSummary], ns: list[int], ks: list[int], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     cell = {(int(s.setting["N"]), int(s.setting["K"])): s for s in summaries}
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0))
-    for n in ns:
-        xs = [k for k in ks if (n, k) in cell]
-        axes[0].plot(xs, [cell[(n, k)].mean("makespan_s") for k in xs], "o-", label=f"N={n}")
-        axes[1].plot(
-            xs, [cell[(n, k)].mean("delivery_per_subtask_s") for k in xs], "o-", label=f"N={n}"
-        )
-    axes[0].set(xlabel="depots K", ylabel="max delivery time (s)", title="Makespan")
-    axes[1].set(xlabel="depots K", ylabel="delivery time per subtask (s)", title="Per subtask")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    with saved_figure(path, 1, 2, figsize=(10.0, 4.0)) as (_, axes):
+        for n in ns:
+            xs = [k for k in ks if (n, k) in cell]
+            axes[0].plot(xs, [cell[(n, k)].mean("makespan_s") for k in xs], "o-", label=f"N={n}")
+            axes[1].plot(
+                xs, [cell[(n, k)].mean("delivery_per_subtask_s") for k in xs], "o-", label=f"N={n}"
+            )
+        axes[0].set(xlabel="depots K", ylabel="max delivery time (s)", title="Makespan")
+        axes[1].set(xlabel="depots K", ylabel="delivery time per subtask (s)", title="Per subtask")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7)
 
 
 EXPERIMENT = Experiment(
