@@ -29,23 +29,33 @@ servable by group ``C`` when some ``d, d'`` in ``C`` have finite ``w[d, g] + w[g
    group whose makespan is currently the largest, which is re-solved with one more UAV
    (its makespan is made non-increasing in ``n`` by keeping the better of the ``n`` and
    ``n - 1`` solutions). For non-increasing per-group makespans ``h_C(n)`` this greedy
-   rule is optimal for ``min max_C h_C(n_C)`` s.t. ``sum n_C <= N``: let ``n*`` be an
-   optimal split with value ``L*``. Greedy only gives a UAV to ``C`` when
-   ``h_C(n_C) = max >= ...``; while the max exceeds ``L*``, ``h_C(n_C) > L* >=
-   h_C(n*_C)`` implies ``n_C < n*_C``, so ``n <= n*`` componentwise stays true and the
-   UAVs cannot run out before the max is ``<= L*``; the max never increases. The loop
-   stops early when the largest group cannot improve (its makespan equals its longest
-   round trip, or it has as many UAVs as packages); spare UAVs stay empty.
+   rule is optimal for ``min max_C h_C(n_C)`` s.t. ``sum n_C <= N``. Proof: let ``n*`` be
+   an optimal split of value ``L*``. Greedy gives a UAV to ``C`` only when
+   ``h_C(n_C)`` is the current maximum; while that exceeds ``L*``,
+   ``h_C(n_C) > L* >= h_C(n*_C)`` forces ``n_C < n*_C``, so ``n <= n*`` holds
+   componentwise and the UAVs cannot run out before the maximum is ``<= L*``; and the
+   maximum never increases. The loop stops early when the largest group cannot improve
+   (its makespan equals its longest round trip, or it has as many UAVs as packages):
+   then no split can lower the makespan, and the spare UAVs stay empty. With an exact
+   per-group method (``"exact"``) the result is therefore optimal for the problem above
+   whenever no package is servable by two groups (then the package-to-group choice is
+   forced).
 
-Lower bound (valid for the restricted problem and serving exactly the allocated set S):
-``max(trip, split, hub)`` with ``trip = max_g min_{C serves g} round trip in C``;
-``split = min over fleet splits of max_C a_C / n_C`` (computed by the same greedy rule,
-exact for the non-increasing ``a_C / n``), ``a_C`` the hub relaxation
-(:mod:`uavhitch.allocation.circulation`, capacity ``N``, costs rounded down) of the
-packages of S that only ``C`` can serve; when some package of S is servable by several
-groups the UAVs of ``C`` may serve others in between, so ``a_C`` is then computed with
-depot-to-depot costs that may pass through any package point (a valid relaxation), and
-``hub`` (the hub relaxation of all of S over all depots, divided by ``N``) is added.
+Lower bound (valid for the problem above, serving exactly the allocated set ``S``):
+``max(trip, split, hub)``.
+
+* ``trip = max_{g in S} min_{C serves g}`` (cheapest round trip of ``g`` inside ``C``).
+* ``split = min over fleet splits of max_C a_C(n_C) / n_C``, computed by the same greedy
+  rule (exact, since ``a_C(n) / n`` is non-increasing in ``n``). ``a_C(n)`` is the hub
+  relaxation (:mod:`uavhitch.allocation.circulation`, hub capacity ``n``, costs rounded
+  down) of the packages of ``S`` that only ``C`` can serve: the ``n_C`` walks of the
+  UAVs of ``C`` closed through the hub are a feasible flow of it, so
+  ``a_C(n_C) <= n_C * OPT``. If some package of ``S`` is servable by several groups,
+  the UAVs of ``C`` may serve such packages between their own, so ``a_C`` is then
+  computed with depot-to-depot costs that may also pass through any package point
+  ``d -> g -> d'`` (dropping those packages from the walks keeps them feasible).
+* ``hub``: only when packages are shared, the hub relaxation of all of ``S`` over all
+  depots divided by ``N`` (the bound of :mod:`uavhitch.allocation.bounds`).
 """
 
 from __future__ import annotations
@@ -279,8 +289,8 @@ def solve_groups(
         _, tc, _, st = best[c]
         tours += list(tc) + [() for _ in range(n_c[c] - len(tc))]
         for key, v in st.items():
-            stats[key] = max(stats.get(key, v), v) if key.endswith("makespan") else (
-                stats.get(key, 0.0) + v
+            stats[key] = (
+                max(stats.get(key, v), v) if key.endswith("makespan") else (stats.get(key, 0.0) + v)
             )
 
     # lower bound (module docstring)
@@ -289,7 +299,7 @@ def solve_groups(
     any_shared = bool((shared & served_pkg).any())
     trips = np.where(can, rt, np.inf).min(axis=0)
     trip = float(trips[served_pkg].max())
-    a_c: dict[int, float] = {}
+    hub_in: dict[int, tuple[Instance, np.ndarray]] = {}
     for c, dep in enumerate(groups):
         excl = np.flatnonzero(served_pkg & can[c] & ~shared)
         if excl.size == 0:
@@ -299,13 +309,21 @@ def solve_groups(
         if any_shared:  # UAVs of C may pass through other package points in between
             via = np.min(inst.t_dg[dep][:, :, None] + inst.t_gd[:, dep][None, :, :], axis=1)
             t_dd = np.minimum(t_dd, via)
-        dist, _ = depot_closure(t_dd)
-        hub = min_cost_circulation(sub, dist, hub_capacity=n_uav, rounding="floor")
-        a_c[c] = max(hub.integer_cost / hub.scale * (1.0 - _SAFETY), 0.0)
+        hub_in[c] = (sub, depot_closure(t_dd)[0])
+    hub_cache: dict[tuple[int, int], float] = {}
+
+    def a_c(c: int, k: int) -> float:  # hub relaxation of C with k walks, / k
+        sub, dist = hub_in[c]
+        cap = min(k, sub.n_packages)  # more walks than packages cannot help
+        if (c, cap) not in hub_cache:
+            hub = min_cost_circulation(sub, dist, hub_capacity=cap, rounding="floor")
+            hub_cache[c, cap] = max(hub.integer_cost / hub.scale * (1.0 - _SAFETY), 0.0)
+        return hub_cache[c, cap] / k
+
     split = 0.0
-    if a_c:
-        cnt = _greedy_split(lambda c, k: a_c[c] / k, sorted(a_c), n_uav)
-        split = max(a_c[c] / cnt[c] for c in a_c)
+    if hub_in:
+        cnt = _greedy_split(a_c, sorted(hub_in), n_uav)
+        split = max(a_c(c, cnt[c]) for c in hub_in)
     flow = split
     if any_shared:
         sub = _sub_instance(inst, np.arange(inst.n_depots), np.flatnonzero(served_pkg), n_uav)
