@@ -40,13 +40,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.experiments.results import SettingSummary, saved_figure
+from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 
 logger = logging.getLogger(__name__)
 
@@ -179,6 +180,11 @@ def plan_metrics(scenario: Any, setting: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def run_planner(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
+    """One run: a fresh scenario planned with the setting's planner (Table 2, Figs. 6, 7)."""
+    return plan_metrics(build_scenario(setting, seed), setting)
+
+
 def _finite(value: Any) -> float | None:
     if value is None:
         return None
@@ -197,6 +203,70 @@ def failure_rate_with_failed_runs(s: SettingSummary) -> float:
     ok = s.metrics.get("failure_rate")
     total = (ok.mean * ok.n if ok else 0.0) + s.n_failed + s.n_timeout
     return total / s.n_done
+
+
+def setting_values(
+    summaries: Sequence[SettingSummary],
+    key: str,
+    cast: Callable[[Any], Any],
+    *,
+    sort: bool = True,
+) -> list[Any]:
+    """The distinct values of setting ``key`` (through ``cast``): sorted, or first seen first."""
+    values = [cast(s.setting[key]) for s in summaries]
+    return sorted(set(values)) if sort else list(dict.fromkeys(values))
+
+
+def by_setting(
+    summaries: Sequence[SettingSummary], *keys: tuple[str, Callable[[Any], Any]]
+) -> dict[tuple[Any, ...], SettingSummary]:
+    """The summaries by the tuple of their ``(key, cast)`` setting values."""
+    return {tuple(cast(s.setting[k]) for k, cast in keys): s for s in summaries}
+
+
+def grid_rows(
+    row_values: Sequence[Any],
+    col_values: Sequence[Any],
+    cell: Mapping[tuple[Any, ...], SettingSummary],
+    text: Callable[[SettingSummary], Any],
+) -> list[list[Any]]:
+    """Table rows ``[r, text(cell[(r, c)]) for each c]``, ``None`` where a cell is absent."""
+    return [
+        [r] + [text(cell[(r, c)]) if (r, c) in cell else None for c in col_values]
+        for r in row_values
+    ]
+
+
+Column = str | tuple[str, Callable[[SettingSummary], Any]]
+"""A CSV column: a metric name (its mean), or ``(header, value of a summary)``."""
+
+RUN_COUNTS: tuple[Column, ...] = (
+    ("n_total", lambda s: s.n_total),
+    ("n_ok", lambda s: s.n_ok),
+    ("n_failed", lambda s: s.n_failed),
+    ("n_timeout", lambda s: s.n_timeout),
+)
+"""The run counts of a setting, as CSV columns."""
+
+PACKAGE_FAILURE_RATE: Column = ("package_failure_rate", failure_rate_with_failed_runs)
+"""The column of :func:`failure_rate_with_failed_runs`."""
+
+PLAN_VALID_MEAN: Column = ("plan_valid_mean", lambda s: s.mean("plan_valid"))
+"""The column of the mean ``plan_valid`` metric."""
+
+
+def setting_column(key: str, cast: Callable[[Any], Any] = lambda v: v) -> Column:
+    """The CSV column of setting ``key`` (through ``cast``)."""
+    return (key, lambda s: cast(s.setting[key]))
+
+
+def write_summary_csv(
+    path: Path, summaries: Sequence[SettingSummary], columns: Sequence[Column]
+) -> None:
+    """One CSV row per summary, one column per entry of ``columns``."""
+    header = [c if isinstance(c, str) else c[0] for c in columns]
+    rows = [[s.mean(c) if isinstance(c, str) else c[1](s) for c in columns] for s in summaries]
+    write_table(header, rows, csv_path=path)
 
 
 def plot_lines(

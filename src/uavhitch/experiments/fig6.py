@@ -12,18 +12,23 @@ that raised or passed its time limit counting as 100 % (it delivered nothing).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from uavhitch.experiments._stage2 import (
+    PLAN_VALID_MEAN,
+    RUN_COUNTS,
     STAGE2_PARAMETERS,
     STAGE2_REQUIRES,
-    build_scenario,
+    by_setting,
     counts_note,
     failure_rate_with_failed_runs,
-    plan_metrics,
+    grid_rows,
     plot_lines,
+    run_planner,
+    setting_column,
+    setting_values,
+    write_summary_csv,
 )
 from uavhitch.experiments.results import SettingSummary, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
@@ -37,29 +42,23 @@ _LABELS = {"direct": "direct flight", "single_hop": "single-hop", "cabps": "mult
            "cbs": "multi-hop (CBS)"}  # fmt: skip
 
 
-def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
-    """One run: a fresh scenario planned with the setting's planner."""
-    return plan_metrics(build_scenario(setting, seed), setting)
+run = run_planner
+"""One run: a fresh scenario planned with the setting's planner."""
 
 
 def summarize(
     summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
 ) -> list[Path]:
     """Write ``fig6.png`` and ``fig6.md``/``.csv`` (failure rate by routes × planner)."""
-    routes = sorted({int(s.setting["n_routes"]) for s in summaries})
-    planners = list(dict.fromkeys(str(s.setting["planner"]) for s in summaries))
-    cell = {(int(s.setting["n_routes"]), str(s.setting["planner"])): s for s in summaries}
-    rows = []
-    for r in routes:
-        row: list[Any] = [r]
-        for p in planners:
-            s = cell.get((r, p))
-            row.append(
-                None
-                if s is None
-                else f"{100 * failure_rate_with_failed_runs(s):.1f} % ({s.ok_fraction()})"
-            )
-        rows.append(row)
+    routes = setting_values(summaries, "n_routes", int)
+    planners = setting_values(summaries, "planner", str, sort=False)
+    cell = by_setting(summaries, ("n_routes", int), ("planner", str))
+    rows = grid_rows(
+        routes,
+        planners,
+        cell,
+        lambda s: f"{100 * failure_rate_with_failed_runs(s):.1f} % ({s.ok_fraction()})",
+    )
     md = out_dir / "fig6.md"
     notes = [
         "Package failure rate (a failed or timed-out run counts as 100 %); runs ok / total "
@@ -75,18 +74,20 @@ def summarize(
         notes=notes,
     )
     csv_path = out_dir / "fig6.csv"
-    write_table(
-        ["n_routes", "planner", "n_total", "n_ok", "n_failed", "n_timeout", "failure_rate",
-         "failure_rate_ok_runs", "rides_per_delivery", "plan_valid_mean", "paper_final"],
+    write_summary_csv(
+        csv_path,
+        summaries,
         [
-            [int(s.setting["n_routes"]), s.setting["planner"], s.n_total, s.n_ok, s.n_failed,
-             s.n_timeout, failure_rate_with_failed_runs(s), s.mean("failure_rate"),
-             s.mean("rides_per_delivery"), s.mean("plan_valid"),
-             PAPER_FIG6.get(str(s.setting["planner"]))]
-            for s in summaries
+            setting_column("n_routes", int),
+            setting_column("planner"),
+            *RUN_COUNTS,
+            ("failure_rate", failure_rate_with_failed_runs),
+            ("failure_rate_ok_runs", lambda s: s.mean("failure_rate")),
+            "rides_per_delivery",
+            PLAN_VALID_MEAN,
+            ("paper_final", lambda s: PAPER_FIG6.get(str(s.setting["planner"]))),
         ],
-        csv_path=csv_path,
-    )  # fmt: skip
+    )
     fig = out_dir / "fig6.png"
     plot_lines(
         summaries,

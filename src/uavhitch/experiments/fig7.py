@@ -10,18 +10,23 @@ and is lower for smaller response times.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from uavhitch.experiments._stage2 import (
+    PACKAGE_FAILURE_RATE,
+    PLAN_VALID_MEAN,
+    RUN_COUNTS,
     STAGE2_PARAMETERS,
     STAGE2_REQUIRES,
-    build_scenario,
+    by_setting,
     counts_note,
-    failure_rate_with_failed_runs,
-    plan_metrics,
+    grid_rows,
     plot_lines,
+    run_planner,
+    setting_column,
+    setting_values,
+    write_summary_csv,
 )
 from uavhitch.experiments.results import SettingSummary, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
@@ -29,30 +34,28 @@ from uavhitch.experiments.runner import Experiment, ExperimentConfig
 __all__ = ["EXPERIMENT", "run"]
 
 
-def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
-    """One run: a fresh scenario (W_i rescaled) planned with CABPS."""
-    return plan_metrics(build_scenario(setting, seed), setting)
+run = run_planner
+"""One run: a fresh scenario (W_i rescaled) planned with the setting's planner (CABPS)."""
 
 
 def summarize(
     summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
 ) -> list[Path]:
     """Write ``fig7.png`` and ``fig7.md``/``.csv``."""
-    caps = sorted({int(s.setting["capacity"]) for s in summaries})
-    waits = sorted({float(s.setting["max_wait"]) for s in summaries})
-    cell = {(int(s.setting["capacity"]), float(s.setting["max_wait"])): s for s in summaries}
-    rows = []
-    for c in caps:
-        row: list[Any] = [c]
-        for w in waits:
-            s = cell.get((c, w))
-            row.append(
-                None
-                if s is None or not s.n_ok
-                else f"{s.mean('delivery_per_subtask_s'):.1f} / {s.mean('makespan_s'):.0f} "
-                f"({s.ok_fraction()})"
-            )
-        rows.append(row)
+    caps = setting_values(summaries, "capacity", int)
+    waits = setting_values(summaries, "max_wait", float)
+    cell = by_setting(summaries, ("capacity", int), ("max_wait", float))
+    rows = grid_rows(
+        caps,
+        waits,
+        cell,
+        lambda s: (
+            f"{s.mean('delivery_per_subtask_s'):.1f} / {s.mean('makespan_s'):.0f} "
+            f"({s.ok_fraction()})"
+            if s.n_ok
+            else None
+        ),
+    )
     md = out_dir / "fig7.md"
     write_table(
         ["capacity"] + [f"max W = {w:g} s" for w in waits],
@@ -66,19 +69,20 @@ def summarize(
         ],
     )
     csv_path = out_dir / "fig7.csv"
-    write_table(
-        ["capacity", "max_wait_s", "n_total", "n_ok", "n_failed", "n_timeout",
-         "delivery_per_subtask_s", "makespan_s", "package_failure_rate", "rides_per_delivery",
-         "plan_valid_mean"],
+    write_summary_csv(
+        csv_path,
+        summaries,
         [
-            [int(s.setting["capacity"]), float(s.setting["max_wait"]), s.n_total, s.n_ok,
-             s.n_failed, s.n_timeout, s.mean("delivery_per_subtask_s"), s.mean("makespan_s"),
-             failure_rate_with_failed_runs(s), s.mean("rides_per_delivery"),
-             s.mean("plan_valid")]
-            for s in summaries
+            setting_column("capacity", int),
+            ("max_wait_s", lambda s: float(s.setting["max_wait"])),
+            *RUN_COUNTS,
+            "delivery_per_subtask_s",
+            "makespan_s",
+            PACKAGE_FAILURE_RATE,
+            "rides_per_delivery",
+            PLAN_VALID_MEAN,
         ],
-        csv_path=csv_path,
-    )  # fmt: skip
+    )
     fig = out_dir / "fig7.png"
     plot_lines(
         summaries,

@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from uavhitch.experiments._stage2 import (
+    PACKAGE_FAILURE_RATE,
+    RUN_COUNTS,
     STAGE2_PARAMETERS,
     STAGE2_REQUIRES,
     build_network,
@@ -32,7 +34,9 @@ from uavhitch.experiments._stage2 import (
     counts_note,
     failure_rate_with_failed_runs,
     plan_metrics,
+    setting_column,
     vehicle_speed,
+    write_summary_csv,
 )
 from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
@@ -128,21 +132,23 @@ def summarize(
         ],
     )
     csv_path = out_dir / "fig8.csv"
-    write_table(
-        ["max_flight_m", "n_total", "n_ok", "n_failed", "n_timeout", "delivery_per_subtask_s",
-         "vehicle_delivery_per_subtask_s", "speedup_per_subtask", "makespan_s",
-         "vehicle_makespan_s", "speedup_makespan", "package_failure_rate", "uav_speed",
-         "vehicle_speed"],
+    write_summary_csv(
+        csv_path,
+        items,
         [
-            [float(s.setting["max_flight_m"]), s.n_total, s.n_ok, s.n_failed, s.n_timeout,
-             s.mean("delivery_per_subtask_s"), s.mean("vehicle_delivery_per_subtask_s"),
-             s.mean("speedup_per_subtask"), s.mean("makespan_s"), s.mean("vehicle_makespan_s"),
-             s.mean("speedup_makespan"), failure_rate_with_failed_runs(s), s.mean("uav_speed"),
-             s.mean("vehicle_speed")]
-            for s in items
+            setting_column("max_flight_m", float),
+            *RUN_COUNTS,
+            "delivery_per_subtask_s",
+            "vehicle_delivery_per_subtask_s",
+            "speedup_per_subtask",
+            "makespan_s",
+            "vehicle_makespan_s",
+            "speedup_makespan",
+            PACKAGE_FAILURE_RATE,
+            "uav_speed",
+            "vehicle_speed",
         ],
-        csv_path=csv_path,
-    )  # fmt: skip
+    )
     fig = out_dir / "fig8.png"
     _plot(items, fig)
     return [md, csv_path, fig]

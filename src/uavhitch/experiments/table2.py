@@ -15,12 +15,18 @@ from pathlib import Path
 from typing import Any
 
 from uavhitch.experiments._stage2 import (
+    PACKAGE_FAILURE_RATE,
+    PLAN_VALID_MEAN,
+    RUN_COUNTS,
     STAGE2_PARAMETERS,
     STAGE2_REQUIRES,
-    build_scenario,
+    by_setting,
     counts_note,
-    failure_rate_with_failed_runs,
-    plan_metrics,
+    grid_rows,
+    run_planner,
+    setting_column,
+    setting_values,
+    write_summary_csv,
 )
 from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
@@ -42,9 +48,8 @@ PAPER_TABLE2: dict[int, dict[int, tuple[float, float, float]]] = {
 }  # fmt: skip
 
 
-def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
-    """One run: a fresh scenario planned with the setting's planner."""
-    return plan_metrics(build_scenario(setting, seed), setting)
+run = run_planner
+"""One run: a fresh scenario planned with the setting's planner."""
 
 
 def _paper_cell(values: tuple[float, float, float]) -> str:
@@ -64,10 +69,10 @@ def summarize(
     summaries: Sequence[SettingSummary], config: ExperimentConfig, out_dir: Path
 ) -> list[Path]:
     """Write ``table2.md`` (the paper's layout) and ``table2.csv`` (one row per setting)."""
-    ns = sorted({int(s.setting["N"]) for s in summaries})
-    ks = sorted({int(s.setting["K"]) for s in summaries})
-    cell = {(int(s.setting["N"]), int(s.setting["K"])): s for s in summaries}
-    rows = [[n] + [_triple(cell[(n, k)]) if (n, k) in cell else None for k in ks] for n in ns]
+    ns = setting_values(summaries, "N", int)
+    ks = setting_values(summaries, "K", int)
+    cell = by_setting(summaries, ("N", int), ("K", int))
+    rows = grid_rows(ns, ks, cell, _triple)
     paper_rows = [
         [n]
         + [_paper_cell(PAPER_TABLE2[n][k]) if k in PAPER_TABLE2.get(n, {}) else None for k in ks]
@@ -90,35 +95,44 @@ def summarize(
     write_table(
         ["N"] + [f"K={k}" for k in ks], paper_rows, markdown=paper_md, title="Table 2 (paper)"
     )
-    header = [
-        "N", "K", "n_total", "n_ok", "n_failed", "n_timeout",
-        "compute_per_subtask_s", "delivery_per_subtask_s", "makespan_s", "makespan_std_s",
-        "package_failure_rate", "rides_per_delivery", "plan_valid_mean",
-        "paper_compute_s", "paper_delivery_s", "paper_makespan_s",
-    ]  # fmt: skip
-    csv_rows = []
-    for s in summaries:
-        n, k = int(s.setting["N"]), int(s.setting["K"])
-        paper = PAPER_TABLE2.get(n, {}).get(k, (None, None, None))
-        mk = s.metrics.get("makespan_s")
-        csv_rows.append(
-            [
-                n, k, s.n_total, s.n_ok, s.n_failed, s.n_timeout,
-                s.mean("compute_per_subtask_s"), s.mean("delivery_per_subtask_s"),
-                s.mean("makespan_s"), mk.std if mk else None,
-                failure_rate_with_failed_runs(s), s.mean("rides_per_delivery"),
-                s.mean("plan_valid"), *paper,
-            ]
-        )  # fmt: skip
     csv_path = out_dir / "table2.csv"
-    write_table(header, csv_rows, csv_path=csv_path)
+    write_summary_csv(
+        csv_path,
+        summaries,
+        [
+            setting_column("N", int),
+            setting_column("K", int),
+            *RUN_COUNTS,
+            "compute_per_subtask_s",
+            "delivery_per_subtask_s",
+            "makespan_s",
+            ("makespan_std_s", _makespan_std),
+            PACKAGE_FAILURE_RATE,
+            "rides_per_delivery",
+            PLAN_VALID_MEAN,
+            ("paper_compute_s", lambda s: _paper(s)[0]),
+            ("paper_delivery_s", lambda s: _paper(s)[1]),
+            ("paper_makespan_s", lambda s: _paper(s)[2]),
+        ],
+    )
     fig = out_dir / "table2.png"
-    _plot(summaries, ns, ks, fig)
+    _plot(cell, ns, ks, fig)
     return [md, paper_md, csv_path, fig]
 
 
-def _plot(summaries: Sequence[SettingSummary], ns: list[int], ks: list[int], path: Path) -> None:
-    cell = {(int(s.setting["N"]), int(s.setting["K"])): s for s in summaries}
+def _makespan_std(s: SettingSummary) -> float | None:
+    mk = s.metrics.get("makespan_s")
+    return mk.std if mk else None
+
+
+def _paper(s: SettingSummary) -> tuple[float | None, float | None, float | None]:
+    """The paper's Table 2 cell of the summary's (N, K), or three ``None``."""
+    return PAPER_TABLE2.get(int(s.setting["N"]), {}).get(int(s.setting["K"]), (None, None, None))
+
+
+def _plot(
+    cell: Mapping[tuple[Any, ...], SettingSummary], ns: list[int], ks: list[int], path: Path
+) -> None:
     with saved_figure(path, 1, 2, figsize=(10.0, 4.0)) as (_, axes):
         for n in ns:
             xs = [k for k in ks if (n, k) in cell]
