@@ -244,15 +244,11 @@ def load_config(source: str | os.PathLike[str], *, quick: bool = False) -> Exper
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"{where}: not valid TOML: {exc}") from exc
-    unknown = sorted(set(doc) - _TOP_KEYS)
-    if unknown:
-        raise InvalidInputError(f"{where}: unknown section(s) {', '.join(unknown)}")
+    _refuse_unknown(doc, _TOP_KEYS, f"{where}: unknown section(s)")
     head = doc.get("experiment")
     if not isinstance(head, dict):
         raise InvalidInputError(f"{where}: missing [experiment] section")
-    unknown = sorted(set(head) - _EXPERIMENT_KEYS)
-    if unknown:
-        raise InvalidInputError(f"{where}: unknown [experiment] key(s) {', '.join(unknown)}")
+    _refuse_unknown(head, _EXPERIMENT_KEYS, f"{where}: unknown [experiment] key(s)")
     for key in ("name", "runs", "time_limit"):
         if key not in head:
             raise InvalidInputError(f"{where}: [experiment] lacks {key!r}")
@@ -263,9 +259,7 @@ def load_config(source: str | os.PathLike[str], *, quick: bool = False) -> Exper
         q = doc.get("quick")
         if not isinstance(q, dict):
             raise InvalidInputError(f"{where}: has no [quick] section")
-        unknown = sorted(set(q) - _QUICK_KEYS)
-        if unknown:
-            raise InvalidInputError(f"{where}: unknown [quick] key(s) {', '.join(unknown)}")
+        _refuse_unknown(q, _QUICK_KEYS, f"{where}: unknown [quick] key(s)")
         for name, table, base in (
             ("fixed", q.get("fixed", {}), fixed),
             ("grid", q.get("grid", {}), grid),
@@ -287,6 +281,13 @@ def load_config(source: str | os.PathLike[str], *, quick: bool = False) -> Exper
         description=head.get("description", ""),
         quick=quick,
     )
+
+
+def _refuse_unknown(given: Mapping[str, Any], known: set[str], message: str) -> None:
+    """Raise :class:`InvalidInputError` ``"<message> <the unknown keys, sorted>"`` if any."""
+    unknown = sorted(set(given) - known)
+    if unknown:
+        raise InvalidInputError(f"{message} {', '.join(unknown)}")
 
 
 # --------------------------------------------------------------------------- experiments
