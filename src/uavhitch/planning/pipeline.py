@@ -373,8 +373,15 @@ def plan_scenario(
     with :func:`uavhitch.allocation.allocate` and plans the tours. This function and
     :meth:`SearchSpace.from_scenario` are the only places that use the scenario,
     allocation and pricing interfaces.
+
+    Packages that Layer 1 cannot serve never stop the plan: those without a finite
+    depot-package-depot estimate, and those :func:`uavhitch.allocation.allocate`
+    excludes (``Allocation.excluded_reasons``: one-way trips between depot groups that
+    cannot reach each other, depot groups left without a UAV) are recorded in
+    ``Plan.failed`` with their reason; if nothing at all can be allocated
+    (:class:`uavhitch.allocation.UnservableError`) every package fails with its reason.
     """
-    from uavhitch.allocation import allocate
+    from uavhitch.allocation import UnservableError, allocate
     from uavhitch.planning.estimate import estimate_passage_times
 
     space = SearchSpace.from_scenario(scenario)
@@ -390,16 +397,24 @@ def plan_scenario(
     tours: Sequence[Tour] = [() for _ in range(space.n_uavs)]
     alloc_makespan = alloc_lb = 0.0
     if reachable:  # allocate only what can be served (allocate refuses an empty set)
-        alloc = allocate(
-            times,
-            list(range(k)),
-            reachable,
-            space.n_uavs,
-            method=allocation_method,
-            seed=int(getattr(scenario, "seed", 0)),
-        )
-        tours = alloc.tours
-        alloc_makespan, alloc_lb = float(alloc.makespan), float(alloc.lower_bound)
+        try:
+            alloc = allocate(
+                times,
+                list(range(k)),
+                reachable,
+                space.n_uavs,
+                method=allocation_method,
+                seed=int(getattr(scenario, "seed", 0)),
+            )
+        except UnservableError as exc:  # nothing can be allocated: every package fails
+            for p in reachable:
+                unreachable[p - k] = exc.reasons.get(p, f"not allocated: {exc}")
+        else:
+            tours = alloc.tours
+            alloc_makespan, alloc_lb = float(alloc.makespan), float(alloc.lower_bound)
+            # packages allocate excluded (e.g. depot groups that cannot reach each other)
+            for p, reason in alloc.excluded_reasons.items():
+                unreachable[p - k] = reason
     payment = None
     if with_payment:
         from uavhitch.pricing import expected_payment_per_hitch
