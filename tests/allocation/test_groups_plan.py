@@ -99,3 +99,41 @@ def test_two_far_depot_groups_give_a_valid_plan(setting, n_uavs: int) -> None:
 
 def _packages(uav) -> list[str]:
     return [s.package for s in uav.subtasks if s.package is not None]
+
+
+def test_nothing_allocatable_gives_an_all_failed_plan() -> None:
+    # depot A at the first stop of road route r2 (16 -> 14), depot B at the last stop of
+    # r5 (14 -> 12), the package near stop 14: A -> ride r2 -> package -> ride r5 -> B is
+    # the only way, so the package can only be served one way between the two groups
+    scen = pytest.importorskip("uavhitch.scenario")
+    try:
+        net = scen.build_network("coquimbo", n_interchanges=20, n_routes=6, seed=2, bus=False)
+    except DataUnavailableError as exc:  # pragma: no cover
+        pytest.skip(f"bundled city unavailable: {exc}")
+    routes = {r.id: r for r in net.routes}
+    r2, r5 = routes["r2"], routes["r5"]
+    assert r2.stops[-1] == r5.stops[0]
+    nodes = list(net.node_order)
+    xy = np.array([[net.road.nodes[v]["x"], net.road.nodes[v]["y"]] for v in nodes])
+    g = int(np.argmin(np.linalg.norm(xy - net.interchange_xy[r2.stops[-1]], axis=1)))
+    scenario = scen.make_scenario(
+        net,
+        n_depots=2,
+        n_packages=1,
+        n_uavs=2,
+        uav=scen.UavParams(speed=15.0, flight_budget=60.0),
+        seed=0,
+        depot_nodes=[net.interchange_nodes[r2.stops[0]], net.interchange_nodes[r5.stops[-1]]],
+        package_nodes=[nodes[g]],
+    )
+    res = plan_scenario(scenario, planner="cabps")
+    t = res.extra["times"]
+    assert np.isfinite(t[0, 2]) and np.isfinite(t[2, 1])  # in from A, out to B only
+    assert not np.isfinite(t[1, 0]) and not np.isfinite(t[2, 0]) and not np.isfinite(t[1, 2])
+    plan = res.plan
+    assert verify_plan(json.loads(plan.to_json())) == []
+    assert plan.delivered == 0 and [f.package for f in plan.failed] == ["g0"]
+    assert plan.failed[0].reason == (
+        "unreachable: only one-way trips between depot groups that cannot reach each other "
+        "again (flown from depot group(s) {0}, returns only to depot group(s) {1})"
+    )
