@@ -18,7 +18,10 @@ Methods (registry :data:`METHODS`; ``method=`` takes a name or a function):
     Dynamic programming, exact, for tiny instances (``M <= 10``).
 
 The problem solved is defined in :mod:`uavhitch.allocation.bounds`: every UAV may start
-at any depot and end at any depot; an empty UAV costs 0.
+at any depot and end at any depot; an empty UAV costs 0. Depots that cannot all reach
+each other by empty moves are split into depot groups, each solved on its own with a
+min-max fleet split (:mod:`uavhitch.allocation.groups`); packages that cannot be served
+are reported with their reason (``Allocation.excluded_reasons``), never dropped.
 
 Examples
 --------
@@ -264,7 +267,8 @@ def allocate(
         Seed for methods with randomness (``"mct"``'s perturbations on small instances);
         the same inputs and seed give the same allocation.
     time_limit
-        Seconds for time-limited methods (``"routing"``); ignored by the others.
+        Seconds for time-limited methods (``"routing"``); ignored by the others. With
+        several depot groups it applies to each group solve.
 
     Returns
     -------

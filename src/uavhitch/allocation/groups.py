@@ -79,6 +79,7 @@ __all__ = [
     "depot_groups",
     "no_uav_reason",
     "one_way_reason",
+    "reasons_mapping",
     "solve_groups",
 ]
 
