@@ -593,12 +593,7 @@ class _Checker:
                 if len(stops) < 2:
                     self.add(f"{w}: has {len(stops)} stop(s), a route needs at least 2")
                 for s in stops:
-                    node = nodes.get(s)
-                    if node is None:
-                        if self.nodes_ok:
-                            self.add(f"{w}: stop {s} is not a node")
-                    elif node.kind is not None and node.kind != "interchange":
-                        self.add(f"{w}: stop {s} is {_a(node.kind)}, not an interchange")
+                    self.is_kind(s, "interchange", nodes, f"{w}: stop {s}")
             if times is not None:
                 for k, t in enumerate(times):
                     if t < 0:
@@ -773,15 +768,30 @@ class _Checker:
                 self.add(f"package {pid} is neither delivered nor failed")
 
     def is_package(self, pid: str, nodes: Mapping[str, _Node], where: str) -> bool:
-        node = nodes.get(pid)
+        return self.is_kind(pid, "package", nodes, f"{where}: package {pid}", noun=" node")
+
+    def is_kind(
+        self, nid: str, kind: str, nodes: Mapping[str, _Node], what: str, *, noun: str = ""
+    ) -> bool:
+        """Whether node ``nid`` is of ``kind``; if not, say so unless its kind is unknown.
+
+        Messages: ``"<what> is not a node"`` (only when the nodes could be read) and
+        ``"<what> is a <its kind><noun>, not a <kind>"``.
+        """
+        node = nodes.get(nid)
         if node is None:
             if self.nodes_ok:
-                self.add(f"{where}: package {pid} is not a node")
+                self.add(f"{what} is not a node")
             return False
-        if node.kind is not None and node.kind != "package":
-            self.add(f"{where}: package {pid} is {_a(node.kind)} node, not a package")
+        if node.kind is not None and node.kind != kind:
+            self.add(f"{what} is {_a(node.kind)}{noun}, not {_a(kind)}")
             return False
-        return node.kind == "package"
+        return node.kind == kind
+
+    def check_start_end(self, label: str, start: float | None, end: float | None) -> None:
+        """``end`` no earlier than ``start`` (both known)."""
+        if start is not None and end is not None and end < start - self.abs:
+            self.add(f"{label}: ends at t = {_fmt(end)} s, before it starts at t = {_fmt(start)} s")
 
     def check_failed_uavs(
         self,
@@ -797,21 +807,11 @@ class _Checker:
         subs = u.subtasks or []
         for sub in subs:
             for key, depot in (("depot_from", sub.depot_from), ("depot_to", sub.depot_to)):
-                if depot is None:
-                    continue
-                node = nodes.get(depot)
-                if node is None:
-                    if self.nodes_ok:
-                        self.add(f"{sub.label}: {key} {depot} is not a node")
-                elif node.kind is not None and node.kind != "depot":
-                    self.add(f"{sub.label}: {key} {depot} is {_a(node.kind)}, not a depot")
+                if depot is not None:
+                    self.is_kind(depot, "depot", nodes, f"{sub.label}: {key} {depot}")
             if sub.start is not None and sub.start < -self.abs:
                 self.add(f"{sub.label}: starts at t = {_fmt(sub.start)} s, before t = 0")
-            if sub.start is not None and sub.end is not None and sub.end < sub.start - self.abs:
-                self.add(
-                    f"{sub.label}: ends at t = {_fmt(sub.end)} s, before it starts at "
-                    f"t = {_fmt(sub.start)} s"
-                )
+            self.check_start_end(sub.label, sub.start, sub.end)
         for j in range(1, len(subs)):
             prev, cur = subs[j - 1], subs[j]
             if prev.end is not None and cur.start is not None and cur.start < prev.end - self.abs:
@@ -875,22 +875,19 @@ class _Checker:
         reached: int | None = None
         for j, leg in enumerate(legs):
             a, t0 = leg.begin_at, leg.begin
-            if j == 0:
-                if a is not None and pos is not None and a != pos:
-                    self.add(f"{leg.label}: departs from {a} but the subtask starts at {pos}")
-                if t0 is not None and t is not None and t0 < t - self.abs:
-                    self.add(
-                        f"{leg.label}: departs at t = {_fmt(t0)} s, before the subtask starts "
-                        f"at t = {_fmt(t)} s"
-                    )
-            else:
-                if a is not None and pos is not None and a != pos:
-                    self.add(f"{leg.label}: begins at {a} but leg {j - 1} ended at {pos}")
-                if t0 is not None and t is not None and t0 < t - self.abs:
-                    self.add(
-                        f"{leg.label}: begins at t = {_fmt(t0)} s, before leg {j - 1} ended at "
-                        f"t = {_fmt(t)} s"
-                    )
+            # the first leg departs where and when the subtask starts, the others begin
+            # where and when the previous leg ended
+            verb, at_verb, before = (
+                ("departs", "departs from", "the subtask starts")
+                if j == 0
+                else ("begins", "begins at", f"leg {j - 1} ended")
+            )
+            if a is not None and pos is not None and a != pos:
+                self.add(f"{leg.label}: {at_verb} {a} but {before} at {pos}")
+            if t0 is not None and t is not None and t0 < t - self.abs:
+                self.add(
+                    f"{leg.label}: {verb} at t = {_fmt(t0)} s, before {before} at t = {_fmt(t)} s"
+                )
             pos, t = leg.end_at, leg.finish
             if sub.package is not None and reached is None and pos == sub.package:
                 reached = j
@@ -937,12 +934,7 @@ class _Checker:
                         self.add(f"{leg.label}: {at} is not a node")
                 elif node.kind is not None and node.kind != "interchange":
                     self.add(f"{leg.label}: holds at {_a(node.kind)}, not at an interchange")
-            start, end = leg.t("start"), leg.t("end")
-            if start is not None and end is not None and end < start - self.abs:
-                self.add(
-                    f"{leg.label}: ends at t = {_fmt(end)} s, before it starts at "
-                    f"t = {_fmt(start)} s"
-                )
+            self.check_start_end(leg.label, leg.t("start"), leg.t("end"))
         elif leg.kind == "ride":
             self.check_ride(leg, nodes, routes)
 
