@@ -38,12 +38,7 @@ from typing import Any
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.experiments.results import (
-    SettingSummary,
-    markdown_table,
-    saved_figure,
-    write_table,
-)
+from uavhitch.experiments.results import SettingSummary, markdown_table, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
 __all__ = ["EXPERIMENT", "PAPER_TABLE1", "road_time_matrix", "run"]
