@@ -1,0 +1,27 @@
+"""The ``Examples`` sections of the docstrings run and give what they show."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+MODULES = [
+    "uavhitch.allocation",
+    "uavhitch.experiments",
+    "uavhitch.experiments.runner",
+    "uavhitch.network.projection",
+    "uavhitch.planning.search",
+    "uavhitch.pricing",
+    "uavhitch.scenario",
+    "uavhitch.verify",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples(name: str) -> None:
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0, f"{name} has no examples"
+    assert result.failed == 0
