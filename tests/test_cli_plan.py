@@ -111,3 +111,28 @@ def test_simulate_reports_realised_beside_planned(
     assert sim["makespan"]["planned"] == s["makespan_s"]
     lo, hi = sim["makespan"]["ci95"]
     assert lo <= sim["makespan"]["mean"] <= hi
+
+
+def test_planner_aware_estimate_gives_direct_only_what_it_can_fly(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = [*SMALL, "--planner", "direct", "--flight-budget", "600"]
+    _, paper = run_json([*args, "--out", str(tmp_path / "a.json")], capsys)
+    _, own = run_json([*args, "--estimate", "planner", "--out", str(tmp_path / "b.json")], capsys)
+    # with flight-only passage times Layer 1 allocates only what direct flight reaches,
+    # so every failure is a Layer 1 exclusion and none is a path the planner could not find
+    assert own["failed"] > 0
+    assert not any(r.startswith("no path") for r in own["failure_reasons"])
+    assert own["delivered"] >= paper["delivered"]
+    assert verify_plan(tmp_path / "b.json") == []
+
+
+def test_unknown_estimate_is_an_input_error() -> None:
+    from uavhitch.errors import InvalidInputError
+    from uavhitch.planning import plan_scenario
+    from uavhitch.scenario import build_network, make_scenario
+
+    net = build_network("coquimbo", n_interchanges=10, n_routes=5, seed=0)
+    scenario = make_scenario(net, n_depots=1, n_packages=2, n_uavs=1, seed=0)
+    with pytest.raises(InvalidInputError, match="unknown estimate 'exact'"):
+        plan_scenario(scenario, estimate="exact")

@@ -87,7 +87,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     fleet.add_argument("--seed", type=int, default=d["seed"])
     algo = parser.add_argument_group("algorithms")
     algo.add_argument("--planner", default=d["planner"], help="direct | single_hop | cabps | cbs")
-    algo.add_argument("--allocation", default=d["allocation"], help="Layer 1 method (mct)")
+    algo.add_argument(
+        "--allocation", default=d["allocation"], help="Layer 1 method: mct, mct_paper, routing"
+    )
+    algo.add_argument(
+        "--estimate",
+        choices=("multimodal", "planner"),
+        default="multimodal",
+        help="Layer 1 passage times: on the full multimodal network (the paper) or with "
+        "the planner's own ride limit (0 for direct, 1 per leg for single_hop)",
+    )
     out = parser.add_argument_group("output")
     out.add_argument("--out", type=Path, default=Path("plan.json"), help="plan file")
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
@@ -229,7 +238,9 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     scenario = _scenario(args)
     t1 = time.perf_counter()
-    result = plan_scenario(scenario, planner=args.planner, allocation_method=args.allocation)
+    result = plan_scenario(
+        scenario, planner=args.planner, allocation_method=args.allocation, estimate=args.estimate
+    )
     t2 = time.perf_counter()
     violations = verify_plan(result.plan)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -359,6 +359,22 @@ def _plan_leg(space: SearchSpace, leg: PathLeg, node_id: Callable[[int], str]) -
     )
 
 
+_ESTIMATES = ("multimodal", "planner")
+#: Rides per leg that each registered planner can use (absent: unlimited).
+_RIDE_LIMITS = {"direct": 0, "single_hop": 1}
+
+
+def _planner_ride_limit(planner: str | Planner) -> int | None:
+    if isinstance(planner, str):
+        return _RIDE_LIMITS.get(planner)
+    from uavhitch.planning import PLANNERS
+
+    for name, fn in PLANNERS.items():
+        if fn is planner:
+            return _RIDE_LIMITS.get(name)
+    return None
+
+
 def plan_scenario(
     scenario: Any,
     *,
@@ -366,6 +382,7 @@ def plan_scenario(
     allocation_method: str = "mct",
     options: PlannerOptions | None = None,
     with_payment: bool = True,
+    estimate: str = "multimodal",
 ) -> PlanningResult:
     """Stage II end to end on a :class:`uavhitch.scenario.Scenario` (Algorithm 1).
 
@@ -373,6 +390,13 @@ def plan_scenario(
     with :func:`uavhitch.allocation.allocate` and plans the tours. This function and
     :meth:`SearchSpace.from_scenario` are the only places that use the scenario,
     allocation and pricing interfaces.
+
+    ``estimate`` chooses Layer 1's passage times: ``"multimodal"`` (default, the
+    paper) predicts them on the full multimodal network whatever the planner, so a
+    flying-only or single-hop planner may be given packages that only several rides
+    reach; ``"planner"`` predicts them with the planner's own ride limit (0 rides for
+    ``direct``, one per leg for ``single_hop``, unlimited otherwise), so that each
+    network type of the paper's Fig. 5 gets the allocation that suits it.
 
     Packages that Layer 1 cannot serve never stop the plan: those without a finite
     depot-package-depot estimate, and those :func:`uavhitch.allocation.allocate`
@@ -384,8 +408,13 @@ def plan_scenario(
     from uavhitch.allocation import UnservableError, allocate
     from uavhitch.planning.estimate import estimate_passage_times
 
+    if estimate not in _ESTIMATES:
+        raise InvalidInputError(
+            f"unknown estimate {estimate!r}; known: {', '.join(sorted(_ESTIMATES))}"
+        )
+    max_rides = _planner_ride_limit(planner) if estimate == "planner" else None
     space = SearchSpace.from_scenario(scenario)
-    times = estimate_passage_times(space)
+    times = estimate_passage_times(space, max_rides=max_rides)
     k, m = space.n_depots, space.n_packages
     unreachable = {
         g: "unreachable: no depot-package-depot way within the flight budget "
