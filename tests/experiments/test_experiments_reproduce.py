@@ -93,7 +93,7 @@ def test_quick_fig6_pairs_planners_on_the_same_scenarios(tmp_path: Path) -> None
     experiment = get_experiment("fig6")
     config = experiment.load_config(quick=True)
     sweep = run_sweep(experiment, config, out_dir=tmp_path, executor=LocalExecutor(2))
-    assert len(sweep.records) == 12
+    assert len(sweep.records) == 20  # 2 route counts x 2 runs x 5 planner variants
     ok = [r for r in sweep.records if r.status == "ok"]
     assert ok, "every quick fig6 run failed"
     assert all(r.metrics["plan_valid"] == 1 for r in ok)  # the independent verifier agrees
@@ -109,8 +109,9 @@ def test_quick_fig6_pairs_planners_on_the_same_scenarios(tmp_path: Path) -> None
             r.metrics["failure_rate"] if r.status == "ok" else 1.0
         )
     for (routes, run, planner), value in rate.items():
-        if planner != "direct":
-            # Hitching can only add options to direct flight on the same scenario.
+        if planner in ("single_hop", "cabps"):
+            # With the same allocation, hitching can only add options to direct flight
+            # on the same scenario (the "+own" variants allocate differently).
             assert value <= rate[(routes, run, "direct")] + 1e-12
 
 

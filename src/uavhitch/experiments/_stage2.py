@@ -142,12 +142,30 @@ def build_scenario(
     )
 
 
+#: Suffix of a planner name that gives Layer 1 the planner's own ride limit.
+OWN_ALLOCATION = "+own"
+
+
+def planner_and_estimate(name: str) -> tuple[str, str]:
+    """Split a setting's planner into the planner and Layer 1's passage-time estimate.
+
+    ``"direct"`` plans with the paper's allocation on multimodal passage times;
+    ``"direct+own"`` allocates on the planner's own network instead (flight-only times
+    for ``direct``, one ride per leg for ``single_hop``; see
+    :func:`uavhitch.planning.plan_scenario`'s ``estimate``).
+    """
+    if name.endswith(OWN_ALLOCATION):
+        return name[: -len(OWN_ALLOCATION)], "planner"
+    return name, "multimodal"
+
+
 def plan_metrics(scenario: Any, setting: Mapping[str, Any]) -> dict[str, Any]:
     """Plan ``scenario`` with the setting's planner; return the run's metrics."""
     from uavhitch.plan import RideLeg
     from uavhitch.planning import plan_scenario
 
-    result = plan_scenario(scenario, planner=str(setting["planner"]))
+    planner, estimate = planner_and_estimate(str(setting["planner"]))
+    result = plan_scenario(scenario, planner=planner, estimate=estimate)
     plan = result.plan
     m = int(scenario.package_xy.shape[0])
     delivering = [s for _, s in plan.subtasks() if s.package is not None]

@@ -8,6 +8,11 @@ direct flight and 65 % for single-hop.
 
 The failure rate of a setting is the mean package failure rate over its runs, a run
 that raised or passed its time limit counting as 100 % (it delivered nothing).
+
+As in the paper, Layer 1 allocates on the multimodal passage times whatever the
+planner. A planner name with the suffix ``+own`` (``direct+own``, ``single_hop+own``)
+allocates on the planner's own network instead: a fairer baseline for the planners
+that cannot use several rides.
 """
 
 from __future__ import annotations
@@ -39,7 +44,8 @@ __all__ = ["EXPERIMENT", "PAPER_FIG6", "run"]
 PAPER_FIG6 = {"direct": 0.70, "single_hop": 0.65, "cabps": 0.0}
 
 _LABELS = {"direct": "direct flight", "single_hop": "single-hop", "cabps": "multi-hop (CABPS)",
-           "cbs": "multi-hop (CBS)"}  # fmt: skip
+           "cbs": "multi-hop (CBS)", "direct+own": "direct flight, own allocation",
+           "single_hop+own": "single-hop, own allocation"}  # fmt: skip
 
 
 run = run_planner
