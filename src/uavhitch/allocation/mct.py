@@ -160,8 +160,13 @@ def solve_mct(
         "local_search_moves": float(ls.moves),
         "local_search_link_evaluations": float(ls.link_evaluations),
     }
-    if final_ms > paper_ms:  # cannot happen (each step is monotone); kept as a guard
+    # Each step is monotone, so the improved makespan can exceed the paper's only by
+    # floating-point rounding (the same costs summed in another order, e.g. with one UAV
+    # at one depot). Beyond that tolerance it would be a bug: keep the guard.
+    if final_ms > paper_ms * (1.0 + 1e-9) + 1e-9:
         logger.warning("MCT improvement was worse than the paper's split; using the latter")
+        tours = [_items_to_subtasks(model, tour, p) for p in paper_pieces]
+    elif final_ms > paper_ms:  # equal up to rounding: the paper's pieces, silently
         tours = [_items_to_subtasks(model, tour, p) for p in paper_pieces]
     else:
         tours = [model.subtasks(o) for o in orders]
