@@ -82,6 +82,11 @@ logger = logging.getLogger(__name__)
 Constraints = Mapping[int, tuple[tuple[float, float], ...]]
 _EPS = 1e-9
 
+# Ablation switches for benchmarks/bench_cbs.py only (each keeps CBS optimal): the
+# clique bound h (off: h = 0, best-first on g), cardinal-first conflict choice (off:
+# the earliest clique, lowest agents), bypass.
+_FEATURES = {"heuristic": True, "cardinal": True, "bypass": True}
+
 
 @dataclass(frozen=True)
 class Clique:
@@ -143,7 +148,8 @@ def find_cliques(
     The instants examined at each interchange are the occupancy starts (of the paths,
     and of the fixed reservations within the paths' span): the number of occupants
     only rises at a start. An instant whose member set was already seen at the same
-    interchange (or is contained in the previous one) adds nothing and is skipped.
+    interchange with as many fixed reservations (or is contained in the previous
+    instant's, with no more fixed ones) adds nothing to the bound and is skipped.
     Sorted by (τ, interchange).
     """
     by_i: dict[int, list[tuple[float, float, int]]] = {}
@@ -158,20 +164,20 @@ def find_cliques(
         hi = max(e for _, e, _ in mine)
         fixed = [(s, e) for s, e in table.intervals(i) if e > lo and s < hi]
         starts = sorted({s for s, _, _ in mine} | {s for s, _ in fixed if s >= lo})
-        prev: frozenset[int] = frozenset()
-        seen: set[frozenset[int]] = set()
+        prev: tuple[frozenset[int], int] = (frozenset(), 0)
+        seen: set[tuple[frozenset[int], int]] = set()
         for tau in starts:
             phi = [e for s, e in fixed if s <= tau < e]
             members = tuple(sorted((a, s, e) for s, e, a in mine if s <= tau < e))
             if len(phi) + len(members) <= cap:
-                prev = frozenset()
+                prev = (frozenset(), 0)
                 continue
-            key = frozenset(a for a, _, _ in members)
-            if key in seen or key <= prev:
-                prev = key
+            key = (frozenset(a for a, _, _ in members), len(phi))
+            weaker = key[0] <= prev[0] and key[1] <= prev[1]
+            prev = key
+            if key in seen or weaker:
                 continue
             seen.add(key)
-            prev = key
             out.append(Clique(i, tau, members, tuple(sorted(phi)), cap - len(phi) + 1))
     out.sort(key=lambda q: (q.tau, q.i))
     return out
@@ -341,6 +347,9 @@ def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _Lo
     node.n_conf = count_conflicts(space, table, node.paths) if node.cliques else 0
     deltas = []
     bounds = []
+    if not (_FEATURES["heuristic"] or _FEATURES["cardinal"]):
+        node.h, node.deltas = 0.0, ()
+        return
     for q in node.cliques:
         e_s = q.end
         ds = []
@@ -350,6 +359,9 @@ def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _Lo
         deltas.append(tuple(ds))
         bounds.append((sum(sorted(ds)[: q.excess]), q))
     node.deltas = tuple(deltas)
+    if not _FEATURES["heuristic"]:
+        node.h = 0.0
+        return
     # greedy agent-disjoint packing of the clique bounds (admissible: see module doc)
     used: set[int] = set()
     h = 0.0
@@ -364,6 +376,11 @@ def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _Lo
 
 def _branch(node: _Node) -> tuple[Clique, list[tuple[int, float]], float]:
     """The clique and agents to branch on (cardinal first) and the intervals' end."""
+    if not _FEATURES["cardinal"]:
+        q = node.cliques[0]
+        chosen = q.members[: q.need]
+        end = min([e for _, _, e in chosen] + list(q.fixed_ends))
+        return q, [(a, s) for a, s, _ in chosen], end
     best: tuple[Any, ...] | None = None
     for q, ds in zip(node.cliques, node.deltas, strict=True):
         order = sorted(range(len(q.members)), key=lambda k: (-ds[k], q.members[k][0]))
@@ -424,7 +441,7 @@ def _cbs_group(
                 child_paths = dict(node.paths)
                 child_paths[a] = path
                 g = node.g - node.paths[a].end + path.end
-                if g <= node.g + _EPS and bypass is None:
+                if _FEATURES["bypass"] and g <= node.g + _EPS:
                     n_conf = count_conflicts(space, table, child_paths)
                     if n_conf < node.n_conf:
                         bypass = (a, path)
