@@ -377,10 +377,10 @@ def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _Lo
 def _branch(node: _Node) -> tuple[Clique, list[tuple[int, float]], float]:
     """The clique and agents to branch on (cardinal first) and the intervals' end."""
     if not _FEATURES["cardinal"]:
-        q = node.cliques[0]
-        chosen = q.members[: q.need]
-        end = min([e for _, _, e in chosen] + list(q.fixed_ends))
-        return q, [(a, s) for a, s, _ in chosen], end
+        first = node.cliques[0]
+        head = first.members[: first.need]
+        end = min([e for _, _, e in head] + list(first.fixed_ends))
+        return first, [(a, s) for a, s, _ in head], end
     best: tuple[Any, ...] | None = None
     for q, ds in zip(node.cliques, node.deltas, strict=True):
         order = sorted(range(len(q.members)), key=lambda k: (-ds[k], q.members[k][0]))
