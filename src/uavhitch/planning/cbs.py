@@ -42,6 +42,11 @@ each other at first and the high level resolves conflicts.
   children); a disjoint split (one child with a positive "must start in [s_k, E)"
   constraint) would remove duplicates, but the low level supports only forbidden
   start intervals, so the duplicates are tamed by the heuristic instead.
+* Duplicates: the conflict-free plans that satisfy a node's constraints (its feasible
+  set) depend on the constraints alone, and a node's subtree covers that set (by the
+  covering argument, applied at every branch). Overlapping children reach one
+  constraint set by several orders of branching (constrain a then b, or b then a);
+  such a set is generated once and later copies are dropped, which loses no plan.
 * Low-level results are cached per round by (agent, constraint set): the same sets
   recur across branches, across the clique bounds and across the re-solves of merged
   groups.
@@ -84,8 +89,8 @@ _EPS = 1e-9
 
 # Ablation switches for benchmarks/bench_cbs.py only (each keeps CBS optimal): the
 # clique bound h (off: h = 0, best-first on g), cardinal-first conflict choice (off:
-# the earliest clique, lowest agents), bypass.
-_FEATURES = {"heuristic": True, "cardinal": True, "bypass": True}
+# the earliest clique, lowest agents), bypass, duplicate constraint sets.
+_FEATURES = {"heuristic": True, "cardinal": True, "bypass": True, "dedupe": True}
 
 
 @dataclass(frozen=True)
@@ -414,6 +419,7 @@ def _cbs_group(
         seq += 1
         heapq.heappush(heap, (node.g + node.h, node.n_conf, seq, node))
 
+    seen: set[Any] = set()
     try:
         start = _Node({}, dict(root), _cost(root))
         _evaluate(space, table, start, low)
@@ -457,6 +463,11 @@ def _cbs_group(
                 push(node)
                 continue
             for child in children:
+                if _FEATURES["dedupe"]:
+                    key = _cons_key(child.cons)
+                    if key in seen:  # the same feasible set is already in the tree
+                        continue
+                    seen.add(key)
                 _evaluate(space, table, child, low)
                 push(child)
     except _OverTime:
@@ -465,6 +476,10 @@ def _cbs_group(
     finally:
         low.counters.cbs_nodes += expanded
     return None, str(SearchTimeoutError("CBS exhausted its conflict tree"))  # pragma: no cover
+
+
+def _cons_key(cons: Mapping[int, AgentCons]) -> Any:
+    return tuple(sorted((a, tuple(sorted(c.items()))) for a, c in cons.items() if c))
 
 
 def _cost(paths: Mapping[int, SubtaskPath]) -> float:
