@@ -31,10 +31,12 @@ each other at first and the high level resolves conflicts.
   fewer conflicts, then to the older node. The first conflict-free node popped is
   optimal: every open node's ``f`` bounds its subtree's optimum from below, and the
   children of a node cover its subtree.
-* Conflict choice (ICBS prioritisation): among the node's cliques, branch on one whose
-  children all raise the cost (cardinal) — the ``need`` members with the largest
-  ``Δ_k`` of the clique with the largest such minimum; ties to the earliest (τ, i).
-  Any clique is a valid branch, so the choice changes speed, never the optimum.
+* Conflict choice (ICBS prioritisation): in each clique the ``need`` members with the
+  largest ``Δ_k`` are the branch; the clique branched on is the earliest (τ, i) among
+  the cardinal ones (every child costs more), else among the semi-cardinal ones (some
+  child does), else the earliest. Any clique is a valid branch, so the choice changes
+  speed, never the optimum. (Measured: the earliest cardinal clique beats the clique
+  with the largest least increase by far on congested rounds.)
 * Bypass (Boyarski et al. 2015): a child whose cost equals its parent's and that has
   fewer conflicts gives its path to the parent (the path is also optimal under the
   parent's constraints) instead of being branched on; the parent is re-queued.
@@ -390,8 +392,10 @@ def _branch(node: _Node) -> tuple[Clique, list[tuple[int, float]], float]:
     for q, ds in zip(node.cliques, node.deltas, strict=True):
         order = sorted(range(len(q.members)), key=lambda k: (-ds[k], q.members[k][0]))
         pick = sorted(order[: q.need])
-        score = min(ds[k] for k in pick)
-        key = (-score, q.tau, q.i)
+        # 0 cardinal (every child costs more), 1 semi-cardinal, 2 non-cardinal
+        up = [ds[k] > _EPS for k in pick]
+        rank = 0 if all(up) else 1 if any(up) else 2
+        key = (rank, q.tau, q.i)
         if best is None or key < best[0]:
             best = (key, q, pick)
     if best is None:  # pragma: no cover - only called on nodes with cliques
