@@ -2,7 +2,8 @@
 
 Public API (see each module):
 
-- :func:`load_city` — bundled real cities offline (``"coquimbo"``, ``"coquimbo-full"``).
+- :func:`load_city` — bundled real cities offline (``"coquimbo"``, ``"helsinki"``;
+  ``"coquimbo-full"`` needs AequilibraE's data).
 - :func:`read_graphml`, :func:`read_osm_xml` — users' own road graphs.
 - :func:`validate_road_graph`, :func:`prepare_road_graph` — the road-graph contract.
 - :func:`select_interchanges` — interchange points spread over the city.

@@ -99,18 +99,23 @@ def select_interchanges(
     Raises
     ------
     InvalidInputError
-        If ``n`` is not in ``1..number of nodes`` or the method is unknown.
+        If ``n`` is not in ``1..number of candidate nodes`` (the message names the
+        maximum and the candidates) or the method is unknown.
     """
     nodes = sorted(graph.nodes)
+    pool = "road nodes"
     if classes is not None:
         wanted = set(classes)
         candidates = [v for v in nodes if node_road_class(graph, v) in wanted]
         if candidates:
             nodes = candidates
+            pool = f"road nodes on classes {', '.join(sorted(wanted))}"
         else:
             logger.info("no node on road classes %s: interchanges from all nodes", sorted(wanted))
     if not 1 <= n <= len(nodes):
-        raise InvalidInputError(f"n_interchanges must be in 1..{len(nodes)}, got {n}")
+        raise InvalidInputError(
+            f"n_interchanges must be in 1..{len(nodes)} (the {pool} of this graph), got {n}"
+        )
     if method not in ("farthest", "kmeans++"):
         raise InvalidInputError(f"method must be 'farthest' or 'kmeans++', got {method!r}")
     xy = node_xy(graph, nodes)

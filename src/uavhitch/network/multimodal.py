@@ -301,7 +301,9 @@ def build_multimodal_network(
         Route generation options.
     bus
         Add the bus routes of ``bus_patterns`` (or of the City): each stop snaps to
-        its nearest road node, which becomes an interchange.
+        its nearest road node, which becomes an interchange. Without patterns (a
+        city with no GTFS feed, such as ``"helsinki"``, or a plain graph) there are
+        no bus routes (logged), not an error.
     bus_times
         ``"road"`` (shortest road times between stops) or ``"gtfs"`` (schedule).
     max_bus_snap_m
@@ -364,6 +366,8 @@ def build_multimodal_network(
     xy_all = node_xy(graph, list(nodes))
 
     stop_indices: list[np.ndarray] = []
+    if bus and not patterns:
+        logger.info("%s has no bus patterns: no bus routes", name)
     if bus and patterns:
         projection = parse_crs(graph.graph.get("crs"))
         if projection is None:
