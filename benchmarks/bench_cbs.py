@@ -8,11 +8,12 @@ Run on purpose (not a test)::
 The reference is the CBS of commit 468d9e0 (best-first on the sum of end times,
 binary branching on the first conflict), kept verbatim in
 ``tests/planning/test_planning_cbs_reference.py``. The new CBS
-(:mod:`uavhitch.planning.cbs`) is A* on g + clique bound, cardinal-first conflicts and
-bypass; the ablations switch one of these off (``cbs._FEATURES``). Measured per
-scenario, in one process: rounds finished within the 10 s limit, packages delivered,
-median per-round wall time, high-level nodes expanded (all rounds), and whether the
-round costs agree on rounds where both finish (they must: both are optimal).
+(:mod:`uavhitch.planning.cbs`) is A* on g + clique bound, cardinal-first conflicts,
+bypass and dropping duplicate constraint sets; the ablations switch one of these off
+(``cbs._FEATURES``). Measured per scenario, in one process: rounds finished within
+the 10 s limit, packages delivered, median per-round wall time, high-level nodes
+expanded (all rounds), and whether the round costs agree on rounds where both
+finish (they must: both are optimal).
 """
 
 from __future__ import annotations
@@ -70,9 +71,10 @@ VARIANTS: dict[str, tuple[Callable, dict[str, bool]]] = {
     "new, no heuristic": (cbs_mod.plan_cbs, {"heuristic": False}),
     "new, no cardinal": (cbs_mod.plan_cbs, {"cardinal": False}),
     "new, no bypass": (cbs_mod.plan_cbs, {"bypass": False}),
+    "new, no dedupe": (cbs_mod.plan_cbs, {"dedupe": False}),
     "new, none (g only)": (
         cbs_mod.plan_cbs,
-        {"heuristic": False, "cardinal": False, "bypass": False},
+        {"heuristic": False, "cardinal": False, "bypass": False, "dedupe": False},
     ),
 }
 
