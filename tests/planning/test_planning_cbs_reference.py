@@ -492,3 +492,32 @@ def test_find_cliques_lists_every_overflow() -> None:
         (105.0, [1, 2], 1, (200.0,)),
     ]
     assert cl[1].excess == 2 and cl[1].end == 110.0
+
+
+@pytest.mark.parametrize("seed", [6, 11, 15])
+def test_ten_uavs_one_depot_same_optimum_far_fewer_nodes(seed: int) -> None:
+    """Rounds where the reference needs thousands of nodes: same optimum, < 1/4 nodes."""
+    space = random_space(
+        seed,
+        n_interchanges=12,
+        n_routes=6,
+        n_depots=1,
+        n_packages=10,
+        size=5000.0,
+        budget=400.0,
+        capacity=1,
+        wait=(60.0, 200.0),
+        vehicle=(1.5, 3.0),
+        max_stops=5,
+    )
+    reqs = [SubtaskRequest(k, 0, k, 0, 0.0) for k in range(10)]
+    c_ref, c_new = SearchCounters(), SearchCounters()
+    opts = PlannerOptions(cbs_time_limit=60.0, cbs_max_nodes=30000)
+    ref = _reference_cbs(space, reqs, ReservationTable(12, 1), options=opts, counters=c_ref)
+    table = ReservationTable(12, 1)
+    new = plan_cbs(space, reqs, table, options=opts, counters=c_new)
+    assert _finished(ref) and _finished(new)
+    assert _round_cost(new) == pytest.approx(_round_cost(ref), rel=1e-9, abs=1e-6)
+    assert c_ref.cbs_nodes > 1000 and 4 * c_new.cbs_nodes < c_ref.cbs_nodes
+    placed = {k: o for k, o in enumerate(new) if isinstance(o, SubtaskPath)}
+    assert find_conflict(space, ReservationTable(12, 1), placed) is None
