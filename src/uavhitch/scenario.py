@@ -244,7 +244,7 @@ def build_network(
 ) -> MultimodalNetwork:
     """Load a road network and build its multimodal network in one call.
 
-    Exactly one source: ``city`` (``"coquimbo"``, ``"coquimbo-full"``), ``graphml``
+    Exactly one source: ``city`` (``"coquimbo"``, ``"coquimbo-full"``, ``"helsinki"``), ``graphml``
     or ``osm`` (a file; ``city`` is then ignored). Other options go to
     :func:`uavhitch.network.build_multimodal_network`; they are kept in
     ``network.options`` so that scenario files can name them.
