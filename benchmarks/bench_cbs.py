@@ -283,6 +283,9 @@ def main() -> int:
     n_cases = 4 if args.quick else 8
     for n_uavs, cap in ((6, 1), (10, 1), (10, 2), (16, 1)):
         lines += bench_one_round(n_cases, n_uavs, cap, 1)
+    # where it stops scaling: 24-30 UAVs leaving one depot at once
+    for n_uavs, cap in ((24, 1), (24, 2), (30, 1), (30, 2)):
+        lines += bench_one_round(3 if args.quick else 6, n_uavs, cap, 1)
     OUT.write_text("\n".join(lines) + "\n", encoding="utf-8")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0
