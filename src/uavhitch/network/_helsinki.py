@@ -33,7 +33,7 @@ import networkx as nx
 import numpy as np
 
 from uavhitch.errors import DataUnavailableError, InvalidInputError
-from uavhitch.network.projection import utm_for
+from uavhitch.network.projection import projected_node_graph
 from uavhitch.network.roads import DEFAULT_SPEED_KPH
 
 __all__ = [
@@ -254,17 +254,7 @@ def build_osm_driving_graph(raw: OsmDrivingRaw) -> nx.MultiDiGraph:
     InvalidInputError
         For a segment whose two nodes coincide, or an end that is not a node.
     """
-    projection = utm_for(raw.node_lon, raw.node_lat)
-    x, y = projection.forward(raw.node_lon, raw.node_lat)
-    graph = nx.MultiDiGraph(crs=projection.epsg)
-    for i, node in enumerate(raw.node_id.tolist()):
-        graph.add_node(
-            int(node),
-            x=float(x[i]),
-            y=float(y[i]),
-            lon=float(raw.node_lon[i]),
-            lat=float(raw.node_lat[i]),
-        )
+    graph = projected_node_graph(raw.node_id, raw.node_lon, raw.node_lat)
     row = {int(node): i for i, node in enumerate(raw.node_id.tolist())}
     unknown = [
         (int(u), int(v))

@@ -54,7 +54,7 @@ from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.network._coquimbo import CoquimboRaw, file_sha256, find_coquimbo_zip, read_coquimbo
 from uavhitch.network._helsinki import OsmDrivingRaw, build_osm_driving_graph
 from uavhitch.network.gtfs import BusPattern, read_gtfs_patterns
-from uavhitch.network.projection import utm_for
+from uavhitch.network.projection import projected_node_graph
 from uavhitch.network.roads import (
     DEFAULT_SPEED_KPH,
     largest_strongly_connected,
@@ -115,17 +115,7 @@ def build_coquimbo_graph(raw: CoquimboRaw, *, main_roads: bool) -> nx.MultiDiGra
     largest strongly connected part. Nodes: ``x``, ``y`` in UTM zone 19 S metres,
     ``lon``, ``lat``; edges: ``length`` (m), ``highway``, ``speed_kph``, ``travel_time`` (s).
     """
-    projection = utm_for(raw.node_lon, raw.node_lat)
-    x, y = projection.forward(raw.node_lon, raw.node_lat)
-    graph = nx.MultiDiGraph(crs=projection.epsg)
-    for i, node in enumerate(raw.node_id.tolist()):
-        graph.add_node(
-            int(node),
-            x=float(x[i]),
-            y=float(y[i]),
-            lon=float(raw.node_lon[i]),
-            lat=float(raw.node_lat[i]),
-        )
+    graph = projected_node_graph(raw.node_id, raw.node_lon, raw.node_lat)
     for i in range(raw.link_a.size):
         link_type = raw.link_type[i].removesuffix("_link")
         if "c" not in raw.link_modes[i] or link_type not in DEFAULT_SPEED_KPH:

@@ -16,13 +16,17 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+if TYPE_CHECKING:
+    import networkx as nx
+
 from uavhitch.errors import InvalidInputError
 
-__all__ = ["UtmProjection", "parse_crs", "utm_for"]
+__all__ = ["UtmProjection", "parse_crs", "projected_node_graph", "utm_for"]
 
 _A = 6378137.0  # WGS 84 semi-major axis (m)
 _F = 1.0 / 298.257223563
@@ -165,3 +169,21 @@ def parse_crs(crs: object) -> UtmProjection | None:
         if zone:
             return UtmProjection(zone=int(zone.group(1)), south="+south" in text)
     return None
+
+
+def projected_node_graph(node_id: np.ndarray, lon: np.ndarray, lat: np.ndarray) -> nx.MultiDiGraph:
+    """An edgeless road graph of the given nodes, projected to their UTM zone.
+
+    Each node gets ``x``, ``y`` (metres in the zone chosen by :func:`utm_for`) and keeps
+    ``lon``, ``lat``; the graph's ``crs`` is the zone's EPSG code.
+    """
+    import networkx as nx
+
+    projection = utm_for(lon, lat)
+    x, y = projection.forward(lon, lat)
+    graph = nx.MultiDiGraph(crs=projection.epsg)
+    for i, node in enumerate(node_id.tolist()):
+        graph.add_node(
+            int(node), x=float(x[i]), y=float(y[i]), lon=float(lon[i]), lat=float(lat[i])
+        )
+    return graph
