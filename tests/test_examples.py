@@ -1,0 +1,60 @@
+"""The checked-in example scenario, and a user's own city from a GraphML file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+from uavhitch.cli import main
+from uavhitch.network.cities import load_city
+from uavhitch.scenario import load_scenario
+from uavhitch.verify import verify_plan
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_example_scenario_loads_with_snapped_addresses() -> None:
+    scenario = load_scenario(EXAMPLES / "coquimbo.toml")
+    assert scenario.n_depots == 3
+    assert scenario.n_packages == 20
+    assert scenario.n_uavs == 6
+    assert scenario.uav.flight_budget == 600.0
+    assert scenario.seed == 7
+
+
+def test_example_scenario_plans_valid(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "plan.json"
+    code = main(
+        ["plan", "--scenario", str(EXAMPLES / "coquimbo.toml"), "--out", str(out), "--json"]
+    )
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert summary["delivered"] + summary["failed"] == 20
+    assert summary["delivered"] >= 15
+    assert verify_plan(out) == []
+
+
+def test_own_city_from_graphml(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # a user's OSMnx-style graph saved as GraphML: here the bundled main roads
+    road = load_city("coquimbo").road
+    graph = nx.MultiDiGraph(road)
+    for _, data in graph.nodes(data=True):  # GraphML holds only scalar attributes
+        for key in [k for k, v in data.items() if isinstance(v, (list, dict, tuple))]:
+            del data[key]
+    for _, _, data in graph.edges(data=True):
+        for key in [k for k, v in data.items() if isinstance(v, (list, dict, tuple))]:
+            del data[key]
+    path = tmp_path / "city.graphml"
+    nx.write_graphml(graph, path)
+    out = tmp_path / "plan.json"
+    args = ["plan", "--graphml", str(path), "--packages", "12", "--uavs", "3", "--depots", "2"]
+    code = main([*args, "--interchanges", "20", "--routes", "10", "--out", str(out), "--json"])
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert summary["city"] == "city"
+    assert summary["delivered"] + summary["failed"] == 12
+    assert summary["delivered"] > 0
+    assert verify_plan(out) == []
