@@ -209,8 +209,8 @@ def _print_summary(s: dict[str, Any], out: Path, violations: int) -> None:
         lines.append(f"  failed    {count} × {reason}")
     lines += [
         f"makespan    {_fmt(s['makespan_s'], ' s')}"
-        f"  (Layer 1 estimate {_fmt(s['allocation_makespan_estimate_s'], ' s')},"
-        f" lower bound {_fmt(s['allocation_lower_bound_s'], ' s')})",
+        f"  (Layer 1 on estimated times: {_fmt(s['allocation_makespan_estimate_s'], ' s')},"
+        f" its lower bound {_fmt(s['allocation_lower_bound_s'], ' s')})",
         f"delivery    mean {_fmt(s['mean_delivery_time_s'], ' s')} depot → package",
         f"rides       {s['rides']}; flying {_fmt(s['flight_time_s'], ' s', 0)},"
         f" riding {_fmt(s['ride_time_s'], ' s', 0)}, waiting for vehicles"
