@@ -116,10 +116,19 @@ def _check_alpha(alpha: object) -> float:
     return a
 
 
+#: Largest accepted cost bound: far above any price, well inside the float range of
+#: the squared terms of the recursions.
+_MAX_B = 1e9
+#: Largest accepted horizon: the schedules hold a few arrays of this length.
+_MAX_HORIZON = 1_000_000
+
+
 def _check_b(b: object) -> float:
     x = _check_float("b", b)
     if x <= 0.0:
         raise InvalidInputError(f"b must be > 0, got {x!r}")
+    if x > _MAX_B:
+        raise InvalidInputError(f"b must be <= {_MAX_B:g} (floating-point range), got {x!r}")
     return x
 
 
@@ -136,6 +145,10 @@ def _check_horizon(horizon: object) -> int:
     h = int(horizon)
     if h < 0:
         raise InvalidInputError(f"horizon must be >= 0, got {h}")
+    if h > _MAX_HORIZON:
+        raise InvalidInputError(
+            f"horizon must be <= {_MAX_HORIZON:,} slots (memory grows with it), got {h:,}"
+        )
     return h
 
 
@@ -632,10 +645,12 @@ def _payment_from_prices(prices: np.ndarray, alpha: float, b: float, *, infinite
     charged = np.clip(prices, 0.0, b)
     pi, surv = _survival(charged, alpha, b)
     paid = float(np.sum(surv[:-1] * pi * charged))
+    # every charged price is <= b, so the mean is too; clip what rounding adds when the
+    # hitch probability is tiny (the conditional divides two nearly vanishing sums)
     if infinite:
-        return paid + float(surv[-1]) * b
+        return min(paid + float(surv[-1]) * b, b)
     hitch = 1.0 - float(surv[-1])
-    return paid / hitch if hitch > 0.0 else math.nan
+    return min(paid / hitch, b) if hitch > 0.0 else math.nan
 
 
 def _schedule_prices(
@@ -869,6 +884,10 @@ class PricingParams:
         s = _check_float("slot_seconds", self.slot_seconds)
         if s <= 0.0:
             raise InvalidInputError(f"slot_seconds must be > 0, got {s!r}")
+        if s > 3600.0:
+            # waits of many slots would swamp the flight and ride times of a plan in
+            # floating point; an hour per slot is far beyond any real pricing period
+            raise InvalidInputError(f"slot_seconds must be <= 3600 (one hour), got {s!r}")
         object.__setattr__(self, "slot_seconds", s)
         if self.wait_model not in _WAIT_MODELS:
             raise InvalidInputError(

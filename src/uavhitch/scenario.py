@@ -95,6 +95,10 @@ def _integer(field: str, value: object, *, minimum: int) -> int:
     return int(value)
 
 
+#: Largest fleet a scenario accepts (per-UAV state is kept in memory).
+_MAX_UAVS = 100_000
+
+
 @dataclass(frozen=True)
 class UavParams:
     """One UAV type.
@@ -179,6 +183,10 @@ class Scenario:
         if not self.package_nodes:
             raise InvalidScenarioError("packages: at least one package is needed")
         object.__setattr__(self, "n_uavs", _integer("fleet.n_uavs", self.n_uavs, minimum=1))
+        if self.n_uavs > _MAX_UAVS:
+            raise InvalidScenarioError(
+                f"fleet.n_uavs: at most {_MAX_UAVS:,} UAVs are supported, got {self.n_uavs:,}"
+            )
         object.__setattr__(self, "capacity", _integer("fleet.capacity", self.capacity, minimum=1))
         object.__setattr__(self, "seed", _integer("seed", self.seed, minimum=0))
         if not isinstance(self.uav, UavParams):
@@ -372,6 +380,8 @@ def load_packages_csv(
             if lon_key is None or lat_key is None:
                 raise InvalidScenarioError(f"{path}: needs 'lon' and 'lat' columns")
             rows = list(reader)
+    except UnicodeDecodeError:
+        raise InvalidScenarioError(f"packages.csv: {path} is not a UTF-8 text file") from None
     except OSError as exc:
         raise InvalidScenarioError(f"packages.csv: cannot read {path}: {exc}") from exc
     bad, points, labels = [], [], []
@@ -552,6 +562,8 @@ def load_scenario(path: str | Path, *, use_cache: bool = True) -> Scenario:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InvalidScenarioError(f"{path}: not a UTF-8 text file") from None
     except OSError as exc:
         raise InvalidScenarioError(f"cannot read {path}: {exc}") from exc
     except tomllib.TOMLDecodeError as exc:

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from uavhitch.cli._common import check_plot_path
 from uavhitch.errors import InvalidInputError
 from uavhitch.network.cities import CITIES
 
@@ -44,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     """Build, summarise and optionally plot the network."""
     from uavhitch.scenario import build_network
 
+    check_plot_path(args.plot)
     if args.interchanges < 1:
         raise InvalidInputError("--interchanges must be >= 1")
     if args.routes < 0:

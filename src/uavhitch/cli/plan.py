@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from uavhitch.cli._common import check_plot_path
 from uavhitch.errors import InvalidInputError
 
 __all__ = ["DEFAULTS", "register", "run"]
@@ -231,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
     from uavhitch.verify import verify_plan
 
     _check_args(args)
+    check_plot_path(args.plot)
     if args.planner not in PLANNERS:
         raise InvalidInputError(
             f"unknown planner {args.planner!r}; known: {', '.join(sorted(PLANNERS))}"

@@ -7,6 +7,7 @@ import json
 import math
 from typing import Any
 
+from uavhitch.cli._common import check_plot_path
 from uavhitch.errors import InvalidInputError
 
 _DESCRIPTION = """\
@@ -87,6 +88,7 @@ def _check_args(args: argparse.Namespace) -> tuple[float, float, float, int]:
 def run(args: argparse.Namespace) -> int:
     """Run ``uavhitch pricing``; return the exit code."""
     alpha, b, rho, horizon = _check_args(args)
+    check_plot_path(args.plot)
     from uavhitch.pricing import analyse
 
     report = analyse(alpha, b=b, rho=rho, horizon=horizon)

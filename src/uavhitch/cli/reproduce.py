@@ -146,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         executor = LocalExecutor(args.workers)
     skipped = []
+    all_failed: list[str] = []
     for experiment in experiments:
         try:
             experiment.check_available()
@@ -174,6 +175,16 @@ def run(args: argparse.Namespace) -> int:
         )
         for path in written:
             print(f"  wrote {path}")
+        if n and sweep.count("ok") == 0:
+            # failed runs are results, but a sweep in which every run failed is an error
+            first = next((r.error for r in sweep.records if r.error), "")
+            print(
+                f"uavhitch reproduce: every run of {experiment.name} failed; first error: {first}",
+                file=sys.stderr,
+            )
+            all_failed.append(experiment.name)
+    if all_failed:
+        return 1
     if skipped:
         print(
             f"uavhitch reproduce: not available yet: {', '.join(skipped)}",

@@ -212,10 +212,13 @@ _QUICK_KEYS = {"runs", "time_limit", "fixed", "grid"}
 def _config_text(source: str | os.PathLike[str]) -> tuple[str, str]:
     """The TOML text of a checked-in config name or a path, and where it came from."""
     path = Path(source)
-    if path.suffix == ".toml" or os.sep in str(source) or "/" in str(source):
+    if path.suffix == ".toml" or os.sep in str(source) or "/" in str(source) or path.is_file():
         if not path.is_file():
             raise InvalidInputError(f"config file {path} does not exist")
-        return path.read_text(encoding="utf-8"), str(path)
+        try:
+            return path.read_text(encoding="utf-8"), str(path)
+        except UnicodeDecodeError:
+            raise InvalidInputError(f"config file {path} is not a UTF-8 text file") from None
     name = str(source)
     resource = importlib.resources.files("uavhitch.experiments").joinpath("configs", f"{name}.toml")
     if not resource.is_file():

@@ -61,6 +61,10 @@ class SpaceRoute:
             )
 
 
+#: Largest number of dense flight-time entries (about 4 GiB of float64).
+_MAX_DENSE = 512 * 2**20
+
+
 @dataclass(frozen=True, eq=False)
 class SearchSpace:
     """Everything Layer 2 needs: positions, waits, routes, UAV and interchange limits.
@@ -186,6 +190,16 @@ class SearchSpace:
         ids = [r.id for r in routes]
         if len(set(ids)) != len(ids):
             problems.append("route ids must be unique")
+        n_points = depots.shape[0] + packages.shape[0]
+        n_total = n_points + inter.shape[0]
+        if not problems and n_points * n_points + n_total * n_total > _MAX_DENSE:
+            # fly_pp and fly_ii/fly_pi are dense float64 matrices
+            gib = 8.0 * (n_points * n_points + n_total * n_total) / 2**30
+            problems.append(
+                f"{n_points:,} depots and packages with {inter.shape[0]:,} "
+                f"interchanges would need about {gib:,.0f} GiB of flight-time matrices; "
+                f"plan at most about {int(math.sqrt(_MAX_DENSE / 2)):,} points at once"
+            )
         if problems:
             raise InvalidInputError("invalid search space: " + "; ".join(problems))
         object.__setattr__(self, "depot_xy", depots)
