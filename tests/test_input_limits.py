@@ -72,3 +72,12 @@ def test_reproduce_fails_when_every_run_fails(
     code = main([*args, "--out", str(tmp_path / "out"), "--no-progress"])
     assert code == 1
     assert "every run of pricing failed" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["plan", "network"])
+def test_a_directory_given_as_graph_file(
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    extra = ["--out", str(tmp_path / "p.json")] if command == "plan" else []
+    assert main([command, "--graphml", str(tmp_path), *extra]) == 2
+    assert "is a directory, not a file" in capsys.readouterr().err

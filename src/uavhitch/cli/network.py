@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInputError("--seed must be >= 0")
     for path in (args.graphml, args.osm):
         if path is not None and not path.is_file():
-            raise InvalidInputError(f"{path}: no such file")
+            what = "is a directory, not a file" if path.is_dir() else "no such file"
+            raise InvalidInputError(f"{path}: {what}")
     network = build_network(
         args.city or "coquimbo",
         graphml=args.graphml,

@@ -131,7 +131,8 @@ def _check_args(args: argparse.Namespace) -> None:
             raise InvalidInputError(f"{name} {value} is out of range")
     for path in (args.graphml, args.scenario):
         if path is not None and not path.is_file():
-            raise InvalidInputError(f"{path}: no such file")
+            what = "is a directory, not a file" if path.is_dir() else "no such file"
+            raise InvalidInputError(f"{path}: {what}")
 
 
 def _scenario(args: argparse.Namespace) -> Any:
