@@ -24,7 +24,6 @@ import argparse
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -33,6 +32,8 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from _machine import cpu_model
+from _machine import nproc as n_cores
 from uavhitch.allocation import allocate
 
 RESULTS = Path(__file__).resolve().parent / "results" / "allocation.md"
@@ -95,12 +96,7 @@ def timed(fn, reps: int):
 
 
 def machine() -> str:
-    cpu = "unknown"
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    cpu, nproc = cpu_model(), n_cores()
     import ortools
 
     return (

@@ -22,7 +22,6 @@ import argparse
 import pickle
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -37,6 +36,8 @@ sys.path.insert(0, str(HERE.parent / "tests" / "planning"))
 
 from test_planning_cbs_reference import _reference_cbs  # noqa: E402
 
+from _machine import cpu_model  # noqa: E402
+from _machine import nproc as n_cores  # noqa: E402
 from bench_planning import synthetic_space, tours_for  # noqa: E402
 from uavhitch.planning import (  # noqa: E402
     PlannerOptions,
@@ -229,12 +230,7 @@ def city(capacity: int) -> tuple[SearchSpace, tuple]:
 
 
 def machine() -> str:
-    cpu = "unknown"
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    cpu, nproc = cpu_model(), n_cores()
     return (
         f"Machine: {cpu}, nproc = {nproc} (shared with other jobs), "
         f"Python {platform.python_version()}, numpy {np.__version__}."

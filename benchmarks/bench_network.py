@@ -27,6 +27,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from _machine import cpu_model
 from uavhitch.network import build_multimodal_network, load_city
 from uavhitch.network._coquimbo import find_coquimbo_zip, read_coquimbo
 from uavhitch.network.cities import City, build_coquimbo_graph
@@ -40,16 +41,6 @@ def median_time(fn: Callable[[], object], runs: int) -> tuple[float, list[float]
         fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times), times
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main() -> int:

@@ -21,13 +21,14 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from _machine import cpu_model
+from _machine import nproc as n_cores
 from uavhitch.allocation import allocate
 from uavhitch.planning import (
     PlannerOptions,
@@ -276,15 +277,7 @@ def bench_cabps_vs_cbs(n_cases: int) -> list[str]:
 
 
 def machine() -> list[str]:
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    cpu, nproc = cpu_model(), n_cores()
     return [
         f"Machine: {cpu}, nproc = {nproc}, Python {platform.python_version()}, "
         f"numpy {np.__version__}."
