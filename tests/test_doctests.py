@@ -14,6 +14,7 @@ MODULES = [
     "uavhitch.network.projection",
     "uavhitch.planning.search",
     "uavhitch.pricing",
+    "uavhitch.pricing.interchanges",
     "uavhitch.scenario",
     "uavhitch.verify",
 ]
