@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeAlias
 
+from uavhitch._io import atomic_write
 from uavhitch.errors import InvalidInputError
 
 __all__ = [
@@ -380,7 +381,7 @@ class Plan:
 
 def write_plan(plan: Plan, path: str | Path) -> None:
     """Write ``plan`` as JSON to ``path``."""
-    Path(path).write_text(plan.to_json(), encoding="utf-8")
+    atomic_write(path, plan.to_json())
 
 
 def read_plan(path: str | Path) -> Plan:

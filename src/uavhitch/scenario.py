@@ -50,6 +50,7 @@ import numpy as np
 import tomli_w
 from scipy.spatial import cKDTree
 
+from uavhitch._io import atomic_write
 from uavhitch.errors import InvalidInputError, InvalidScenarioError
 from uavhitch.network import (
     MultimodalNetwork,
@@ -502,7 +503,7 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
 
 def save_scenario(scenario: Scenario, path: str | Path) -> None:
     """Write a scenario to a TOML file (``tomli_w``)."""
-    Path(path).write_text(tomli_w.dumps(scenario_to_dict(scenario)), encoding="utf-8")
+    atomic_write(path, tomli_w.dumps(scenario_to_dict(scenario)))
 
 
 def _table(data: Mapping[str, Any], key: str, allowed: set[str], *, required: bool) -> dict:

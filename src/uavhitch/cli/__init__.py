@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -45,7 +46,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Errors that uavhitch raises on purpose (bad input, infeasible problems, invalid
     plans) print one clear message and exit with status 2 (bad input) or 1 (other),
-    without a traceback.
+    without a traceback. A closed output pipe (``uavhitch ... | head``) ends the
+    command quietly with status 141, as a Unix tool killed by SIGPIPE.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -55,7 +57,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        return _broken_pipe()
     except InvalidInputError as exc:
         print(f"uavhitch {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -68,6 +74,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"uavhitch {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _broken_pipe() -> int:
+    """The reader of stdout went away (``uavhitch ... | head``): stop quietly.
+
+    Like a Unix tool killed by SIGPIPE: no message, exit status 141 (128 + 13). Stdout
+    is pointed at the null device so that the interpreter's final flush cannot fail
+    again and print a second error.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor
+        pass
+    return 128 + 13
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from uavhitch.cli._common import check_plot_path
+from uavhitch.cli._common import check_input_file, check_plot_path
 from uavhitch.errors import InvalidInputError
 from uavhitch.network.cities import CITIES
 
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     """Build, summarise and optionally plot the network."""
     from uavhitch.scenario import build_network
 
-    check_plot_path(args.plot)
+    check_plot_path(args.plot, inputs=(args.graphml, args.osm))
     if args.interchanges < 1:
         raise InvalidInputError("--interchanges must be >= 1")
     if args.routes < 0:
@@ -53,9 +53,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise InvalidInputError("--seed must be >= 0")
     for path in (args.graphml, args.osm):
-        if path is not None and not path.is_file():
-            what = "is a directory, not a file" if path.is_dir() else "no such file"
-            raise InvalidInputError(f"{path}: {what}")
+        check_input_file(path)
     network = build_network(
         args.city or "coquimbo",
         graphml=args.graphml,

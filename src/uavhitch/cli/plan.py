@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from uavhitch.cli._common import check_plot_path
+from uavhitch._io import check_output_path
+from uavhitch.cli._common import check_distinct, check_input_file, check_plot_path
 from uavhitch.errors import InvalidInputError
 
 __all__ = ["DEFAULTS", "register", "run"]
@@ -130,9 +131,44 @@ def _check_args(args: argparse.Namespace) -> None:
             value = getattr(args, name.lstrip("-").replace("-", "_"))
             raise InvalidInputError(f"{name} {value} is out of range")
     for path in (args.graphml, args.scenario):
-        if path is not None and not path.is_file():
-            what = "is a directory, not a file" if path.is_dir() else "no such file"
-            raise InvalidInputError(f"{path}: {what}")
+        check_input_file(path)
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse every output path before any computation (exit 2, nothing written)."""
+    inputs = [args.graphml, args.scenario, *_scenario_inputs(args.scenario)]
+    check_output_path(args.out, option="--out", inputs=inputs)
+    check_plot_path(args.plot, inputs=inputs)
+    check_distinct([("--out", args.out), ("--plot", args.plot)])
+
+
+def _scenario_inputs(path: Path | None) -> list[Path]:
+    """The files a scenario file names (road graph, CSV of addresses), if readable.
+
+    Only to refuse an output that would overwrite one of them; a scenario that cannot
+    be read here is reported by the scenario loader itself.
+    """
+    import tomllib
+
+    if path is None:
+        return []
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return []
+    found: list[Path] = []
+    for table, key in (
+        ("network", "graphml"),
+        ("network", "osm"),
+        ("depots", "csv"),
+        ("packages", "csv"),
+    ):
+        section = data.get(table)
+        value = section.get(key) if isinstance(section, dict) else None
+        if isinstance(value, str):
+            file = Path(value)
+            found.append(file if file.is_absolute() else path.parent / file)
+    return found
 
 
 def _scenario(args: argparse.Namespace) -> Any:
@@ -233,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
     from uavhitch.verify import verify_plan
 
     _check_args(args)
-    check_plot_path(args.plot)
+    _check_outputs(args)
     if args.planner not in PLANNERS:
         raise InvalidInputError(
             f"unknown planner {args.planner!r}; known: {', '.join(sorted(PLANNERS))}"
@@ -246,7 +282,6 @@ def run(args: argparse.Namespace) -> int:
     )
     t2 = time.perf_counter()
     violations = verify_plan(result.plan)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     write_plan(result.plan, args.out)
     seconds = {"scenario": t1 - t0, "planning": t2 - t1, "total": time.perf_counter() - t0}
     summary = summarise(result, scenario, seconds=seconds)

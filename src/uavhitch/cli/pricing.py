@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from pathlib import Path
 from typing import Any
 
-from uavhitch.cli._common import check_plot_path
+from uavhitch._io import check_output_dir
+from uavhitch.cli._common import check_distinct, check_plot_path
 from uavhitch.errors import InvalidInputError
 
 _DESCRIPTION = """\
@@ -89,6 +91,13 @@ def run(args: argparse.Namespace) -> int:
     """Run ``uavhitch pricing``; return the exit code."""
     alpha, b, rho, horizon = _check_args(args)
     check_plot_path(args.plot)
+    check_output_dir(args.figures_dir, option="--figures-dir")
+    if args.figures_dir is not None and args.plot is not None:
+        names = ("fig2_price.png", "fig3_response_time.png", "fig4_QM.png")
+        check_distinct(
+            [("--plot", Path(args.plot))]
+            + [("--figures-dir", Path(args.figures_dir) / n) for n in names]
+        )
     from uavhitch.pricing import analyse
 
     report = analyse(alpha, b=b, rho=rho, horizon=horizon)

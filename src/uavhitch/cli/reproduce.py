@@ -15,6 +15,7 @@ import sys
 import time
 from typing import Any, TextIO
 
+from uavhitch._io import check_output_dir
 from uavhitch.errors import DataUnavailableError, InvalidInputError
 
 DEFAULT_OUT = "reproduction"
@@ -134,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
     from uavhitch.experiments.executors import DaskExecutor, LocalExecutor
 
     _check_args(args)
+    check_output_dir(args.out, option="--out", inputs=[args.config])
     names = EXPERIMENT_NAMES if args.experiment == "all" else (args.experiment,)
     experiments = [get_experiment(n) for n in names]  # unknown name -> InvalidInputError
     config = None

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeAlias
 
+from uavhitch._io import atomic_savefig, atomic_write
 from uavhitch.errors import InvalidInputError
 
 __all__ = [
@@ -512,14 +513,14 @@ def write_table(
     """Write one table as Markdown (:func:`markdown_table`) and/or as CSV."""
     text = markdown_table(header, rows, title=title, notes=notes)
     if markdown is not None:
-        Path(markdown).write_text(text, encoding="utf-8")
+        atomic_write(markdown, text)
     if csv_path is None:
         return
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
     writer.writerows([[_csv_cell(c) for c in r] for r in rows])
-    Path(csv_path).write_text(buf.getvalue(), encoding="utf-8")
+    atomic_write(csv_path, buf.getvalue())
 
 
 @contextmanager
@@ -537,7 +538,7 @@ def saved_figure(
     try:
         yield fig, axes
         fig.tight_layout()
-        fig.savefig(path, dpi=120)
+        atomic_savefig(fig, path, dpi=120)
     finally:
         plt.close(fig)
 

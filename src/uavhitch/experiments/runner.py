@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from uavhitch import __version__
+from uavhitch._io import atomic_write
 from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.experiments.results import (
     RESULTS_FILENAME,
@@ -700,7 +701,7 @@ def summarize_sweep(
     folder = Path(out_dir) / experiment.name
     folder.mkdir(parents=True, exist_ok=True)
     config_path = folder / ("config-quick.toml" if sweep.config.quick else "config.toml")
-    config_path.write_text(tomli_w.dumps(sweep.config.to_toml_dict()), encoding="utf-8")
+    atomic_write(config_path, tomli_w.dumps(sweep.config.to_toml_dict()))
     summaries = summarize(sweep.records, sweep.config.settings(), runs=sweep.config.runs)
     written = [config_path]
     if experiment.summarize is not None:

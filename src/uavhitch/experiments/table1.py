@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from uavhitch._io import atomic_write
 from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.results import SettingSummary, markdown_table, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
@@ -228,7 +229,7 @@ def summarize(
         f"{config.runs}; time limit {config.time_limit:g} s.\n"
     )
     md = out_dir / "table1.md"
-    md.write_text("\n".join(parts) + "\n" + notes, encoding="utf-8")
+    atomic_write(md, "\n".join(parts) + "\n" + notes)
     long_header = [
         "method", "M", "K", "n_total", "n_ok", "n_failed", "n_timeout", "runtime_mean_s",
         "runtime_std_s", "runtime_max_s", "gap_mean", "gap_max", "paper_runtime_s",

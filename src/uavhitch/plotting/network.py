@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from uavhitch._io import atomic_savefig
 from uavhitch.network.multimodal import MultimodalNetwork
 from uavhitch.network.routes import Route, path_from_predecessors
 
@@ -109,6 +110,6 @@ def plot_network(
     ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path)
+        atomic_savefig(fig, path)
         plt.close(fig)
     return fig

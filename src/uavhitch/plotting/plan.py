@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from uavhitch._io import atomic_savefig
 from uavhitch.plan import FlyLeg, Plan, RideLeg
 
 __all__ = ["plot_plan"]
@@ -212,7 +213,7 @@ def plot_plan(
         handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False
     )
     fig.tight_layout()
-    fig.savefig(out, bbox_inches="tight")
+    atomic_savefig(fig, out, bbox_inches="tight")
     plt.close(fig)
     logger.info("plan drawn to %s", out)
     return out

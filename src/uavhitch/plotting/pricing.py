@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from uavhitch._io import atomic_savefig
 from uavhitch.pricing import ClosedFormSchedule, ConstrainedSchedule
 
 __all__ = ["plot_paper_figures", "plot_pricing"]
@@ -95,7 +96,7 @@ def plot_pricing(
     _draw_qm(axes[2], cf)
     fig.suptitle(f"Stage I dynamic pricing ({_title(cf)})")
     fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
+    atomic_savefig(fig, out, dpi=dpi)
     plt.close(fig)
     return out
 
@@ -140,6 +141,6 @@ def plot_paper_figures(
             _draw_qm(ax, cf)
         ax.set_title(f"{ax.get_title()}\n{_title(cf)}", fontsize=10)
         fig.tight_layout()
-        fig.savefig(target, dpi=dpi)
+        atomic_savefig(fig, target, dpi=dpi)
         plt.close(fig)
     return paths
