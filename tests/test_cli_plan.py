@@ -129,29 +129,30 @@ def test_planner_aware_estimate_gives_direct_only_what_it_can_fly(
 
 def test_unknown_estimate_is_an_input_error() -> None:
     from uavhitch.errors import InvalidInputError
-    from uavhitch.planning import plan_scenario
     from uavhitch.scenario import build_network, make_scenario
+    from uavhitch.solver import solve
 
     net = build_network("coquimbo", n_interchanges=10, n_routes=5, seed=0)
     scenario = make_scenario(net, n_depots=1, n_packages=2, n_uavs=1, seed=0)
     with pytest.raises(InvalidInputError, match="unknown estimate 'exact'"):
-        plan_scenario(scenario, estimate="exact")
+        solve(scenario, estimate="exact")
 
 
 def test_round_trip_layer1_uses_half_battery_legs_where_they_fit() -> None:
     import numpy as np
 
-    from uavhitch.planning import SearchSpace, estimate_passage_times, plan_scenario
+    from uavhitch.planning import SearchSpace, estimate_passage_times
     from uavhitch.scenario import UavParams, build_network, make_scenario
+    from uavhitch.solver import solve
 
     net = build_network("coquimbo", n_interchanges=30, n_routes=20, seed=0)
     uav = UavParams(flight_budget=600.0, budget_mode="round_trip")
     scenario = make_scenario(net, n_depots=2, n_packages=15, n_uavs=3, uav=uav, seed=4)
-    result = plan_scenario(scenario)
+    result = solve(scenario)
     assert verify_plan(result.plan) == []
     space = SearchSpace.from_scenario(scenario)
     half = estimate_passage_times(space, leg_budget=300.0)
     whole = estimate_passage_times(space)
-    times = result.extra["times"]
+    times = result.times
     assert np.array_equal(times, np.where(np.isfinite(half), half, whole))
     assert (times >= whole).all()  # never more optimistic than the whole-battery bound

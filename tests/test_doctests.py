@@ -8,14 +8,17 @@ import importlib
 import pytest
 
 MODULES = [
+    "uavhitch",
     "uavhitch.allocation",
     "uavhitch.experiments",
     "uavhitch.experiments.runner",
     "uavhitch.network.projection",
+    "uavhitch.planning.planner",
     "uavhitch.planning.search",
     "uavhitch.pricing",
     "uavhitch.pricing.interchanges",
     "uavhitch.scenario",
+    "uavhitch.solver",
     "uavhitch.verify",
 ]
 

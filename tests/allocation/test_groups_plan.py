@@ -1,4 +1,4 @@
-"""plan_scenario with depot groups that cannot reach each other (the old code raised)."""
+"""solve with depot groups that cannot reach each other (the old code raised)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from uavhitch.allocation._validate import validate_instance
 from uavhitch.allocation.groups import depot_groups
 from uavhitch.allocation.mct import solve_mct
 from uavhitch.errors import DataUnavailableError, InfeasibleError
-from uavhitch.planning import plan_scenario
+from uavhitch.solver import solve
 from uavhitch.verify import verify_plan
 
 BUDGET = 200.0  # s of flight per leg at 15 m/s: 3 km
@@ -60,7 +60,7 @@ def setting():
 
 
 def _groups_and_servable(res) -> tuple[list[list[int]], dict[int, int]]:
-    t = res.extra["times"]
+    t = res.times
     groups = [g.tolist() for g in depot_groups(t[:4, :4])]
     owner = {}
     for g in range(t.shape[0] - 4):
@@ -72,12 +72,12 @@ def _groups_and_servable(res) -> tuple[list[list[int]], dict[int, int]]:
 
 @pytest.mark.parametrize("n_uavs", [1, 3])
 def test_two_far_depot_groups_give_a_valid_plan(setting, n_uavs: int) -> None:
-    res = plan_scenario(setting(n_uavs), planner="cabps")
+    res = solve(setting(n_uavs), planner="cabps")
     groups, owner = _groups_and_servable(res)
     assert groups == [[0, 1], [2, 3]]  # the depot groups cannot reach each other
     sizes = [sum(1 for c in owner.values() if c == i) for i in range(2)]
     assert min(sizes) >= 1  # both groups have packages: the old allocate raised here
-    t = res.extra["times"]
+    t = res.times
     reach = [4 + g for g in sorted(owner)]
     with pytest.raises(InfeasibleError, match="cannot reach each other"):
         solve_mct(WalkModel.build(validate_instance(t, range(4), reach, n_uavs)))
@@ -126,8 +126,8 @@ def test_nothing_allocatable_gives_an_all_failed_plan() -> None:
         depot_nodes=[net.interchange_nodes[r2.stops[0]], net.interchange_nodes[r5.stops[-1]]],
         package_nodes=[nodes[g]],
     )
-    res = plan_scenario(scenario, planner="cabps")
-    t = res.extra["times"]
+    res = solve(scenario, planner="cabps")
+    t = res.times
     assert np.isfinite(t[0, 2]) and np.isfinite(t[2, 1])  # in from A, out to B only
     assert not np.isfinite(t[1, 0]) and not np.isfinite(t[2, 0]) and not np.isfinite(t[1, 2])
     plan = res.plan

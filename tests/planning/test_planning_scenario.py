@@ -1,4 +1,4 @@
-"""Adapters: SearchSpace.from_scenario and plan_scenario on the bundled city."""
+"""Adapters: SearchSpace.from_scenario and solve on the bundled city."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 from _rules import plan_rule_violations
 
 from uavhitch.errors import DataUnavailableError
-from uavhitch.planning import PLANNERS, SearchSpace, plan_scenario
+from uavhitch.planning import PLANNERS, SearchSpace
+from uavhitch.solver import solve
 from uavhitch.verify import verify_plan
 
 
@@ -41,14 +42,14 @@ def test_space_mirrors_the_scenario(scenario) -> None:
 
 
 @pytest.mark.parametrize("name", sorted(PLANNERS))
-def test_plan_scenario_is_valid_and_deterministic(scenario, name) -> None:
-    res = plan_scenario(scenario, planner=name)
+def test_solve_is_valid_and_deterministic(scenario, name) -> None:
+    res = solve(scenario, planner=name)
     data = json.loads(res.plan.to_json())
     assert verify_plan(data) == []
     assert plan_rule_violations(data) == []
     assert res.plan.delivered + len(res.plan.failed) == 12
     assert "expected_payment" in res.plan.metrics
-    assert plan_scenario(scenario, planner=name).plan.to_json() == res.plan.to_json()
+    assert solve(scenario, planner=name).plan.to_json() == res.plan.to_json()
 
 
 def test_unreachable_packages_fail_with_the_reason() -> None:
@@ -65,7 +66,7 @@ def test_unreachable_packages_fail_with_the_reason() -> None:
         uav=scen.UavParams(speed=15.0, flight_budget=2.0),
         seed=3,
     )
-    res = plan_scenario(tiny, planner="cabps")
+    res = solve(tiny, planner="cabps")
     assert res.plan.delivered == 0 and len(res.plan.failed) == 5
     assert all(
         f.reason.startswith("unreachable: no depot-package-depot way") for f in res.plan.failed

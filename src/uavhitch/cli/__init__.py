@@ -16,7 +16,7 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 
-from uavhitch import __version__
+from uavhitch._version import __version__
 from uavhitch.errors import InvalidInputError, UavHitchError
 
 __all__ = ["build_parser", "main"]

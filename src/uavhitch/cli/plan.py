@@ -1,8 +1,9 @@
 """``uavhitch plan``: plan a fleet end to end on a city or a scenario file.
 
 Stage I prices rides at every interchange (W_i), Layer 1 allocates the packages to
-the UAVs, Layer 2 finds every subtask's path with the chosen planner, the plan is
-checked by the independent verifier, written as JSON and summarised.
+the UAVs, Layer 2 finds every subtask's path with the chosen planner (all composed by
+:func:`uavhitch.solve`), the plan is checked by the independent verifier, written as
+JSON and summarised (:meth:`uavhitch.Solution.summary` / ``to_dict``).
 """
 
 from __future__ import annotations
@@ -196,76 +197,11 @@ def _scenario(args: argparse.Namespace) -> Any:
     )
 
 
-def summarise(result: Any, scenario: Any, *, seconds: dict[str, float]) -> dict[str, Any]:
-    """The numbers the CLI reports, as one JSON-ready mapping."""
-    plan = result.plan
-    m = plan.metrics
-    sec = result.seconds_per_subtask
-    reasons: dict[str, int] = {}
-    for f in plan.failed:
-        reasons[f.reason] = reasons.get(f.reason, 0) + 1
-    return {
-        "city": scenario.network.city,
-        "planner": plan.planner,
-        "uavs": scenario.n_uavs,
-        "depots": scenario.n_depots,
-        "packages": scenario.n_packages,
-        "interchanges": len(scenario.network.interchange_nodes),
-        "routes": len(scenario.network.routes),
-        "delivered": int(m["delivered"]),
-        "failed": int(m["failed"]),
-        "failure_reasons": dict(sorted(reasons.items())),
-        "makespan_s": float(m["makespan"]),
-        "mean_delivery_time_s": m.get("mean_delivery_time"),
-        "rides": m.get("rides"),
-        "flight_time_s": m.get("total_flight_time"),
-        "ride_time_s": m.get("total_ride_time"),
-        "wait_time_s": m.get("total_wait_time"),
-        "hold_time_s": m.get("total_hold_time"),
-        "expected_payment": m.get("expected_payment"),
-        "allocation_makespan_estimate_s": result.extra.get("allocation_makespan"),
-        "allocation_lower_bound_s": result.extra.get("allocation_lower_bound"),
-        "compute_s_per_subtask_median": float(np.median(sec)) if sec.size else 0.0,
-        "compute_s": seconds,
-    }
-
-
-def _fmt(value: Any, unit: str = "", digits: int = 1) -> str:
-    if value is None:
-        return "n/a"
-    return f"{value:,.{digits}f}{unit}"
-
-
-def _print_summary(s: dict[str, Any], out: Path, violations: int) -> None:
-    lines = [
-        f"city        {s['city']}: {s['interchanges']} interchanges, {s['routes']} routes",
-        f"fleet       {s['uavs']} UAVs, {s['depots']} depots, {s['packages']} packages",
-        f"planner     {s['planner']}",
-        f"delivered   {s['delivered']} of {s['packages']}, failed {s['failed']}",
-    ]
-    for reason, count in s["failure_reasons"].items():
-        lines.append(f"  failed    {count} × {reason}")
-    lines += [
-        f"makespan    {_fmt(s['makespan_s'], ' s')}"
-        f"  (Layer 1 on estimated times: {_fmt(s['allocation_makespan_estimate_s'], ' s')},"
-        f" its lower bound {_fmt(s['allocation_lower_bound_s'], ' s')})",
-        f"delivery    mean {_fmt(s['mean_delivery_time_s'], ' s')} depot → package",
-        f"rides       {s['rides']}; flying {_fmt(s['flight_time_s'], ' s', 0)},"
-        f" riding {_fmt(s['ride_time_s'], ' s', 0)}, waiting for vehicles"
-        f" {_fmt(s['wait_time_s'], ' s', 0)}, holding {_fmt(s['hold_time_s'], ' s', 0)}",
-        f"payment     {_fmt(s['expected_payment'], '', 2)} expected to vehicles",
-        f"compute     {s['compute_s']['total']:.2f} s total, median"
-        f" {s['compute_s_per_subtask_median'] * 1e3:.2f} ms per subtask",
-        f"verified    {'valid' if violations == 0 else f'{violations} violations'}",
-        f"plan        {out}",
-    ]
-    print("\n".join(lines))
-
-
 def run(args: argparse.Namespace) -> int:
-    """Plan, verify, write and summarise."""
+    """Plan (:func:`uavhitch.solve`), verify, write and summarise."""
     from uavhitch.plan import write_plan
-    from uavhitch.planning import PLANNERS, plan_scenario
+    from uavhitch.planning import PLANNERS
+    from uavhitch.solver import solve
     from uavhitch.verify import verify_plan
 
     _check_args(args)
@@ -277,24 +213,29 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     scenario = _scenario(args)
     t1 = time.perf_counter()
-    result = plan_scenario(
-        scenario, planner=args.planner, allocation_method=args.allocation, estimate=args.estimate
+    solution = solve(
+        scenario, planner=args.planner, allocation=args.allocation, estimate=args.estimate
     )
-    t2 = time.perf_counter()
-    violations = verify_plan(result.plan)
-    write_plan(result.plan, args.out)
-    seconds = {"scenario": t1 - t0, "planning": t2 - t1, "total": time.perf_counter() - t0}
-    summary = summarise(result, scenario, seconds=seconds)
+    violations = verify_plan(solution.plan)
+    write_plan(solution.plan, args.out)
+    summary = solution.to_dict()
+    stages = summary["compute_s"]
+    summary["compute_s"] = {
+        "scenario": t1 - t0,
+        **{k: v for k, v in stages.items() if k != "total"},
+        "solve": stages["total"],
+        "total": time.perf_counter() - t0,
+    }
     summary["plan_file"] = str(args.out)
     summary["violations"] = violations
     if args.plot is not None:
         from uavhitch.plotting.plan import plot_plan
 
         plot_plan(
-            result.plan,
+            solution.plan,
             args.plot,
             road=scenario.network.road,
-            title=f"{scenario.network.city}: {result.plan.planner}",
+            title=f"{scenario.network.city}: {solution.plan.planner}",
         )
         summary["plot_file"] = str(args.plot)
     sim = None
@@ -302,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
         from uavhitch.simulate import alpha_by_interchange, simulate_plan
 
         sim = simulate_plan(
-            result.plan,
+            solution.plan,
             alpha=alpha_by_interchange(scenario),
             pricing=scenario.pricing,
             runs=args.simulate,
@@ -312,7 +253,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=1, allow_nan=False))
     else:
-        _print_summary(summary, args.out, len(violations))
+        n_bad = len(violations)
+        print(solution.summary())
+        print(f"verified    {'valid' if n_bad == 0 else f'{n_bad} violations'}")
+        print(f"plan        {args.out}")
         if sim is not None:
             print(sim.summary())
     if violations:

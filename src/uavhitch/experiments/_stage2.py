@@ -3,8 +3,8 @@
 Every run builds a fresh multimodal network (interchanges and interchange routes
 drawn with the run's seed, :func:`uavhitch.scenario.build_network`), places depots
 and packages on random road nodes (:func:`uavhitch.scenario.make_scenario`), runs
-Algorithm 1 (:func:`uavhitch.planning.plan_scenario`: Layer 1 allocation, then the
-Layer 2 planner), checks the plan with the independent verifier and returns the
+Algorithm 1 (:func:`uavhitch.solve`: Layer 1 allocation, then the Layer 2
+planner), checks the plan with the independent verifier and returns the
 metrics below. The run's seed drives every draw, so a run is reproducible alone.
 
 Setting keys (all experiments of this family):
@@ -48,6 +48,8 @@ import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
+from uavhitch.solver import Estimate, solve
+from uavhitch.verify import verify_plan
 
 logger = logging.getLogger(__name__)
 
@@ -74,7 +76,7 @@ STAGE2_PARAMETERS: dict[str, type | tuple[type, ...]] = {
 STAGE2_REQUIRES: tuple[str, ...] = (
     "uavhitch.scenario:build_network",
     "uavhitch.scenario:make_scenario",
-    "uavhitch.planning:plan_scenario",
+    "uavhitch.solver:solve",
     "uavhitch.verify:verify_plan",
 )
 
@@ -146,13 +148,13 @@ def build_scenario(
 OWN_ALLOCATION = "+own"
 
 
-def planner_and_estimate(name: str) -> tuple[str, str]:
+def planner_and_estimate(name: str) -> tuple[str, Estimate]:
     """Split a setting's planner into the planner and Layer 1's passage-time estimate.
 
     ``"direct"`` plans with the paper's allocation on multimodal passage times;
     ``"direct+own"`` allocates on the planner's own network instead (flight-only times
     for ``direct``, one ride per leg for ``single_hop``; see
-    :func:`uavhitch.planning.plan_scenario`'s ``estimate``).
+    :func:`uavhitch.solve`'s ``estimate``).
     """
     if name.endswith(OWN_ALLOCATION):
         return name[: -len(OWN_ALLOCATION)], "planner"
@@ -160,39 +162,30 @@ def planner_and_estimate(name: str) -> tuple[str, str]:
 
 
 def plan_metrics(scenario: Any, setting: Mapping[str, Any]) -> dict[str, Any]:
-    """Plan ``scenario`` with the setting's planner; return the run's metrics."""
-    from uavhitch.plan import RideLeg
-    from uavhitch.planning import plan_scenario
-
+    """Plan ``scenario`` with the setting's planner (:func:`uavhitch.solve`); the metrics."""
     planner, estimate = planner_and_estimate(str(setting["planner"]))
-    result = plan_scenario(scenario, planner=planner, estimate=estimate)
-    plan = result.plan
-    m = int(scenario.package_xy.shape[0])
-    delivering = [s for _, s in plan.subtasks() if s.package is not None]
-    durations = [s.end - s.start for s in delivering]
-    rides = sum(isinstance(leg, RideLeg) for _, s in plan.subtasks() for leg in s.legs)
-    seconds = [t.seconds for t in result.timings]
+    solution = solve(scenario, planner=planner, estimate=estimate)
+    plan = solution.plan
+    s = solution.to_dict()
     valid = -1
     if bool(setting["verify"]):
-        from uavhitch.verify import verify_plan
-
         violations = verify_plan(plan)
         valid = 0 if violations else 1
         if violations:
             logger.warning("plan breaks %d rule(s), first: %s", len(violations), violations[0])
-    extra = result.extra or {}
+    m, delivered, rides = s["packages"], s["delivered"], int(s["rides"])
     return {
         "packages": m,
-        "delivered": plan.delivered,
-        "failed": len(plan.failed),
-        "failure_rate": len(plan.failed) / m if m else 0.0,
-        "makespan_s": plan.makespan,
-        "delivery_per_subtask_s": float(np.mean(durations)) if durations else None,
-        "compute_per_subtask_s": float(np.mean(seconds)) if seconds else 0.0,
-        "planning_s": float(result.runtime),
-        "rides": int(rides),
-        "rides_per_delivery": rides / len(delivering) if delivering else 0.0,
-        "allocation_makespan_s": _finite(extra.get("allocation_makespan")),
+        "delivered": delivered,
+        "failed": s["failed"],
+        "failure_rate": s["failed"] / m if m else 0.0,
+        "makespan_s": s["makespan_s"],
+        "delivery_per_subtask_s": s["mean_subtask_time_s"] if delivered else None,
+        "compute_per_subtask_s": s["compute_s_per_subtask_mean"],
+        "planning_s": s["compute_s"]["planning"],
+        "rides": rides,
+        "rides_per_delivery": rides / delivered if delivered else 0.0,
+        "allocation_makespan_s": _finite(s["allocation_makespan_estimate_s"]),
         "max_wait_s": float(np.max(scenario.network.wait)) if scenario.network.wait.size else 0.0,
         "plan_valid": valid,
     }

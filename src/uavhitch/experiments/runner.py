@@ -50,8 +50,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
-from uavhitch import __version__
 from uavhitch._io import atomic_write
+from uavhitch._version import __version__
 from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.experiments.results import (
     RESULTS_FILENAME,

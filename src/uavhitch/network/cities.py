@@ -49,7 +49,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from uavhitch import __version__
+from uavhitch._version import __version__
 from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.network._coquimbo import CoquimboRaw, file_sha256, find_coquimbo_zip, read_coquimbo
 from uavhitch.network._helsinki import OsmDrivingRaw, build_osm_driving_graph

@@ -1,5 +1,9 @@
 """Layer 2 of Stage II: multi-agent path finding for hitching UAVs (Section V).
 
+``planning`` turns Layer 1's tours into a :class:`uavhitch.plan.Plan`; it never imports
+:mod:`uavhitch.allocation` or :mod:`uavhitch.pricing` (:func:`uavhitch.solve` composes
+Stage I, Layer 1 and this layer).
+
 Public API
 ----------
 - :class:`SearchSpace` (and :class:`SpaceRoute`): the multimodal search graph G_S,
@@ -7,32 +11,32 @@ Public API
 - :func:`constrained_shortest_path`: exact resource-constrained shortest path on a
   networkx graph (A*_MCSP); :func:`multimodal_search`: the time-dependent version.
 - :class:`ReservationTable`: interchange occupancy (I_c).
-- Planners, one signature (see :class:`Planner`), by name from :data:`PLANNERS`:
-  ``direct``, ``single_hop`` (Algorithm 3), ``cabps`` (Algorithm 4), ``cbs``.
-- :func:`plan_tours` / :func:`plan_scenario`: Algorithm 1, giving a
-  :class:`PlanningResult` whose ``plan`` is a :class:`uavhitch.plan.Plan`.
+- Planners, one signature (see :class:`Planner`), registered as a :class:`PlannerSpec`
+  (function, ride limit, name) in :data:`PLANNERS`: ``direct``, ``single_hop``
+  (Algorithm 3), ``cabps`` (Algorithm 4), ``cbs``; :func:`get_planner`,
+  :func:`resolve_planner`.
+- :func:`plan_tours`: Algorithm 1's rounds, giving a :class:`PlanningResult` whose
+  ``plan`` is a :class:`uavhitch.plan.Plan`.
 - :func:`estimate_passage_times`: Layer 1's passage-time matrix.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from types import MappingProxyType
-
-from uavhitch.errors import InvalidInputError
-from uavhitch.planning._subtask import (
-    Outcome,
-    Planner,
-    PlannerOptions,
-    SubtaskFailure,
-    SubtaskPath,
-    SubtaskRequest,
-)
 from uavhitch.planning.cabps import plan_cabps
 from uavhitch.planning.cbs import plan_cbs
 from uavhitch.planning.direct import plan_direct
 from uavhitch.planning.estimate import estimate_passage_times
-from uavhitch.planning.pipeline import PlanningResult, SubtaskTiming, plan_scenario, plan_tours
+from uavhitch.planning.pipeline import PlanningResult, SubtaskTiming, plan_tours
+from uavhitch.planning.planner import (
+    Outcome,
+    Planner,
+    PlannerOptions,
+    PlannerSpec,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+)
+from uavhitch.planning.registry import PLANNERS, get_planner, resolve_planner
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import (
     PathLeg,
@@ -53,6 +57,7 @@ __all__ = [
     "PathResult",
     "Planner",
     "PlannerOptions",
+    "PlannerSpec",
     "PlanningResult",
     "ReservationTable",
     "SearchCounters",
@@ -67,26 +72,11 @@ __all__ = [
     "estimate_passage_times",
     "get_planner",
     "multimodal_search",
-    "plan_scenario",
+    "plan_cabps",
+    "plan_cbs",
+    "plan_direct",
+    "plan_single_hop",
     "plan_tours",
     "read_orlib_rcsp",
+    "resolve_planner",
 ]
-
-PLANNERS: Mapping[str, Planner] = MappingProxyType(
-    {
-        "direct": plan_direct,
-        "single_hop": plan_single_hop,
-        "cabps": plan_cabps,
-        "cbs": plan_cbs,
-    }
-)
-"""The planners by name (read-only)."""
-
-
-def get_planner(name: str) -> Planner:
-    """The planner registered under ``name``; :class:`InvalidInputError` lists the known ones."""
-    try:
-        return PLANNERS[name]
-    except (KeyError, TypeError):
-        known = ", ".join(sorted(PLANNERS))
-        raise InvalidInputError(f"unknown planner {name!r}; known planners: {known}") from None

@@ -1,8 +1,8 @@
-"""Subtask requests and outcomes shared by every planner (one signature for all).
+"""Helpers the planners share: one subtask's exact search, the prioritized loop.
 
-A planner is a callable ``planner(space, requests, table, *, options, counters)`` that
-plans the subtasks of one round of Algorithm 1 and returns one outcome per request, in
-the order of ``requests``. It commits the occupancy of every placed path to ``table``.
+The public types of the planner interface (:class:`SubtaskRequest`, the outcomes,
+:class:`PlannerOptions`, :class:`Planner`) live in :mod:`uavhitch.planning.planner`;
+they are imported here too so that the planners can take everything from one place.
 """
 
 from __future__ import annotations
@@ -10,10 +10,17 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
-from typing import Protocol
+from dataclasses import replace
 
-from uavhitch.errors import InvalidInputError, NoPathError
+from uavhitch.errors import NoPathError
+from uavhitch.planning.planner import (
+    Outcome,
+    Planner,
+    PlannerOptions,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+)
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import PathLeg, PathResult, SearchCounters, multimodal_search
 from uavhitch.planning.space import SearchSpace
@@ -29,81 +36,6 @@ __all__ = [
     "plan_each",
     "search_subtask",
 ]
-
-
-@dataclass(frozen=True)
-class PlannerOptions:
-    """Options of the planners (only CBS reads them today)."""
-
-    cbs_time_limit: float = 10.0
-    """Seconds per round before CBS gives up (the round's subtasks then fail)."""
-    cbs_max_nodes: int = 100_000
-    """Conflict-tree nodes per round before CBS gives up."""
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.cbs_time_limit, (int, float)) and self.cbs_time_limit > 0):
-            raise InvalidInputError(f"cbs_time_limit must be > 0 s, got {self.cbs_time_limit!r}")
-        if not (isinstance(self.cbs_max_nodes, int) and self.cbs_max_nodes >= 1):
-            raise InvalidInputError(
-                f"cbs_max_nodes must be an integer >= 1, got {self.cbs_max_nodes!r}"
-            )
-
-
-@dataclass(frozen=True)
-class SubtaskRequest:
-    """Subtask ``depot_from`` → ``package`` → ``depot_to`` of UAV ``uav``, from ``start``.
-
-    ``depot_from``/``depot_to`` are depot indices, ``package`` a package index
-    (``None``: a reposition). In round-trip mode ``depot_to`` is the allocation's
-    suggestion; the planners return to the best depot.
-    """
-
-    uav: int
-    depot_from: int
-    package: int | None
-    depot_to: int
-    start: float
-    round: int = 0
-
-
-@dataclass(frozen=True)
-class SubtaskPath:
-    """A placed path for a request."""
-
-    request: SubtaskRequest
-    depot_to: int
-    end: float
-    arrive_package: float
-    legs: tuple[PathLeg, ...]
-    occupancy: tuple[tuple[int, float, float], ...]
-    flight: float
-    seconds: float = 0.0
-
-
-@dataclass(frozen=True)
-class SubtaskFailure:
-    """A request that could not be served, and why."""
-
-    request: SubtaskRequest
-    reason: str
-    seconds: float = 0.0
-
-
-Outcome = SubtaskPath | SubtaskFailure
-
-
-class Planner(Protocol):
-    """The one signature of every planner (see module docstring)."""
-
-    def __call__(
-        self,
-        space: SearchSpace,
-        requests: Sequence[SubtaskRequest],
-        table: ReservationTable,
-        *,
-        options: PlannerOptions,
-        counters: SearchCounters,
-    ) -> list[Outcome]: ...
 
 
 def budget_reason(space: SearchSpace, request: SubtaskRequest) -> str:

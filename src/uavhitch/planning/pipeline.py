@@ -27,8 +27,7 @@ import logging
 import statistics
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -46,18 +45,20 @@ from uavhitch.plan import (
     Subtask,
     UavSchedule,
 )
-from uavhitch.planning._subtask import (
+from uavhitch.planning.planner import (
     Planner,
     PlannerOptions,
+    PlannerSpec,
     SubtaskFailure,
     SubtaskPath,
     SubtaskRequest,
 )
+from uavhitch.planning.registry import resolve_planner
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import PathLeg, SearchCounters
 from uavhitch.planning.space import SearchSpace
 
-__all__ = ["PlanningResult", "SubtaskTiming", "plan_scenario", "plan_tours"]
+__all__ = ["PlanningResult", "SubtaskTiming", "plan_tours"]
 
 logger = logging.getLogger(__name__)
 
@@ -85,7 +86,6 @@ class PlanningResult:
     skipped: tuple[str, ...] = ()
     runtime: float = 0.0
     rounds: int = 0
-    extra: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def seconds_per_subtask(self) -> np.ndarray:
@@ -127,7 +127,7 @@ def plan_tours(
     space: SearchSpace,
     tours: Sequence[Tour],
     *,
-    planner: str | Planner = "cabps",
+    planner: str | PlannerSpec | Planner = "cabps",
     options: PlannerOptions | None = None,
     payment: np.ndarray | None = None,
     unallocated: Mapping[int, str] | None = None,
@@ -145,8 +145,9 @@ def plan_tours(
         empty move. This is :attr:`uavhitch.allocation.Allocation.tours` as given by
         :func:`uavhitch.allocation.allocate` on :func:`estimate_passage_times`.
     planner
-        A registered name (``"direct"``, ``"single_hop"``, ``"cabps"``, ``"cbs"``)
-        or a planner callable.
+        A registered name (``"direct"``, ``"single_hop"``, ``"cabps"``, ``"cbs"``),
+        a :class:`~uavhitch.planning.PlannerSpec`, or a planner function (see
+        :func:`~uavhitch.planning.resolve_planner`).
     options
         Planner options (CBS time limit).
     payment
@@ -160,14 +161,8 @@ def plan_tours(
     -------
     PlanningResult
     """
-    from uavhitch.planning import get_planner
-
-    if isinstance(planner, str):
-        name = planner
-        plan_round = get_planner(planner)
-    else:
-        plan_round = planner
-        name = getattr(planner, "planner_name", getattr(planner, "__name__", "custom"))
+    plan_round = resolve_planner(planner)
+    name = plan_round.name
     options = options or PlannerOptions()
     k, m = space.n_depots, space.n_packages
     if payment is not None:
@@ -356,142 +351,4 @@ def _plan_leg(space: SearchSpace, leg: PathLeg, node_id: Callable[[int], str]) -
         return HoldLeg(node_id(leg.a), leg.begin, leg.end)
     return RideLeg(
         space.routes[leg.route].id, node_id(leg.a), node_id(leg.b), leg.board, leg.depart, leg.end
-    )
-
-
-_ESTIMATES = ("multimodal", "planner")
-#: Rides per leg that each registered planner can use (absent: unlimited).
-_RIDE_LIMITS = {"direct": 0, "single_hop": 1}
-
-
-def _planner_ride_limit(planner: str | Planner) -> int | None:
-    if isinstance(planner, str):
-        return _RIDE_LIMITS.get(planner)
-    from uavhitch.planning import PLANNERS
-
-    for name, fn in PLANNERS.items():
-        if fn is planner:
-            return _RIDE_LIMITS.get(name)
-    return None
-
-
-def _round_trip_estimate(
-    space: SearchSpace, whole: np.ndarray, max_rides: int | None
-) -> np.ndarray:
-    """Layer 1's passage times when one battery covers d → g → d'.
-
-    The true cost of a round trip does not split into two legs. A leg that fits in half
-    the battery is estimated as flown with half (both halves together are a feasible
-    round trip, so their sum bounds the optimal round trip from above); a leg that needs
-    more keeps the estimate with the whole battery (a lower bound). On the bundled city
-    (N = 10, K = 5, M = 100, T̄ = 600 s, seeds 0–2) this lowered the planned makespan by
-    3–17 % against whole-battery estimates alone, which are too optimistic and unbalance
-    the tours.
-    """
-    from uavhitch.planning.estimate import estimate_passage_times
-
-    half = estimate_passage_times(space, leg_budget=space.flight_budget / 2.0, max_rides=max_rides)
-    return np.where(np.isfinite(half), half, whole)
-
-
-def plan_scenario(
-    scenario: Any,
-    *,
-    planner: str | Planner = "cabps",
-    allocation_method: str = "mct",
-    options: PlannerOptions | None = None,
-    with_payment: bool = True,
-    estimate: str = "multimodal",
-) -> PlanningResult:
-    """Stage II end to end on a :class:`uavhitch.scenario.Scenario` (Algorithm 1).
-
-    Builds the search space, estimates the passage times (Layer 1's input), allocates
-    with :func:`uavhitch.allocation.allocate` and plans the tours. This function and
-    :meth:`SearchSpace.from_scenario` are the only places that use the scenario,
-    allocation and pricing interfaces.
-
-    ``estimate`` chooses Layer 1's passage times: ``"multimodal"`` (default, the
-    paper) predicts them on the full multimodal network whatever the planner, so a
-    flying-only or single-hop planner may be given packages that only several rides
-    reach; ``"planner"`` predicts them with the planner's own ride limit (0 rides for
-    ``direct``, one per leg for ``single_hop``, unlimited otherwise), so that each
-    network type of the paper's Fig. 5 gets the allocation that suits it.
-
-    Packages that Layer 1 cannot serve never stop the plan: those without a finite
-    depot-package-depot estimate, and those :func:`uavhitch.allocation.allocate`
-    excludes (``Allocation.excluded_reasons``: one-way trips between depot groups that
-    cannot reach each other, depot groups left without a UAV) are recorded in
-    ``Plan.failed`` with their reason; if nothing at all can be allocated
-    (:class:`uavhitch.allocation.UnservableError`) every package fails with its reason.
-    """
-    from uavhitch.allocation import UnservableError, allocate
-    from uavhitch.planning.estimate import estimate_passage_times
-
-    if estimate not in _ESTIMATES:
-        raise InvalidInputError(
-            f"unknown estimate {estimate!r}; known: {', '.join(sorted(_ESTIMATES))}"
-        )
-    max_rides = _planner_ride_limit(planner) if estimate == "planner" else None
-    space = SearchSpace.from_scenario(scenario)
-    times = estimate_passage_times(space, max_rides=max_rides)
-    if space.budget_mode == "round_trip":
-        times = _round_trip_estimate(space, times, max_rides)
-    k, m = space.n_depots, space.n_packages
-    unreachable = {
-        g: "unreachable: no depot-package-depot way within the flight budget "
-        "(Layer 1 passage-time estimate)"
-        for g in range(m)
-        if not (np.isfinite(times[:k, k + g]).any() and np.isfinite(times[k + g, :k]).any())
-    }
-    reachable = [k + g for g in range(m) if g not in unreachable]
-    tours: Sequence[Tour] = [() for _ in range(space.n_uavs)]
-    alloc_makespan = alloc_lb = 0.0
-    if reachable:  # allocate only what can be served (allocate refuses an empty set)
-        try:
-            alloc = allocate(
-                times,
-                list(range(k)),
-                reachable,
-                space.n_uavs,
-                method=allocation_method,
-                seed=int(getattr(scenario, "seed", 0)),
-            )
-        except UnservableError as exc:  # nothing can be allocated: every package fails
-            for p in reachable:
-                unreachable[p - k] = exc.reasons.get(p, f"not allocated: {exc}")
-        else:
-            tours = alloc.tours
-            alloc_makespan, alloc_lb = float(alloc.makespan), float(alloc.lower_bound)
-            # packages allocate excluded (e.g. depot groups that cannot reach each other)
-            for p, reason in alloc.excluded_reasons.items():
-                unreachable[p - k] = reason
-    payment = None
-    if with_payment:
-        from uavhitch.pricing import expected_payment_per_hitch
-
-        payment = np.asarray(
-            expected_payment_per_hitch(scenario.network.alpha, scenario.pricing), dtype=float
-        )
-        if not np.isfinite(payment).all():
-            payment = None
-    result = plan_tours(
-        space,
-        tours,
-        planner=planner,
-        options=options,
-        payment=payment,
-        unallocated=unreachable,
-    )
-    return PlanningResult(
-        plan=result.plan,
-        timings=result.timings,
-        counters=result.counters,
-        skipped=result.skipped,
-        runtime=result.runtime,
-        rounds=result.rounds,
-        extra={
-            "allocation_makespan": alloc_makespan,
-            "allocation_lower_bound": alloc_lb,
-            "times": times,
-        },
     )
