@@ -18,6 +18,7 @@ MODULES = [
     "uavhitch.pricing",
     "uavhitch.pricing.interchanges",
     "uavhitch.scenario",
+    "uavhitch.scenario.build",
     "uavhitch.solver",
     "uavhitch.verify",
 ]

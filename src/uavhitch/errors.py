@@ -45,7 +45,25 @@ class InvalidGraphError(InvalidInputError):
 
 
 class InvalidScenarioError(InvalidInputError):
-    """A scenario (or its TOML file) is not valid; the message names the field."""
+    """A scenario (or its TOML file) is not valid; ``problems`` lists every problem found.
+
+    Each problem is one sentence that starts with the field it is about
+    (``"uav.speed: must be a finite number > 0, got -3.0"``). With one problem the
+    message is that sentence; with several it names ``source`` (e.g. the file) and
+    lists them all, one per line.
+    """
+
+    def __init__(self, *problems: str, source: str | None = None) -> None:
+        if not problems:
+            raise TypeError("InvalidScenarioError needs at least one problem")
+        self.problems: tuple[str, ...] = tuple(problems)
+        if len(self.problems) == 1:
+            message = self.problems[0]
+        else:
+            where = f"{source}: " if source else ""
+            lines = "\n".join(f"  - {p}" for p in self.problems)
+            message = f"{where}invalid scenario ({len(self.problems)} problems):\n{lines}"
+        super().__init__(message)
 
 
 class InfeasibleError(UavHitchError):

@@ -1,0 +1,176 @@
+"""Scenario data: a multimodal network, depots, packages and a UAV fleet, checked once.
+
+:class:`Scenario` is immutable and validates itself, reporting every problem at once;
+:class:`UavParams` describes one UAV type.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from uavhitch.errors import InvalidScenarioError
+from uavhitch.network import MultimodalNetwork
+from uavhitch.pricing import PricingParams
+from uavhitch.scenario._problems import Problems
+
+__all__ = ["BudgetMode", "Scenario", "UavParams"]
+
+BudgetMode = Literal["per_leg", "round_trip"]
+_BUDGET_MODES = ("per_leg", "round_trip")
+
+
+def _positive(field: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidScenarioError(f"{field}: must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number) or number <= 0:
+        raise InvalidScenarioError(f"{field}: must be a finite number > 0, got {value!r}")
+    return number
+
+
+def _integer(field: str, value: object, *, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidScenarioError(f"{field}: must be an integer, got {value!r}")
+    if int(value) < minimum:
+        raise InvalidScenarioError(f"{field}: must be >= {minimum}, got {value!r}")
+    return int(value)
+
+
+#: Largest fleet a scenario accepts (per-UAV state is kept in memory).
+_MAX_UAVS = 100_000
+
+
+def _fleet_size(value: object) -> int:
+    n = _integer("fleet.n_uavs", value, minimum=1)
+    if n > _MAX_UAVS:
+        raise InvalidScenarioError(
+            f"fleet.n_uavs: at most {_MAX_UAVS:,} UAVs are supported, got {n:,}"
+        )
+    return n
+
+
+@dataclass(frozen=True)
+class UavParams:
+    """One UAV type.
+
+    Attributes
+    ----------
+    speed
+        Flight speed (m/s), > 0.
+    flight_budget
+        Seconds of flight on one battery (T̄), > 0.
+    budget_mode
+        ``"per_leg"`` (the paper: T̄/2 for d→g and for g→d') or ``"round_trip"``
+        (one T̄ for d→g→d').
+    """
+
+    speed: float = 15.0
+    flight_budget: float = 1200.0
+    budget_mode: BudgetMode = "per_leg"
+
+    def __post_init__(self) -> None:
+        problems = Problems()
+        speed = problems.check(_positive, "uav.speed", self.speed)
+        budget = problems.check(_positive, "uav.flight_budget", self.flight_budget)
+        if self.budget_mode not in _BUDGET_MODES:
+            problems.add(
+                f"uav.budget_mode: must be 'per_leg' or 'round_trip', got {self.budget_mode!r}"
+            )
+        problems.raise_if_any(source="uav")
+        object.__setattr__(self, "speed", speed)
+        object.__setattr__(self, "flight_budget", budget)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A delivery problem on a multimodal network.
+
+    Attributes
+    ----------
+    network
+        The multimodal network (its ``wait`` follows ``pricing``).
+    depot_nodes, depot_xy
+        K depots: road node ids and positions (m).
+    package_nodes, package_xy
+        M packages: the road nodes they snap to, and where the UAV must fly (m).
+    n_uavs
+        N >= 1.
+    uav
+        UAV parameters.
+    capacity
+        C̄ >= 1: UAVs that may wait at one interchange at once.
+    pricing
+        Stage I parameters of ``network.wait``.
+    seed
+        Seed of the placement (and of later random steps).
+    """
+
+    network: MultimodalNetwork
+    depot_nodes: tuple
+    depot_xy: np.ndarray
+    package_nodes: tuple
+    package_xy: np.ndarray
+    n_uavs: int
+    uav: UavParams
+    capacity: int
+    pricing: PricingParams
+    seed: int
+
+    def __post_init__(self) -> None:
+        problems = Problems()
+        object.__setattr__(self, "depot_nodes", tuple(self.depot_nodes))
+        object.__setattr__(self, "package_nodes", tuple(self.package_nodes))
+        for name, nodes in (("depot", self.depot_nodes), ("package", self.package_nodes)):
+            xy = np.array(getattr(self, f"{name}_xy"), dtype=np.float64)
+            if xy.shape != (len(nodes), 2) or not np.all(np.isfinite(xy)):
+                problems.add(
+                    f"{name}s.xy: need {len(nodes)} finite (x, y) rows, got shape {xy.shape}"
+                )
+            missing = [n for n in nodes if n not in self.network.road]
+            if missing:
+                problems.add(f"{name}s.nodes: not road nodes: {missing[:5]}")
+            xy.setflags(write=False)
+            object.__setattr__(self, f"{name}_xy", xy)
+        if not self.depot_nodes:
+            problems.add("depots: at least one depot is needed")
+        if not self.package_nodes:
+            problems.add("packages: at least one package is needed")
+        n_uavs = problems.check(_fleet_size, self.n_uavs)
+        capacity = problems.check(_integer, "fleet.capacity", self.capacity, minimum=1)
+        seed = problems.check(_integer, "seed", self.seed, minimum=0)
+        if not isinstance(self.uav, UavParams):
+            problems.add("uav: must be a UavParams")
+        if not isinstance(self.pricing, PricingParams):
+            problems.add("pricing: must be a PricingParams")
+        problems.raise_if_any(source="scenario")
+        object.__setattr__(self, "n_uavs", n_uavs)
+        object.__setattr__(self, "capacity", capacity)
+        object.__setattr__(self, "seed", seed)
+
+    @property
+    def n_depots(self) -> int:
+        """K."""
+        return len(self.depot_nodes)
+
+    @property
+    def n_packages(self) -> int:
+        """M."""
+        return len(self.package_nodes)
+
+    def summary(self) -> dict[str, object]:
+        """A JSON-ready summary."""
+        return {
+            **self.network.summary(),
+            "depots": self.n_depots,
+            "packages": self.n_packages,
+            "n_uavs": self.n_uavs,
+            "capacity": self.capacity,
+            "uav_speed": self.uav.speed,
+            "flight_budget": self.uav.flight_budget,
+            "budget_mode": self.uav.budget_mode,
+            "seed": self.seed,
+        }
