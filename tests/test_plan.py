@@ -115,5 +115,33 @@ def test_packaged_schema_matches_the_design_contract() -> None:
     shared = Path(__file__).resolve().parents[2] / "shared" / "plan.schema.json"
     if not shared.exists():
         pytest.skip("../shared is absent")
-    packaged = files("uavhitch").joinpath("data/plan.schema.json").read_text()
-    assert json.loads(packaged) == json.loads(shared.read_text())
+    packaged = json.loads(files("uavhitch").joinpath("data/plan.schema.json").read_text())
+    # the project's copy may only add optional fields (e.g. an executed run's
+    # "execution" and a ride's "slots"); everything of the contract stays as it is
+    assert _extends(packaged, json.loads(shared.read_text()), "schema") == []
+
+
+def _extends(ours: object, theirs: object, where: str) -> list[str]:
+    """Where ``ours`` differs from ``theirs`` other than by added optional properties."""
+    if isinstance(theirs, dict):
+        if not isinstance(ours, dict):
+            return [where]
+        out = []
+        for key, value in theirs.items():
+            if key not in ours:
+                out.append(f"{where}.{key} missing")
+            else:
+                out += _extends(ours[key], value, f"{where}.{key}")
+        extra = set(ours) - set(theirs)
+        if extra and not where.endswith(".properties"):
+            out.append(f"{where}: added {sorted(extra)}")
+        return out
+    if isinstance(theirs, list):
+        if not isinstance(ours, list) or len(ours) != len(theirs):
+            return [where]
+        return [
+            d
+            for k, (a, b) in enumerate(zip(ours, theirs, strict=True))
+            for d in _extends(a, b, f"{where}[{k}]")
+        ]
+    return [] if ours == theirs else [where]

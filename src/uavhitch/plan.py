@@ -129,6 +129,9 @@ class RideLeg:
     depart: float
     arrive: float
     kind: Literal["ride"] = field(default="ride", init=False)
+    slots: int | None = None
+    """Executed runs only: failed slots before a vehicle accepted (``depart − board`` is
+    ``slots × slot_seconds`` of the plan's ``execution``); ``None`` in a plan."""
 
     @property
     def begin(self) -> float:
@@ -191,6 +194,11 @@ class Plan:
     uavs: tuple[UavSchedule, ...]
     failed: tuple[Failure, ...]
     metrics: Mapping[str, float | int]
+    execution: Mapping[str, Any] | None = None
+    """Present when the plan records an executed run (:mod:`uavhitch.execute`): the
+    policy, seed, run index, ``slot_seconds`` and the planned metrics. Times are then
+    realised times, and a ride's ``depart − board`` is the realised wait, which may be
+    shorter than the interchange's expected ``wait``."""
 
     @classmethod
     def build(
@@ -203,6 +211,7 @@ class Plan:
         uavs: Sequence[UavSchedule],
         failed: Sequence[Failure],
         extra_metrics: Mapping[str, float | int] | None = None,
+        execution: Mapping[str, Any] | None = None,
     ) -> Plan:
         """Assemble a plan and compute its required metrics from its content."""
         ends = [s.end for u in uavs for s in u.subtasks]
@@ -224,6 +233,7 @@ class Plan:
             uavs=tuple(uavs),
             failed=tuple(failed),
             metrics=metrics,
+            execution=None if execution is None else dict(execution),
         )
 
     # ----------------------------------------------------------------- queries
@@ -255,7 +265,7 @@ class Plan:
     # ----------------------------------------------------------- serialization
     def to_dict(self) -> dict[str, Any]:
         """The JSON-ready form of the plan, keys in the order of the format."""
-        return {
+        out: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
             "planner": self.planner,
@@ -279,6 +289,9 @@ class Plan:
             ],
             "metrics": dict(self.metrics),
         }
+        if self.execution is not None:
+            out["execution"] = dict(self.execution)
+        return out
 
     def to_json(self) -> str:
         """The plan as JSON text (deterministic: same plan, same bytes)."""
@@ -357,6 +370,7 @@ class Plan:
         for key in ("makespan", "delivered", "failed"):
             if key not in metrics:
                 raise InvalidInputError(f"plan.metrics.{key} is missing")
+        execution = r.sub("execution").data if "execution" in r.data else None
         return cls(
             planner=r.get("planner", str),
             params=params,
@@ -365,6 +379,7 @@ class Plan:
             uavs=tuple(uavs),
             failed=failed,
             metrics=metrics,
+            execution=execution,
         )
 
     @classmethod
@@ -410,7 +425,7 @@ def _leg_to_dict(leg: Leg) -> dict[str, Any]:
         }
     if isinstance(leg, HoldLeg):
         return {"kind": "hold", "at": leg.at, "start": leg.start, "end": leg.end}
-    return {
+    d = {
         "kind": "ride",
         "route": leg.route,
         "from": leg.from_,
@@ -419,6 +434,9 @@ def _leg_to_dict(leg: Leg) -> dict[str, Any]:
         "depart": leg.depart,
         "arrive": leg.arrive,
     }
+    if leg.slots is not None:
+        d["slots"] = leg.slots
+    return d
 
 
 def _subtask_to_dict(s: Subtask) -> dict[str, Any]:
@@ -446,6 +464,7 @@ def _leg_from(r: _Reader) -> Leg:
             r.number("board"),
             r.number("depart"),
             r.number("arrive"),
+            slots=r.get("slots", int) if "slots" in r.data else None,
         )
     raise InvalidInputError(f"{r.where}.kind must be fly, hold or ride, got {kind!r}")
 

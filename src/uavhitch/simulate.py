@@ -1,89 +1,72 @@
 """Stochastic execution of a plan: random vehicles, private costs, real queues.
 
 A plan is made with each interchange's *expected* waiting time W_i. This module
-replays it the way it would happen (paper Section III, eq 1): while a UAV waits at
-interchange i, in every slot of ``slot_seconds`` a suitable vehicle passes with
-probability ``alpha_i``; its private cost is drawn from U[0, b]; it accepts when the
-cost is at most the posted price ``p(n)`` of the n-th slot of this wait (the
-box-constrained infinite-horizon schedule of :mod:`uavhitch.pricing`). The UAV leaves
-after ``N`` failed slots (the accepting slot not counted, as in ``E[N]``), pays
-``p(N)``, and rides for the route's road time. At most ``capacity`` UAVs occupy an
-interchange at once; one that finds it full queues first come, first served
-(occupying nothing, using no flight). Flights take their planned time. Every UAV
-starts its first subtask at its planned start and each later one as soon as the
-previous one is done, so delays propagate.
+replays it many times the way it would happen (paper Section III, eq 1), with the
+event-driven executor of :mod:`uavhitch.execute`: while a UAV waits at interchange i,
+in every slot of ``slot_seconds`` a suitable vehicle passes with probability
+``alpha_i``; its private cost is drawn from U[0, b]; it accepts when the cost is at
+most the posted price ``p(n)`` of the n-th slot of this wait (the box-constrained
+infinite-horizon schedule of :mod:`uavhitch.pricing`). The UAV leaves after ``N``
+failed slots (the accepting slot not counted, as in ``E[N]``), pays ``p(N)``, and
+rides for the route's road time. At most ``capacity`` UAVs occupy an interchange at
+once; one that finds it full waits (occupying nothing, using no flight). Flights take
+their planned time. Every UAV starts its first subtask at its planned start and each
+later one as soon as the previous one is done, so delays propagate.
 
-Planned holds are not replayed: real queueing replaces them. Failed packages stay
-failed. The result compares the realised makespan, delivery times, waits and
-payments with the plan's, with confidence intervals over the runs.
+How the fleet reacts is the *policy* (:data:`uavhitch.execute.POLICIES`):
+``open_loop`` (the plan's commands, first come first served; the baseline),
+``ordered`` (the planned order at every interchange kept) or ``replan`` (CABPS
+re-planning and Layer 1 in the loop). Run ``r`` draws from the streams of ``(seed,
+r, interchange)`` under every policy, so results of different policies are paired
+run by run (:func:`paired_difference`). Failed packages stay failed. The result
+compares the realised makespan, delivery times, waits, queueing and payments with the
+plan's, with confidence intervals over the runs.
 """
 
 from __future__ import annotations
 
-import heapq
 import logging
 import math
-from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
+from uavhitch.execute import (
+    ExecutionContext,
+    ReplanOptions,
+    StageIWaits,
+    WaitModel,
+    WaitSampler,
+    execute_plan,
+    execution_context,
+)
 from uavhitch.plan import FlyLeg, HoldLeg, Plan, RideLeg
-from uavhitch.pricing import PricingParams, infinite_horizon_schedule
+from uavhitch.pricing import PricingParams
 
-__all__ = ["SimulationResult", "WaitSampler", "alpha_by_interchange", "simulate_plan"]
+__all__ = [
+    "SimulationResult",
+    "WaitSampler",
+    "alpha_by_interchange",
+    "paired_difference",
+    "simulate_plan",
+]
 
 logger = logging.getLogger(__name__)
 
-_RELEASE, _ARRIVE = 0, 1  # at equal times a release frees the slot before a request
-
-
-class WaitSampler:
-    """Draws ``N`` (failed slots before acceptance) and the price paid, for one alpha.
-
-    Uses the exact survival of the box-constrained infinite-horizon schedule: the
-    acceptance probability in slot n is ``pi_n = alpha * min(p(n), b) / b``; past the
-    schedule's stored prices the price is its constant tail, so the tail of ``N`` is
-    geometric and is drawn exactly.
-    """
-
-    def __init__(self, alpha: float, pricing: PricingParams) -> None:
-        schedule = infinite_horizon_schedule(alpha, b=pricing.b, rho=pricing.rho)
-        self.prices = np.asarray(schedule.prices, dtype=np.float64)
-        b = pricing.b
-        self.accept = alpha * np.minimum(self.prices, b) / b
-        self.tail_price = float(schedule.tail_price)
-        self.tail_accept = alpha * min(self.tail_price, b) / b
-        # survival[n] = P(N >= n) for n = 0..L
-        self.survival = np.concatenate(([1.0], np.cumprod(1.0 - self.accept)))
-
-    def expected_slots(self) -> float:
-        """E[N] from the same survival function (cross-check of the sampler)."""
-        head = float(self.survival[1:].sum())
-        tail = self.survival[-1] * (1.0 - self.tail_accept) / self.tail_accept
-        return head + float(tail)
-
-    def draw(self, rng: np.random.Generator) -> tuple[int, float]:
-        """One wait: ``(N, price paid)``."""
-        u = rng.random()
-        # N = n exactly when survival[n + 1] < u <= survival[n]
-        below = np.nonzero(self.survival[1:] < u)[0]
-        if below.size:
-            n = int(below[0])
-            return n, float(self.prices[n])
-        n_head = self.prices.size
-        extra = int(rng.geometric(self.tail_accept)) - 1
-        return n_head + extra, self.tail_price
+_Z95 = 1.959963984540054
 
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Realised outcomes of ``runs`` stochastic executions of one plan.
+    """Realised outcomes of ``runs`` stochastic executions of one plan under one policy.
 
-    Arrays have one entry per run. ``planned`` holds the plan's own numbers.
+    Arrays have one entry per run (run ``r`` at index ``r``). ``planned`` holds the
+    plan's own numbers. ``invalid_runs`` counts executed runs that the verifier
+    rejected (checked only with ``verify=True``; ``None`` otherwise); ``executed`` is
+    the executed run of run 0, as a plan.
     """
 
     makespan: np.ndarray
@@ -95,43 +78,45 @@ class SimulationResult:
     rides: int
     planned: Mapping[str, float]
     seed: int
+    policy: str = "open_loop"
+    invalid_runs: int | None = None
+    executed: Plan | None = None
 
     @property
     def runs(self) -> int:
         return int(self.makespan.size)
 
-    def mean_ci(self, name: str, *, z: float = 1.959963984540054) -> tuple[float, float, float]:
+    def mean_ci(self, name: str, *, z: float = _Z95) -> tuple[float, float, float]:
         """Mean of a per-run metric and its normal 95 % confidence interval."""
         values = np.asarray(getattr(self, name), dtype=np.float64)
-        values = values[np.isfinite(values)]
-        if values.size == 0:
-            return math.nan, math.nan, math.nan
-        mean = float(values.mean())
-        half = z * float(values.std(ddof=1)) / math.sqrt(values.size) if values.size > 1 else 0.0
-        return mean, mean - half, mean + half
+        return _mean_ci(values, z)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: per metric mean and 95 % interval, beside the plan's."""
-        out: dict[str, Any] = {"runs": self.runs, "seed": self.seed, "rides": self.rides}
-        for name in (
-            "makespan",
-            "mean_delivery_time",
-            "total_wait",
-            "total_queue",
-            "total_payment",
-            "mean_wait_per_ride",
-        ):
+        out: dict[str, Any] = {
+            "runs": self.runs,
+            "seed": self.seed,
+            "rides": self.rides,
+            "policy": self.policy,
+        }
+        for name in _METRICS:
             mean, lo, hi = self.mean_ci(name)
             out[name] = {
                 "mean": _finite(mean),
                 "ci95": [_finite(lo), _finite(hi)],
                 "planned": _finite(self.planned.get(name, math.nan)),
             }
+        if self.invalid_runs is not None:
+            out["invalid_runs"] = self.invalid_runs
         return out
 
     def summary(self) -> str:
         """Readable lines: realised vs planned."""
-        lines = [f"simulated  {self.runs} runs (seed {self.seed}), {self.rides} rides per run"]
+        lines = [
+            f"simulated  {self.runs} runs (seed {self.seed}), policy {self.policy}, "
+            f"{self.rides} rides planned"
+            + ("" if self.invalid_runs is None else f", {self.invalid_runs} invalid runs")
+        ]
         labels = {
             "makespan": "makespan",
             "mean_delivery_time": "delivery",
@@ -148,6 +133,39 @@ class SimulationResult:
         return "\n".join(lines)
 
 
+_METRICS = (
+    "makespan",
+    "mean_delivery_time",
+    "total_wait",
+    "total_queue",
+    "total_payment",
+    "mean_wait_per_ride",
+)
+
+
+def _mean_ci(values: np.ndarray, z: float) -> tuple[float, float, float]:
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(values.mean())
+    half = z * float(values.std(ddof=1)) / math.sqrt(values.size) if values.size > 1 else 0.0
+    return mean, mean - half, mean + half
+
+
+def paired_difference(
+    a: SimulationResult, b: SimulationResult, name: str = "makespan", *, z: float = _Z95
+) -> tuple[float, float, float]:
+    """Mean of ``b − a`` run by run for metric ``name``, with its 95 % interval.
+
+    Both results must come from the same plan, seed and number of runs, so that run
+    ``r`` saw the same vehicles under both policies (paired comparison).
+    """
+    if a.runs != b.runs or a.seed != b.seed:
+        raise InvalidInputError("paired results need the same seed and number of runs")
+    diff = np.asarray(getattr(b, name), dtype=float) - np.asarray(getattr(a, name), dtype=float)
+    return _mean_ci(diff, z)
+
+
 def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
@@ -158,26 +176,20 @@ def alpha_by_interchange(scenario: Any) -> dict[str, float]:
     return {f"i{k}": float(a) for k, a in enumerate(alpha)}
 
 
-@dataclass
-class _Uav:
-    legs: list[tuple[int, Any]]  # (subtask index, leg) with holds dropped
-    starts: list[float]  # planned start of each subtask
-    packages: list[str | None]
-    pos: int = 0
-    sub_start: float = 0.0
-    ends: list[float] = field(default_factory=list)
-    reached: list[float] = field(default_factory=list)
-
-
 def simulate_plan(
     plan: Plan,
     *,
-    alpha: Mapping[str, float],
-    pricing: PricingParams,
+    alpha: Mapping[str, float] | None = None,
+    pricing: PricingParams | None = None,
     runs: int = 100,
     seed: int = 0,
+    policy: str = "open_loop",
+    options: ReplanOptions | None = None,
+    waits: WaitModel | None = None,
+    context: ExecutionContext | None = None,
+    verify: bool = False,
 ) -> SimulationResult:
-    """Replay ``plan`` ``runs`` times with random vehicles and costs.
+    """Execute ``plan`` ``runs`` times with random vehicles and costs under ``policy``.
 
     Parameters
     ----------
@@ -191,24 +203,89 @@ def simulate_plan(
     runs
         Number of independent executions, >= 1.
     seed
-        Seed of ``numpy.random.default_rng``; same inputs and seed, same result.
+        Seed of the random streams; same inputs and seed, same result. Run ``r`` gets
+        the same draws under every policy.
+    policy
+        ``open_loop`` (default), ``ordered`` or ``replan`` (:data:`uavhitch.execute.POLICIES`).
+    options
+        Options of ``replan``.
+    waits
+        A wait model instead of ``alpha`` and ``pricing`` (e.g.
+        :class:`uavhitch.execute.FixedWaits`).
+    context
+        Precomputed :func:`uavhitch.execute.execution_context` for ``replan``.
+    verify
+        Check every executed run with :func:`uavhitch.verify.verify_plan` and count
+        the invalid ones in ``invalid_runs``.
 
     Raises
     ------
     InvalidInputError
-        ``runs < 1``, or an interchange that a ride boards at has no alpha in (0, 1].
+        ``runs < 1``, an unknown policy, or an interchange that a ride boards at has
+        no alpha in (0, 1].
     """
+    from uavhitch.verify import verify_plan
+
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InvalidInputError(f"runs must be an integer >= 1, got {runs!r}")
     boards = sorted(
         {leg.from_ for _, s in plan.subtasks() for leg in s.legs if isinstance(leg, RideLeg)}
     )
-    samplers: dict[str, WaitSampler] = {}
-    for node in boards:
-        a = alpha.get(node)
-        if a is None or not (isinstance(a, (int, float)) and 0.0 < a <= 1.0):
-            raise InvalidInputError(f"alpha of interchange {node!r} must be in (0, 1], got {a!r}")
-        samplers[node] = WaitSampler(float(a), pricing)
+    if waits is None:
+        if alpha is None or pricing is None:
+            raise InvalidInputError("simulate_plan needs alpha and pricing, or waits")
+        stage1 = StageIWaits(alpha, pricing)
+        stage1.check(boards)
+        if policy == "replan":  # re-planned rides may board at any interchange
+            stage1.check([k for k, n in plan.nodes.items() if n.kind == "interchange"])
+        waits = stage1
+    if policy == "replan" and context is None:
+        context = execution_context(plan)
+    planned = _planned(plan)
+    rows = []
+    invalid = 0
+    first: Plan | None = None
+    for r in range(runs):
+        ex = execute_plan(
+            plan, policy=policy, waits=waits, seed=seed, run=r, options=options, context=context
+        )
+        if verify:
+            violations = verify_plan(ex)
+            if violations:
+                invalid += 1
+                logger.warning("run %d (%s) is invalid: %s", r, policy, violations[0])
+        if first is None:
+            first = ex
+        m = ex.metrics
+        n_rides = int(m["rides"])
+        rows.append(
+            (
+                ex.makespan,
+                float(m["mean_delivery_time"]) if ex.delivered else math.nan,
+                float(m["total_wait_time"]),
+                float(m["total_hold_time"]),
+                float(m["payment"]),
+                float(m["total_wait_time"]) / n_rides if n_rides else math.nan,
+            )
+        )
+    cols = np.asarray(rows, dtype=np.float64).T
+    return SimulationResult(
+        makespan=cols[0],
+        mean_delivery_time=cols[1],
+        total_wait=cols[2],
+        total_queue=cols[3],
+        total_payment=cols[4],
+        mean_wait_per_ride=cols[5],
+        rides=int(planned.pop("rides")),
+        planned=planned,
+        seed=seed,
+        policy=policy,
+        invalid_runs=invalid if verify else None,
+        executed=first,
+    )
+
+
+def _planned(plan: Plan) -> dict[str, float]:
     planned_wait = [
         leg.depart - leg.board
         for _, s in plan.subtasks()
@@ -216,7 +293,7 @@ def simulate_plan(
         if isinstance(leg, RideLeg)
     ]
     delivered = [s for _, s in plan.subtasks() if s.package is not None]
-    planned = {
+    return {
         "makespan": plan.makespan,
         "mean_delivery_time": _mean([_reach_time(s) - s.start for s in delivered]),
         "total_wait": float(sum(planned_wait)),
@@ -230,21 +307,8 @@ def simulate_plan(
         ),
         "total_payment": float(plan.metrics.get("expected_payment", math.nan)),
         "mean_wait_per_ride": _mean(planned_wait),
+        "rides": float(len(planned_wait)),
     }
-    rng = np.random.default_rng(seed)
-    rows = [_run_once(plan, samplers, pricing, rng) for _ in range(runs)]
-    cols = np.asarray(rows, dtype=np.float64).T
-    return SimulationResult(
-        makespan=cols[0],
-        mean_delivery_time=cols[1],
-        total_wait=cols[2],
-        total_queue=cols[3],
-        total_payment=cols[4],
-        mean_wait_per_ride=cols[5],
-        rides=len(planned_wait),
-        planned=planned,
-        seed=seed,
-    )
 
 
 def _mean(values: list[float]) -> float:
@@ -256,118 +320,3 @@ def _reach_time(subtask: Any) -> float:
         if isinstance(leg, FlyLeg) and leg.to == subtask.package:
             return leg.arrive
     return math.nan
-
-
-def _run_once(
-    plan: Plan,
-    samplers: Mapping[str, WaitSampler],
-    pricing: PricingParams,
-    rng: np.random.Generator,
-) -> tuple[float, float, float, float, float, float]:
-    slot = pricing.slot_seconds
-    uavs: list[_Uav] = []
-    for u in plan.uavs:
-        legs = [
-            (k, leg)
-            for k, s in enumerate(u.subtasks)
-            for leg in s.legs
-            if not isinstance(leg, HoldLeg)
-        ]
-        uavs.append(
-            _Uav(
-                legs=legs,
-                starts=[s.start for s in u.subtasks],
-                packages=[s.package for s in u.subtasks],
-                ends=[math.nan] * len(u.subtasks),
-                reached=[math.nan] * len(u.subtasks),
-            )
-        )
-    capacity = plan.params.capacity
-    occupied: dict[str, int] = {}
-    queues: dict[str, deque[tuple[float, int]]] = {}
-    events: list[tuple[float, int, int, int]] = []  # (time, kind, seq, uav)
-    seq = 0
-    for n, uav in enumerate(uavs):
-        if uav.starts:
-            uav.sub_start = uav.starts[0]
-            heapq.heappush(events, (uav.starts[0], _ARRIVE, seq, n))
-            seq += 1
-    total_wait = total_queue = total_payment = 0.0
-    waits: list[float] = []
-    release_of: dict[int, tuple[str, float]] = {}  # uav -> (interchange, ride time)
-
-    def board(n: int, node: str, t: float) -> None:
-        nonlocal seq, total_wait, total_payment
-        occupied[node] = occupied.get(node, 0) + 1
-        slots, price = samplers[node].draw(rng)
-        wait = slots * slot
-        total_wait += wait
-        total_payment += price
-        waits.append(wait)
-        heapq.heappush(events, (t + wait, _RELEASE, seq, n))
-        seq += 1
-
-    while events:
-        t, kind, _, n = heapq.heappop(events)
-        uav = uavs[n]
-        if kind == _RELEASE:
-            node, ride = release_of.pop(n)
-            occupied[node] -= 1
-            queue = queues.get(node)
-            if queue:
-                since, m = queue.popleft()
-                total_queue += t - since
-                board(m, node, t)
-            uav.pos += 1  # the ride leg is done once the vehicle arrives
-            heapq.heappush(events, (t + ride, _ARRIVE, seq, n))
-            seq += 1
-            continue
-        # the UAV is ready for its next leg at time t
-        if uav.pos >= len(uav.legs):
-            continue
-        k, leg = uav.legs[uav.pos]
-        prev_k = uav.legs[uav.pos - 1][0] if uav.pos else -1
-        if k != prev_k:
-            if prev_k >= 0:
-                uav.ends[prev_k] = t
-            uav.sub_start = t
-        if isinstance(leg, FlyLeg):
-            arrive = t + (leg.arrive - leg.depart)
-            if leg.to == uav.packages[k]:
-                uav.reached[k] = arrive
-            uav.pos += 1
-            if uav.pos == len(uav.legs):
-                uav.ends[k] = arrive
-            heapq.heappush(events, (arrive, _ARRIVE, seq, n))
-            seq += 1
-            continue
-        # a ride: occupy the boarding interchange, or queue for it
-        release_of[n] = (leg.from_, leg.arrive - leg.depart)
-        if occupied.get(leg.from_, 0) < capacity:
-            board(n, leg.from_, t)
-        else:
-            queues.setdefault(leg.from_, deque()).append((t, n))
-    ends: list[float] = []
-    deliveries: list[float] = []
-    for uav in uavs:
-        # a subtask whose last leg was a ride ends when the ride arrives
-        if uav.legs and math.isnan(uav.ends[-1]):
-            uav.ends[-1] = uav.sub_start
-        ends.extend(e for e in uav.ends if math.isfinite(e))
-        for k, package in enumerate(uav.packages):
-            if package is not None and math.isfinite(uav.reached[k]):
-                deliveries.append(uav.reached[k] - _start_of(uav, k))
-    return (
-        max(ends) if ends else 0.0,
-        _mean(deliveries),
-        total_wait,
-        total_queue,
-        total_payment,
-        _mean(waits),
-    )
-
-
-def _start_of(uav: _Uav, k: int) -> float:
-    if k == 0:
-        return uav.starts[0]
-    return uav.ends[k - 1]

@@ -34,6 +34,13 @@ The rules, numbered as in the plan format's description (``plan-format.md``):
 9. Metrics: ``makespan`` is the latest ``end`` of any subtask (0 without subtasks);
    ``delivered`` counts the delivering subtasks, ``failed`` the entries of ``failed``.
 
+An executed run (:mod:`uavhitch.execute`) is a plan with an ``execution`` object: its
+times are realised, so rule 6's ``depart − board >= wait(from)`` (the *expected* wait)
+does not apply; instead ``depart >= board``, and when a ride records ``slots`` (failed
+slots before a vehicle accepted) and ``execution.slot_seconds`` is given, ``depart −
+board = slots × slot_seconds``. Every other rule applies unchanged: an executed run
+must keep the capacity and the flight budget like any plan.
+
 Beyond the format's page it also checks that UAV ids are unique and that a failure's
 ``uav``, when given, is one of the plan's UAVs.
 
@@ -407,6 +414,8 @@ class _Checker:
         self.rel = rel_tol
         self.abs = abs_tol
         self.v: list[str] = []
+        self.slot: float | None = None  # executed runs: the slot length (s), when given
+        self.executed = False
         self.nodes_ok = True  # False when "nodes" is unreadable: no "not a node" reports
 
     # ------------------------------------------------------------ primitives
@@ -478,6 +487,7 @@ class _Checker:
         if "planner" in d and not isinstance(d["planner"], str):
             self.add(f"plan: planner must be a string, got {_show(d['planner'])}")
 
+        self.read_execution()
         params = self.read_params()
         nodes = self.read_nodes()
         routes = self.read_routes(nodes)
@@ -497,6 +507,18 @@ class _Checker:
         return VerificationReport(tuple(self.v), delivered, n_failed, makespan)
 
     # -------------------------------------------------------------- reading
+    def read_execution(self) -> None:
+        raw = self.obj(self.data, "execution", "plan")
+        if "execution" not in self.data:
+            return
+        self.executed = True
+        if raw is not None and "slot_seconds" in raw:
+            slot = self.number(raw, "slot_seconds", "execution")
+            if slot is not None and slot <= 0:
+                self.add(f"execution: slot_seconds must be > 0, got {_fmt(slot)}")
+                slot = None
+            self.slot = slot
+
     def read_params(self) -> _Params:
         p = _Params()
         raw = self.obj(self.data, "params", "plan")
@@ -687,6 +709,12 @@ class _Checker:
             x = self.number(ld, key, label)
             if x is not None:
                 fields[key] = x
+        if kind == "ride" and "slots" in ld:
+            slots = ld["slots"]
+            if isinstance(slots, bool) or not isinstance(slots, int) or slots < 0:
+                self.add(f"{label}: slots must be an integer >= 0, got {_show(slots)}")
+            else:
+                fields["slots"] = slots
         return _Leg(kind, label, fields)
 
     def read_failed(self) -> list[tuple[str, str | None, str | None, bool]] | None:
@@ -953,7 +981,9 @@ class _Checker:
             elif node.kind == "interchange" and node.wait is None:
                 self.add(f"{leg.label}: interchange {a} has no wait, so the ride cannot be checked")
             if board is not None and depart is not None:
-                if wait is not None:
+                if self.executed:
+                    self.check_realised_wait(leg, board, depart)
+                elif wait is not None:
                     if depart - board < wait - self.dur_tol(wait):
                         self.add(
                             f"{leg.label}: depart − board = {_fmt(depart - board)} s but "
@@ -995,6 +1025,23 @@ class _Checker:
             self.add(
                 f"{leg.label}: arrive − depart = {_fmt(got)} s but times[{b}] − times[{a}] = "
                 f"{_fmt(expected[0])} s on route {rid}"
+            )
+
+    def check_realised_wait(self, leg: _Leg, board: float, depart: float) -> None:
+        """Executed runs: the realised wait is ``>= 0`` and, with ``slots``, whole slots."""
+        if depart < board - self.abs:
+            self.add(
+                f"{leg.label}: departs at t = {_fmt(depart)} s, before boarding at "
+                f"t = {_fmt(board)} s"
+            )
+        slots = leg.fields.get("slots")
+        if slots is None or self.slot is None:
+            return
+        expected = slots * self.slot
+        if abs((depart - board) - expected) > self.dur_tol(expected):
+            self.add(
+                f"{leg.label}: depart − board = {_fmt(depart - board)} s but {slots} slots × "
+                f"{_fmt(self.slot)} s = {_fmt(expected)} s"
             )
 
     def check_budget(

@@ -109,8 +109,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=0,
         metavar="RUNS",
-        help="replay the plan RUNS times with random vehicles and costs (Stage I model)",
+        help="execute the plan RUNS times with random vehicles and costs (Stage I model)",
     )
+    from uavhitch.cli._simulation import add_policy_options
+
+    add_policy_options(out)
     parser.set_defaults(func=run)
 
 
@@ -140,7 +143,11 @@ def _check_outputs(args: argparse.Namespace) -> None:
     inputs = [args.graphml, args.scenario, *_scenario_inputs(args.scenario)]
     check_output_path(args.out, option="--out", inputs=inputs)
     check_plot_path(args.plot, inputs=inputs)
-    check_distinct([("--out", args.out), ("--plot", args.plot)])
+    if args.executed_out is not None:
+        check_output_path(args.executed_out, option="--executed-out", inputs=inputs)
+    check_distinct(
+        [("--out", args.out), ("--plot", args.plot), ("--executed-out", args.executed_out)]
+    )
 
 
 def _scenario_inputs(path: Path | None) -> list[Path]:
@@ -206,6 +213,10 @@ def run(args: argparse.Namespace) -> int:
 
     _check_args(args)
     _check_outputs(args)
+    if args.simulate:
+        from uavhitch.cli._simulation import policies_of
+
+        policies_of(args)  # unknown policies fail before any work
     if args.planner not in PLANNERS:
         raise InvalidInputError(
             f"unknown planner {args.planner!r}; known: {', '.join(sorted(PLANNERS))}"
@@ -238,27 +249,40 @@ def run(args: argparse.Namespace) -> int:
             title=f"{scenario.network.city}: {solution.plan.planner}",
         )
         summary["plot_file"] = str(args.plot)
-    sim = None
+    sims: dict[str, Any] = {}
     if args.simulate:
-        from uavhitch.simulate import alpha_by_interchange, simulate_plan
+        from uavhitch.cli._simulation import paired_report, run_policies
+        from uavhitch.simulate import alpha_by_interchange
 
-        sim = simulate_plan(
+        sims = run_policies(
             solution.plan,
-            alpha=alpha_by_interchange(scenario),
-            pricing=scenario.pricing,
+            args,
             runs=args.simulate,
             seed=args.seed,
+            alpha=alpha_by_interchange(scenario),
+            pricing=scenario.pricing,
         )
-        summary["simulation"] = sim.to_dict()
+        summary["simulation"] = next(iter(sims.values())).to_dict()
+        if len(sims) > 1:
+            summary["simulations"] = {k: r.to_dict() for k, r in sims.items()}
+            summary["paired"] = paired_report(sims)
+        if args.executed_out is not None:
+            summary["executed_file"] = str(args.executed_out)
     if args.json:
         print(json.dumps(summary, indent=1, allow_nan=False))
     else:
+        from uavhitch.cli._simulation import print_results
+
         n_bad = len(violations)
         print(solution.summary())
         print(f"verified    {'valid' if n_bad == 0 else f'{n_bad} violations'}")
         print(f"plan        {args.out}")
-        if sim is not None:
-            print(sim.summary())
+        if sims:
+            print_results(sims)
+    invalid_runs = sum(r.invalid_runs or 0 for r in sims.values())
+    if invalid_runs:
+        print(f"violation: {invalid_runs} executed runs break the plan format", file=sys.stderr)
+        return 1
     if violations:
         for v in violations[:20]:
             print(f"violation: {v}", file=sys.stderr)

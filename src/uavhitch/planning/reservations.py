@@ -74,13 +74,18 @@ class ReservationTable:
         """The occupancy intervals at interchange ``i``, sorted by start."""
         return list(self._by_start[i])
 
-    def add(self, i: int, start: float, end: float) -> None:
-        """Reserve interchange ``i`` during ``[start, end)``; raise if it would overflow."""
+    def add(self, i: int, start: float, end: float, *, strict: bool = True) -> None:
+        """Reserve interchange ``i`` during ``[start, end)``; raise if it would overflow.
+
+        ``strict=False`` records the interval even when the interchange is full then:
+        an executor's *forecast* of others' occupancy (realised delays shift planned
+        intervals) may overlap, and a search must still see all of it.
+        """
         if not (math.isfinite(start) and math.isfinite(end)) or end < start:
             raise InvalidInputError(f"bad occupancy interval [{start}, {end}) at interchange {i}")
         if end == start:
             return
-        if self.count_max(i, start, end) >= self.capacity:
+        if strict and self.count_max(i, start, end) >= self.capacity:
             raise InvalidInputError(
                 f"interchange {i} is full during [{start}, {end}) (capacity {self.capacity})"
             )
