@@ -28,7 +28,6 @@ import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.plan import Plan
-from uavhitch.plan import Plan
 from uavhitch.pricing import PricingParams, infinite_horizon_schedule
 
 __all__ = ["FixedWaits", "StageIWaits", "WaitDraw", "WaitModel", "WaitSampler", "alpha_from_wait"]
@@ -164,7 +163,7 @@ class FixedWaits:
         self.payment = dict(payment or {})
 
     @classmethod
-    def from_plan(cls, plan: object) -> FixedWaits:
+    def from_plan(cls, plan: Plan) -> FixedWaits:
         """The plan's own expected waits ``W_i``."""
         nodes = plan.nodes
         return cls({k: float(n.wait) for k, n in nodes.items() if n.wait is not None})
