@@ -32,9 +32,9 @@ from uavhitch.plan import (
     Subtask,
     UavSchedule,
 )
-from uavhitch.planning import plan_scenario
 from uavhitch.pricing import PricingParams, waiting_time_seconds
 from uavhitch.simulate import alpha_by_interchange, paired_difference, simulate_plan
+from uavhitch.solver import solve
 from uavhitch.verify import verify_plan
 
 PRICING = PricingParams(slot_seconds=30.0)
@@ -66,7 +66,7 @@ def _scenario(network, *, seed: int, capacity: int = 1, packages: int = 16, uavs
 @pytest.fixture(scope="module")
 def planned(network):
     scenario = _scenario(network, seed=5)
-    return scenario, plan_scenario(scenario, planner="cabps").plan
+    return scenario, solve(scenario, planner="cabps").plan
 
 
 def queue_plan() -> Plan:
@@ -141,7 +141,7 @@ def test_zero_variance_reproduces_a_plan_with_holds(policy: str) -> None:
 def test_zero_variance_reproduces_planned_scenarios(network, policy: str) -> None:
     for seed, capacity in ((5, 1), (6, 1), (7, 2)):
         scenario = _scenario(network, seed=seed, capacity=capacity, packages=20)
-        plan = plan_scenario(scenario, planner="cabps").plan
+        plan = solve(scenario, planner="cabps").plan
         ex = execute_plan(plan, policy=policy, waits=FixedWaits.from_plan(plan))
         assert verify_plan(ex) == []
         assert _same_times(plan, ex) <= 1e-6
@@ -180,7 +180,7 @@ def test_ordered_keeps_the_planned_order_and_open_loop_does_not(planned) -> None
 @given(seed=st.integers(0, 10_000), capacity=st.integers(1, 2), run=st.integers(0, 10_000))
 def test_every_executed_run_of_every_policy_verifies(network, seed, capacity, run) -> None:
     scenario = _scenario(network, seed=seed, capacity=capacity, packages=12, uavs=3)
-    plan = plan_scenario(scenario, planner="cabps").plan
+    plan = solve(scenario, planner="cabps").plan
     waits = StageIWaits(alpha_by_interchange(scenario), scenario.pricing)
     context = execution_context(plan)
     for policy in POLICIES:

@@ -61,7 +61,7 @@ class ExecutionContext:
     """What re-planning needs about a plan, computed once for many runs.
 
     ``index`` is the plan's search space (:func:`space_from_plan`), ``times`` Layer 1's
-    passage-time estimates in it (:func:`uavhitch.planning.estimate_passage_times`).
+    passage-time estimates in it (:func:`uavhitch.solver.passage_times`).
     """
 
     index: PlanIndex
@@ -69,11 +69,15 @@ class ExecutionContext:
 
 
 def execution_context(plan: Plan) -> ExecutionContext:
-    """The search space and Layer 1 estimates of ``plan`` (for the ``replan`` policy)."""
-    from uavhitch.planning.estimate import estimate_passage_times
+    """The search space and Layer 1 estimates of ``plan`` (for the ``replan`` policy).
+
+    The estimates follow the rule :func:`uavhitch.solve` uses
+    (:func:`uavhitch.solver.passage_times`).
+    """
+    from uavhitch.solver import passage_times
 
     index = space_from_plan(plan)
-    return ExecutionContext(index, estimate_passage_times(index.space))
+    return ExecutionContext(index, passage_times(index.space))
 
 
 def execute_plan(
