@@ -57,13 +57,13 @@ def test_graphml_input(capsys, tmp_path):
     [
         ("not xml at all", "not a readable GraphML"),
         (None, "lack attribute 'length'"),
-        ("lonlat", "look like lon/lat degrees"),
+        ("badcrs", "EPSG:999999"),  # named whether pyproj is installed or not
     ],
 )
 def test_broken_graphml_exits_cleanly(capsys, tmp_path, content, message):
     path = tmp_path / "broken.graphml"
-    if content is None or content == "lonlat":
-        graph = nx.MultiDiGraph()
+    if content is None or content == "badcrs":
+        graph = nx.MultiDiGraph(crs="EPSG:999999")
         graph.add_node(0, x=-71.25, y=-29.95)
         graph.add_node(1, x=-71.24, y=-29.95)
         if content is None:

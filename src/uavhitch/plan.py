@@ -71,10 +71,19 @@ class PlanNode:
 
 @dataclass(frozen=True)
 class PlanRoute:
-    """An interchange route: its stops in order and the vehicle's time at each (s)."""
+    """An interchange route: its stops in order and the vehicle's time at each (s).
+
+    A scheduled route (GTFS timetable) also has ``departures`` (each trip's departure
+    from the first stop, plan clock), ``window`` (the service window's length, s) and
+    ``wait`` (the expected wait at each stop that rides on it use; see
+    :mod:`uavhitch.network.timetable`). All three are ``None`` otherwise.
+    """
 
     stops: tuple[str, ...]
     times: tuple[float, ...]
+    departures: tuple[float, ...] | None = None
+    window: float | None = None
+    wait: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -276,10 +285,7 @@ class Plan:
                 "capacity": self.params.capacity,
             },
             "nodes": {nid: _node_to_dict(n) for nid, n in self.nodes.items()},
-            "routes": {
-                rid: {"stops": list(r.stops), "times": list(r.times)}
-                for rid, r in self.routes.items()
-            },
+            "routes": {rid: _route_to_dict(r) for rid, r in self.routes.items()},
             "uavs": [
                 {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]}
                 for u in self.uavs
@@ -334,7 +340,16 @@ class Plan:
         for rid, rr in r.sub("routes").items():
             stops = tuple(rr.items_of("stops", str))
             times = tuple(float(t) for t in rr.items_of("times", (int, float)))
-            routes[rid] = PlanRoute(stops, times)
+            timetable: dict[str, Any] = {}
+            if "departures" in rr.data:
+                timetable["departures"] = tuple(
+                    float(t) for t in rr.items_of("departures", (int, float))
+                )
+            if "window" in rr.data:
+                timetable["window"] = rr.number("window")
+            if "wait" in rr.data:
+                timetable["wait"] = tuple(float(t) for t in rr.items_of("wait", (int, float)))
+            routes[rid] = PlanRoute(stops, times, **timetable)
         uavs = []
         for ur in r.list_of("uavs"):
             subtasks = []
@@ -405,6 +420,17 @@ def read_plan(path: str | Path) -> Plan:
 
 
 # ------------------------------------------------------------------ helpers
+
+
+def _route_to_dict(route: PlanRoute) -> dict[str, Any]:
+    data: dict[str, Any] = {"stops": list(route.stops), "times": list(route.times)}
+    if route.departures is not None:
+        data["departures"] = list(route.departures)
+    if route.window is not None:
+        data["window"] = route.window
+    if route.wait is not None:
+        data["wait"] = list(route.wait)
+    return data
 
 
 def _node_to_dict(n: PlanNode) -> dict[str, Any]:

@@ -24,7 +24,9 @@ The rules, numbered as in the plan format's description (``plan-format.md``):
 5. Holds are at interchanges and ``end >= start``; they occupy nothing.
 6. Rides: ``from`` and a later ``to`` are stops of the route; ``depart − board >=
    wait(from)``; ``arrive − depart = times[to] − times[from]``. Routes have as many
-   times as stops, non-decreasing, and their stops are interchange nodes.
+   times as stops, non-decreasing, and their stops are interchange nodes. On a
+   scheduled route (``departures`` and ``window``) wait(from) is the route's
+   timetable wait at that stop, recomputed here (and a given ``wait`` list checked).
 7. Flight budget T̄ (constraint P2:4; Algorithm 3, line 4): in ``per_leg`` mode the
    flight time d → g and g → d' are each at most T̄/2, in ``round_trip`` mode their sum
    is at most T̄; a reposition flies at most T̄ in both modes. Flight time is recomputed
@@ -63,6 +65,7 @@ Decisions taken where the format is silent:
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -351,6 +354,7 @@ class _Node:
 class _Route:
     stops: list[str] | None
     times: list[float] | None
+    wait: list[float] | None = None  # a scheduled route: recomputed from its timetable
 
 
 @dataclass
@@ -628,8 +632,61 @@ class _Checker:
                         )
             if stops is not None and times is not None and len(stops) != len(times):
                 self.add(f"{w}: {len(stops)} stops but {len(times)} times")
-            routes[rid] = _Route(stops, times)
+            wait = self.read_timetable(rd, w, times) if stops is not None else None
+            routes[rid] = _Route(stops, times, wait)
         return routes
+
+    def read_timetable(
+        self, rd: Mapping[str, Any], w: str, times: list[float] | None
+    ) -> list[float] | None:
+        """A scheduled route's waits, recomputed from ``departures`` and ``window``.
+
+        The expected wait at stop k of an arrival uniform over ``[0, window]``:
+        sum(h^2) / (2 sum(h)) over the gaps h between the departures at the stop
+        (``departures + times[k]``) inside the window; window / 2 with fewer than two.
+        A given ``wait`` list must agree with it.
+        """
+        if "departures" not in rd and "wait" not in rd and "window" not in rd:
+            return None
+        if "departures" not in rd or "window" not in rd:
+            self.add(f"{w}: a scheduled route needs both departures and window")
+            return None
+        raw = self.array(rd, "departures", w)
+        window = self.number(rd, "window", w)
+        if raw is None or window is None or times is None:
+            return None
+        departures = []
+        for k in range(len(raw)):
+            d = self.number({"d": raw[k]}, "d", f"{w}.departures[{k}]")
+            if d is None:
+                return None
+            departures.append(d)
+        if not departures:
+            self.add(f"{w}: departures is empty")
+            return None
+        if window <= 0:
+            self.add(f"{w}: window must be > 0, got {_fmt(window)}")
+            return None
+        waits = []
+        for t in times:
+            at = sorted(d + t for d in departures if 0.0 <= d + t <= window)
+            gaps = [b - a for a, b in itertools.pairwise(at)]
+            total = sum(gaps)
+            if len(at) < 2:
+                waits.append(window / 2.0)
+            else:
+                waits.append(sum(g * g for g in gaps) / (2.0 * total) if total > 0 else 0.0)
+        if "wait" in rd:
+            given = self.array(rd, "wait", w)
+            if given is not None:
+                if len(given) != len(waits):
+                    self.add(f"{w}: {len(given)} waits for {len(waits)} stops")
+                for k, (g, e) in enumerate(zip(given, waits, strict=False)):
+                    if not isinstance(g, int | float) or abs(g - e) > self.dur_tol(e):
+                        self.add(
+                            f"{w}: wait[{k}] = {_show(g)} s but its timetable gives {_fmt(e)} s"
+                        )
+        return waits
 
     def read_uavs(self) -> list[_Uav]:
         uavs: list[_Uav] = []
@@ -971,6 +1028,12 @@ class _Checker:
     ) -> None:
         rid, a, b = leg.s("route"), leg.s("from"), leg.s("to")
         board, depart, arrive = leg.t("board"), leg.t("depart"), leg.t("arrive")
+        # a scheduled route: the wait at `from` comes from its timetable
+        scheduled = routes.get(rid) if rid is not None else None
+        stop_wait = None
+        if scheduled is not None and scheduled.wait is not None and scheduled.stops is not None:
+            at = [k for k, s in enumerate(scheduled.stops) if s == a]
+            stop_wait = scheduled.wait[at[0]] if at and at[0] < len(scheduled.wait) else None
         # waiting for the vehicle at `from`
         if a is not None:
             node = nodes.get(a)
@@ -978,8 +1041,10 @@ class _Checker:
             if node is None:
                 if self.nodes_ok:
                     self.add(f"{leg.label}: from {a} is not a node")
-            elif node.kind == "interchange" and node.wait is None:
+            elif node.kind == "interchange" and node.wait is None and stop_wait is None:
                 self.add(f"{leg.label}: interchange {a} has no wait, so the ride cannot be checked")
+            if stop_wait is not None:
+                wait = stop_wait
             if board is not None and depart is not None:
                 if self.executed:
                     self.check_realised_wait(leg, board, depart)

@@ -30,7 +30,7 @@ def test_most_frequent_pattern_with_median_times():
         "t1,08:00:00,08:00:00,A,1\nt1,08:02:00,08:02:00,B,2\nt1,08:05:00,08:05:00,C,3\n"
         "t2,09:00:00,09:00:00,A,1\nt2,09:04:00,09:04:00,B,2\nt2,09:09:00,09:09:00,C,3\n"
         "t3,10:00:00,10:00:00,A,1\nt3,10:03:00,10:03:00,C,2\n"  # a short pattern, less frequent
-        "t4,25:00:00,25:00:00,C,2\nt4,25:01:00,25:01:00,A,1\n"  # sorted by sequence; past midnight
+        "t4,25:01:00,25:01:00,A,2\nt4,25:00:00,25:00:00,C,1\n"  # sorted by sequence; past midnight
     )
     patterns = read_gtfs_patterns(feed(stop_times, trips))
     assert [p.id for p in patterns] == ["bus-7-0", "bus-7-1"]
@@ -39,13 +39,14 @@ def test_most_frequent_pattern_with_median_times():
     assert forward.stop_names == ("Alpha", "Beta", "Gamma")
     assert forward.n_trips == 2
     assert forward.scheduled_s == (0.0, 180.0, 420.0)  # medians of (120, 240) and (300, 540)
-    assert backward.stop_ids == ("A", "C")
-    assert backward.scheduled_s == (0.0, -60.0)
+    assert backward.stop_ids == ("C", "A")
+    assert backward.scheduled_s == (0.0, 60.0)
+    assert backward.departures_s == (90000.0,)
     assert BusPattern.from_dict(forward.to_dict()) == forward
 
 
 def test_broken_feeds():
-    with pytest.raises(InvalidInputError, match="not a zip"):
+    with pytest.raises(InvalidInputError, match="neither a zip file nor a folder"):
         read_gtfs_patterns(b"plain text")
     with pytest.raises(InvalidInputError, match="unknown trip"):
         read_gtfs_patterns(feed("tx,08:00:00,08:00:00,A,1\n", "R,S,t1,0\n"))

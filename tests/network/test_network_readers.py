@@ -147,5 +147,5 @@ def test_broken_osm_files(tmp_path):
         read_osm_xml(other)
     broken = tmp_path / "broken.osm"
     broken.write_text("<osm><node")
-    with pytest.raises(InvalidGraphError, match="not an XML"):
+    with pytest.raises(InvalidGraphError, match="not an OSM XML"):
         read_osm_xml(broken)

@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from uavhitch._io import check_output_path
 from uavhitch.errors import InvalidInputError
 
-__all__ = ["PLOT_SUFFIXES", "check_distinct", "check_input_file", "check_plot_path"]
+__all__ = [
+    "PLOT_SUFFIXES",
+    "add_transit_arguments",
+    "check_distinct",
+    "check_input_file",
+    "check_plot_path",
+    "transit_kwargs",
+]
 
 #: Figure formats the commands write (matplotlib's raster and vector formats).
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
@@ -48,3 +57,63 @@ def check_distinct(outputs: Iterable[tuple[str, Path | None]]) -> None:
                 f"{option} {path}: the same file as {seen[key]}; give each output its own name"
             )
         seen[key] = f"{option} {path}"
+
+
+def add_transit_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that read a user's own GTFS feed (``network`` and ``plan``)."""
+    group = parser.add_argument_group("transit (a GTFS feed)")
+    group.add_argument(
+        "--gtfs",
+        type=Path,
+        metavar="FEED",
+        help="GTFS feed (zip or folder) whose routes the UAVs may ride; clipped to the roads",
+    )
+    group.add_argument(
+        "--gtfs-date",
+        metavar="YYYY-MM-DD",
+        help="service day (default: the feed's busiest weekday)",
+    )
+    group.add_argument(
+        "--gtfs-window",
+        metavar="HH:MM-HH:MM",
+        help="trips running in this window, plan time 0 at its start (default 07:00-10:00)",
+    )
+    group.add_argument(
+        "--gtfs-route-types",
+        default="bus,trolleybus",
+        metavar="TYPES",
+        help="GTFS route types to ride: names or numbers, comma-separated, or 'all' "
+        "(default bus,trolleybus)",
+    )
+    group.add_argument("--no-bus", action="store_true", help="leave out transit routes")
+    group.add_argument(
+        "--bus-times",
+        choices=("road", "gtfs"),
+        default="road",
+        help="transit time between stops: shortest road time (default) or the schedule",
+    )
+    group.add_argument(
+        "--bus-wait",
+        choices=("timetable", "stage1"),
+        default="timetable",
+        help="wait for a scheduled vehicle: from its timetable (default) or Stage I",
+    )
+
+
+def transit_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The :func:`uavhitch.scenario.build_network` options of :func:`add_transit_arguments`."""
+    if args.gtfs is None:
+        for name in ("gtfs_date", "gtfs_window"):
+            if getattr(args, name) is not None:
+                raise InvalidInputError(f"--{name.replace('_', '-')} needs --gtfs FEED")
+    elif not args.gtfs.exists():
+        raise InvalidInputError(f"--gtfs {args.gtfs}: no such file or folder")
+    return {
+        "gtfs": args.gtfs,
+        "gtfs_date": args.gtfs_date,
+        "gtfs_window": args.gtfs_window,
+        "gtfs_route_types": args.gtfs_route_types,
+        "bus": not args.no_bus,
+        "bus_times": args.bus_times,
+        "bus_wait": args.bus_wait,
+    }

@@ -6,7 +6,12 @@ import argparse
 import json
 from pathlib import Path
 
-from uavhitch.cli._common import check_input_file, check_plot_path
+from uavhitch.cli._common import (
+    add_transit_arguments,
+    check_input_file,
+    check_plot_path,
+    transit_kwargs,
+)
 from uavhitch.errors import InvalidInputError
 from uavhitch.network.cities import CITIES
 
@@ -25,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--city", choices=CITIES, default=None, help="bundled city (default coquimbo)"
     )
     source.add_argument("--graphml", type=Path, help="road graph as GraphML (e.g. from OSMnx)")
-    source.add_argument("--osm", type=Path, help="road graph as OSM XML (.osm)")
+    source.add_argument("--osm", type=Path, help="road graph as OSM XML (.osm, .osm.bz2, .osm.gz)")
     parser.add_argument(
         "--interchanges", type=int, default=60, help="interchange points (default 60)"
     )
@@ -33,8 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--routes", type=int, default=60, help="generated road routes L (default 60)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of interchanges and routes")
-    parser.add_argument("--no-bus", action="store_true", help="leave out the GTFS bus routes")
-    parser.add_argument("--bus-times", choices=("road", "gtfs"), default="road")
+    add_transit_arguments(parser)
     parser.add_argument("--no-cache", action="store_true", help="do not read or write the cache")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the network")
@@ -61,9 +65,8 @@ def run(args: argparse.Namespace) -> int:
         n_interchanges=args.interchanges,
         n_routes=args.routes,
         seed=args.seed,
-        bus=not args.no_bus,
-        bus_times=args.bus_times,
         use_cache=not args.no_cache,
+        **transit_kwargs(args),
     )
     summary = network.summary()
     if args.plot is not None:
@@ -81,7 +84,33 @@ def run(args: argparse.Namespace) -> int:
         print(f"road graph    {summary['nodes']} nodes, {summary['edges']} edges{note}")
         if bbox:
             print(f"bbox lon/lat  {bbox[0]:.4f} {bbox[1]:.4f} {bbox[2]:.4f} {bbox[3]:.4f}")
-        print(f"interchanges  {summary['interchanges']}")
+        if summary["crs_conversion"]:
+            print(f"crs           {summary['crs_conversion']}")
+        if summary["speeds_imputed"]:
+            speed = network.road_report.imputed_speed_kph if network.road_report else None
+            print(
+                f"speeds        {summary['speeds_imputed']} edges of no known class got "
+                f"{speed:.1f} km/h"
+            )
+        print(
+            f"interchanges  {summary['interchanges']}: {summary['interchanges_sampled']} "
+            f"sampled or given, {summary['interchanges_from_stops']} at transit stops"
+        )
+        transit = network.transit
+        if transit is not None:
+            if transit.gtfs is not None:
+                print(f"gtfs          {transit.gtfs.summary()}")
+            far = (
+                f", {transit.stops_far} far from every road skipped (> {transit.max_bus_snap_m:g} m"
+                f", e.g. {', '.join(transit.far_examples)})"
+                if transit.stops_far
+                else ""
+            )
+            print(
+                f"transit       {transit.patterns_kept} of {transit.patterns_in} patterns, "
+                f"{transit.stops_snapped} stops on roads{far}; waits: "
+                f"{'timetable' if summary['scheduled_routes'] else 'Stage I'}"
+            )
         print(
             f"routes        {summary['routes']} ({summary['bus_routes']} bus), "
             f"{summary['mean_stops_per_route']:.1f} stops each, {summary['ride_edges']} ride edges"

@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from uavhitch._io import check_output_path
-from uavhitch.cli._common import check_distinct, check_input_file, check_plot_path
+from uavhitch.cli._common import (
+    add_transit_arguments,
+    check_distinct,
+    check_input_file,
+    check_plot_path,
+    transit_kwargs,
+)
 from uavhitch.errors import InvalidInputError
 
 __all__ = ["DEFAULTS", "register", "run"]
@@ -63,10 +69,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--city", choices=CITIES, help=f"bundled city (default {d['city']})")
     source.add_argument("--graphml", type=Path, help="road graph as GraphML (e.g. from OSMnx)")
+    source.add_argument("--osm", type=Path, help="road graph as OSM XML (.osm, .osm.bz2, .osm.gz)")
     source.add_argument("--scenario", type=Path, metavar="FILE.toml", help="scenario file")
     net = parser.add_argument_group("network (ignored with --scenario)")
     net.add_argument("--interchanges", type=int, default=d["interchanges"])
     net.add_argument("--routes", type=int, default=d["routes"], help="generated routes L")
+    add_transit_arguments(parser)
     fleet = parser.add_argument_group("fleet and packages (ignored with --scenario)")
     fleet.add_argument("--uavs", type=int, default=d["uavs"], help="N")
     fleet.add_argument("--depots", type=int, default=d["depots"], help="K")
@@ -134,13 +142,13 @@ def _check_args(args: argparse.Namespace) -> None:
         if not ok:
             value = getattr(args, name.lstrip("-").replace("-", "_"))
             raise InvalidInputError(f"{name} {value} is out of range")
-    for path in (args.graphml, args.scenario):
+    for path in (args.graphml, args.osm, args.scenario):
         check_input_file(path)
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
     """Refuse every output path before any computation (exit 2, nothing written)."""
-    inputs = [args.graphml, args.scenario, *_scenario_inputs(args.scenario)]
+    inputs = [args.graphml, args.osm, args.scenario, *_scenario_inputs(args.scenario)]
     check_output_path(args.out, option="--out", inputs=inputs)
     check_plot_path(args.plot, inputs=inputs)
     if args.executed_out is not None:
@@ -168,6 +176,7 @@ def _scenario_inputs(path: Path | None) -> list[Path]:
     for table, key in (
         ("network", "graphml"),
         ("network", "osm"),
+        ("network", "gtfs"),
         ("depots", "csv"),
         ("packages", "csv"),
     ):
@@ -187,9 +196,11 @@ def _scenario(args: argparse.Namespace) -> Any:
     network = build_network(
         args.city or DEFAULTS["city"],
         graphml=args.graphml,
+        osm=args.osm,
         n_interchanges=args.interchanges,
         n_routes=args.routes,
         seed=args.seed,
+        **transit_kwargs(args),
     )
     return make_scenario(
         network,

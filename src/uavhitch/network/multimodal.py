@@ -23,7 +23,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.network.cities import MAIN_ROAD_CLASSES, City
-from uavhitch.network.gtfs import BusPattern
+from uavhitch.network.gtfs import BusPattern, GtfsReport
 from uavhitch.network.interchanges import (
     FLOW_VEH_PER_HOUR,
     node_road_class,
@@ -41,7 +41,7 @@ from uavhitch.network.routes import (
 )
 from uavhitch.pricing import PricingParams, alpha_from_flow, waiting_time_seconds
 
-__all__ = ["MultimodalNetwork", "build_multimodal_network", "road_csr"]
+__all__ = ["MultimodalNetwork", "TransitReport", "build_multimodal_network", "road_csr"]
 
 logger = logging.getLogger(__name__)
 
@@ -70,6 +70,35 @@ def road_csr(graph: nx.MultiDiGraph) -> tuple[csr_matrix, tuple[Hashable, ...]]:
     first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])  # least weight of each (u, v) first
     n = len(nodes)
     return csr_matrix((w[first], (r[first], c[first])), shape=(n, n)), nodes
+
+
+@dataclass(frozen=True)
+class TransitReport:
+    """What :func:`build_multimodal_network` made of a transit feed's patterns."""
+
+    patterns_in: int
+    patterns_kept: int
+    stops_snapped: int
+    stops_far: int  # skipped: farther than max_bus_snap_m from every road node
+    far_examples: tuple[str, ...]
+    patterns_too_few_stops: int  # skipped: < 2 stops near a road
+    max_bus_snap_m: float
+    wait_model: str  # "timetable" or "stage1"
+    gtfs: GtfsReport | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-ready dict (the GTFS reader's report under ``"gtfs"``)."""
+        return {
+            "patterns_in": self.patterns_in,
+            "patterns_kept": self.patterns_kept,
+            "stops_snapped": self.stops_snapped,
+            "stops_far_skipped": self.stops_far,
+            "far_stop_examples": list(self.far_examples),
+            "patterns_too_few_stops": self.patterns_too_few_stops,
+            "max_bus_snap_m": self.max_bus_snap_m,
+            "wait_model": self.wait_model,
+            "gtfs": self.gtfs.to_dict() if self.gtfs is not None else None,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,6 +131,11 @@ class MultimodalNetwork:
     options
         How the network was built (source and options; written to scenario files by
         :func:`uavhitch.scenario.save_scenario`).
+    n_sampled
+        How many of the interchanges were sampled or given (the first ones); the rest
+        were added at transit stops (``None``: all sampled or given).
+    transit
+        What became of the transit feed's stops and patterns (``None``: no feed).
     """
 
     city: str
@@ -115,6 +149,8 @@ class MultimodalNetwork:
     interchange_class: tuple[str, ...] = ()
     options: Mapping[str, object] = field(default_factory=dict)
     road_report: RoadGraphReport | None = None
+    n_sampled: int | None = None
+    transit: TransitReport | None = None
     _csr: csr_matrix = field(init=False, repr=False)
     _nodes: tuple = field(init=False, repr=False)
     _index: dict = field(init=False, repr=False)
@@ -217,6 +253,7 @@ class MultimodalNetwork:
         """A JSON-ready summary (nodes, edges, interchanges, routes, waits...)."""
         bbox = self.bbox_lonlat()
         stops = [len(r.stops) for r in self.routes]
+        sampled = self.n_interchanges if self.n_sampled is None else self.n_sampled
         return {
             "city": self.city,
             "nodes": self.road.number_of_nodes(),
@@ -231,6 +268,12 @@ class MultimodalNetwork:
             "mean_wait_s": float(np.mean(self.wait)) if self.wait.size else 0.0,
             "wait_model": self.pricing.wait_model,
             "nodes_dropped": self.road_report.nodes_dropped if self.road_report else 0,
+            "interchanges_sampled": sampled,
+            "interchanges_from_stops": self.n_interchanges - sampled,
+            "scheduled_routes": sum(r.scheduled for r in self.routes),
+            "crs_conversion": self.road_report.crs_conversion if self.road_report else None,
+            "speeds_imputed": self.road_report.speeds_imputed if self.road_report else 0,
+            "transit": self.transit.to_dict() if self.transit is not None else None,
         }
 
 
@@ -267,6 +310,9 @@ def build_multimodal_network(
     bus: bool = True,
     bus_patterns: Sequence[BusPattern] | None = None,
     bus_times: Literal["road", "gtfs"] = "road",
+    bus_wait: Literal["timetable", "stage1"] = "timetable",
+    gtfs_window: tuple[float, float] | None = None,
+    gtfs_report: GtfsReport | None = None,
     max_bus_snap_m: float = 500.0,
     seed: int = 0,
     pricing: PricingParams | None = None,
@@ -306,8 +352,18 @@ def build_multimodal_network(
         no bus routes (logged), not an error.
     bus_times
         ``"road"`` (shortest road times between stops) or ``"gtfs"`` (schedule).
+    bus_wait
+        ``"timetable"``: a pattern with departures is a scheduled route whose waits
+        come from its timetable (:mod:`uavhitch.network.timetable`); ``"stage1"``:
+        every route waits W_i of Stage I.
+    gtfs_window
+        The service window of the patterns' departures (seconds after midnight; the
+        plan clock's 0 is its start). ``None``: the whole day, 00:00-24:00.
+    gtfs_report
+        What the GTFS reader kept (stored in :attr:`MultimodalNetwork.transit`).
     max_bus_snap_m
-        A bus stop farther than this from every road node is an error.
+        A transit stop farther than this from every road node is skipped (counted,
+        logged and reported in :attr:`MultimodalNetwork.transit`).
     seed
         Seeds interchange choice and route generation.
     pricing
@@ -330,6 +386,10 @@ def build_multimodal_network(
         patterns = tuple(bus_patterns or ())
     if not 0 < vehicle_share <= 1:
         raise InvalidInputError(f"vehicle_share must be in (0, 1], got {vehicle_share}")
+    if bus_wait not in ("timetable", "stage1"):
+        raise InvalidInputError(f"bus_wait must be 'timetable' or 'stage1', got {bus_wait!r}")
+    if not (np.isfinite(max_bus_snap_m) and max_bus_snap_m > 0):
+        raise InvalidInputError(f"max_bus_snap_m must be > 0, got {max_bus_snap_m!r}")
     if interchange_nodes is None:
         chosen = list(
             select_interchanges(
@@ -365,25 +425,36 @@ def build_multimodal_network(
     index = {n: i for i, n in enumerate(nodes)}
     xy_all = node_xy(graph, list(nodes))
 
+    n_sampled = len(chosen)
     stop_indices: list[np.ndarray] = []
+    transit: TransitReport | None = None
     if bus and not patterns:
         logger.info("%s has no bus patterns: no bus routes", name)
     if bus and patterns:
         projection = parse_crs(graph.graph.get("crs"))
         if projection is None:
             raise InvalidInputError(
-                "bus stops are lon/lat but the road graph has no UTM 'crs'; pass bus=False"
+                "bus stops are lon/lat but the road graph has no UTM 'crs' (or lon/lat node "
+                "positions) to place them; pass bus=False"
             )
         extra: list[Hashable] = []
+        kept_patterns: list[BusPattern] = []
+        far_stops: dict[str, float] = {}
+        snapped: set[str] = set()
+        short = 0
         for pattern in patterns:
             x, y = projection.forward(pattern.lon, pattern.lat)
             idx, dist = snap_points(xy_all, np.column_stack([x, y]))
-            far = np.flatnonzero(dist > max_bus_snap_m)
-            if far.size:
-                raise InvalidInputError(
-                    f"bus {pattern.id}: stops {[pattern.stop_ids[i] for i in far[:5]]} are more "
-                    f"than max_bus_snap_m={max_bus_snap_m} m from every road node"
-                )
+            near = np.flatnonzero(dist <= max_bus_snap_m)
+            for i in np.flatnonzero(dist > max_bus_snap_m).tolist():
+                far_stops[pattern.stop_ids[i]] = float(dist[i])
+            snapped.update(pattern.stop_ids[i] for i in near.tolist())
+            if near.size < 2:
+                short += 1
+                continue
+            if near.size < idx.size:
+                pattern = pattern.subset(near.tolist())
+                idx, dist = idx[near], dist[near]
             logger.info(
                 "bus %s: %d stops snapped, median %.0f m, max %.0f m",
                 pattern.id,
@@ -391,10 +462,24 @@ def build_multimodal_network(
                 float(np.median(dist)),
                 float(dist.max()),
             )
+            kept_patterns.append(pattern)
             stop_indices.append(idx)
             extra.extend(
                 nodes[i] for i in idx.tolist() if nodes[i] not in chosen and nodes[i] not in extra
             )
+        if far_stops:
+            examples = sorted(far_stops, key=lambda s: (-far_stops[s], s))[:3]
+            logger.warning(
+                "%d transit stop(s) farther than max_bus_snap_m=%g m from every road node "
+                "skipped (e.g. %s); %d pattern(s) left with < 2 stops skipped",
+                len(far_stops),
+                max_bus_snap_m,
+                ", ".join(f"{s} {far_stops[s]:.0f} m" for s in examples),
+                short,
+            )
+        if not kept_patterns:
+            logger.warning("no transit pattern has 2 stops within %g m of a road", max_bus_snap_m)
+        patterns = tuple(kept_patterns)
         if extra:
             bus_alpha, bus_classes = interchange_alpha(
                 graph, extra, vehicle_share=vehicle_share, slot_seconds=pricing.slot_seconds
@@ -402,6 +487,17 @@ def build_multimodal_network(
             chosen.extend(extra)
             alphas = np.concatenate([alphas, bus_alpha])
             classes = classes + bus_classes
+        transit = TransitReport(
+            patterns_in=len(patterns) + short,
+            patterns_kept=len(kept_patterns),
+            stops_snapped=len(snapped),
+            stops_far=len(far_stops),
+            far_examples=tuple(sorted(far_stops, key=lambda s: (-far_stops[s], s))[:3]),
+            patterns_too_few_stops=short,
+            max_bus_snap_m=float(max_bus_snap_m),
+            wait_model="timetable" if bus_wait == "timetable" else "stage1",
+            gtfs=gtfs_report,
+        )
     interchange_index = np.array([index[n] for n in chosen], dtype=np.int64)
     routes = road_routes(
         csr,
@@ -415,7 +511,14 @@ def build_multimodal_network(
     )
     if stop_indices:
         of_index = {int(i): k for k, i in enumerate(interchange_index.tolist())}
-        routes = routes + bus_routes(csr, patterns, stop_indices, of_index, times=bus_times)
+        window = None
+        if bus_wait == "timetable":
+            window = gtfs_window if gtfs_window is not None else (0.0, 86400.0)
+            if not any(p.departures_s for p in patterns):
+                logger.info("the bus patterns carry no timetable: their waits come from Stage I")
+        routes = routes + bus_routes(
+            csr, patterns, stop_indices, of_index, times=bus_times, window=window
+        )
     wait = np.asarray(waiting_time_seconds(alphas, pricing), dtype=np.float64)
     return MultimodalNetwork(
         city=name,
@@ -428,4 +531,6 @@ def build_multimodal_network(
         pricing=pricing,
         interchange_class=classes,
         road_report=report,
+        n_sampled=n_sampled,
+        transit=transit,
     )

@@ -26,7 +26,15 @@ if TYPE_CHECKING:
 
 from uavhitch.errors import InvalidInputError
 
-__all__ = ["UtmProjection", "parse_crs", "projected_node_graph", "utm_for"]
+__all__ = [
+    "CrsConversion",
+    "UtmProjection",
+    "normalize_crs",
+    "parse_crs",
+    "project_graph_to_metres",
+    "projected_node_graph",
+    "utm_for",
+]
 
 _A = 6378137.0  # WGS 84 semi-major axis (m)
 _F = 1.0 / 298.257223563
@@ -153,14 +161,16 @@ _PROJ_ZONE = re.compile(r"\+zone=(\d+)")
 
 
 def parse_crs(crs: object) -> UtmProjection | None:
-    """Recognise a UTM CRS (``"EPSG:327zz"``, ``"epsg:326zz"`` or a proj string).
+    """Recognise a UTM CRS in metres (``"EPSG:327zz"``, ``"epsg:326zz"`` or a proj string).
 
-    Returns ``None`` when the CRS is not a WGS 84 UTM zone (then lon/lat input
-    cannot be projected into the graph's frame).
+    Returns ``None`` when the CRS is not a WGS 84 UTM zone in metres (then lon/lat
+    input cannot be projected into the graph's frame).
     """
     if not isinstance(crs, str):
         return None
-    text = crs.strip().lower()
+    text = normalize_crs(crs) or ""
+    if _unit_factor(text) not in (None, 1.0):
+        return None
     match = _EPSG_UTM.match(text)
     if match:
         return UtmProjection(zone=int(match.group(2)), south=match.group(1) == "327")
@@ -187,3 +197,215 @@ def projected_node_graph(node_id: np.ndarray, lon: np.ndarray, lat: np.ndarray) 
             int(node), x=float(x[i]), y=float(y[i]), lon=float(lon[i]), lat=float(lat[i])
         )
     return graph
+
+
+# ------------------------------------------------------------------ graphs in any CRS
+
+_INIT = re.compile(r"""[{]\s*['"]init['"]\s*:\s*['"]([^'"]+)['"]""")
+_GEOGRAPHIC = {
+    "epsg:4326",
+    "epsg:4269",  # NAD83: within a metre of WGS 84 for city graphs
+    "epsg:4258",  # ETRS89: likewise
+    "wgs84",
+    "crs84",
+    "ogc:crs84",
+    "urn:ogc:def:crs:ogc:1.3:crs84",
+    "urn:ogc:def:crs:epsg::4326",
+}
+_WEB_MERCATOR = {"epsg:3857", "epsg:900913", "epsg:3785", "epsg:102100", "esri:102100"}
+_UNITS = {"m": 1.0, "km": 1000.0, "ft": 0.3048, "us-ft": 1200.0 / 3937.0, "yd": 0.9144}
+
+
+def normalize_crs(crs: object) -> str | None:
+    """A graph ``crs`` attribute as lower-case text, old OSMnx forms unwrapped.
+
+    ``{'init': 'epsg:4326'}`` (OSMnx before 1.0, pyproj 1) and ``+init=epsg:4326``
+    become ``epsg:4326``; ``None`` or an empty value gives ``None``.
+
+    Examples
+    --------
+    >>> normalize_crs("{'init': 'epsg:4326'}")
+    'epsg:4326'
+    >>> normalize_crs({"init": "EPSG:32652"})
+    'epsg:32652'
+    """
+    if crs is None:
+        return None
+    if isinstance(crs, dict):
+        crs = crs.get("init", " ".join(f"+{k}={v}" for k, v in crs.items()))
+    text = str(crs).strip()
+    match = _INIT.match(text)
+    if match:
+        text = match.group(1)
+    text = text.strip().lower()
+    if text.startswith("+init="):
+        text = text.split()[0].removeprefix("+init=")
+    return text or None
+
+
+def _unit_factor(text: str) -> float | None:
+    """Metres per unit named in a proj string (``None`` if it names none)."""
+    to_meter = re.search(r"\+to_meter=([0-9.eE+-]+)", text)
+    if to_meter:
+        return float(to_meter.group(1))
+    units = re.search(r"\+units=([a-z-]+)", text)
+    if units:
+        return _UNITS.get(units.group(1), math.nan)
+    return None
+
+
+def _is_geographic(text: str) -> bool:
+    return text in _GEOGRAPHIC or "+proj=longlat" in text or "+proj=latlong" in text
+
+
+def _is_web_mercator(text: str) -> bool:
+    if text in _WEB_MERCATOR or "pseudo-mercator" in text or "pseudo_mercator" in text:
+        return True
+    return "+proj=merc" in text and "+a=6378137" in text and "+b=6378137" in text
+
+
+@dataclass(frozen=True)
+class CrsConversion:
+    """How :func:`project_graph_to_metres` converted a graph's coordinates."""
+
+    source: str | None  # the graph's crs as given (None: no crs attribute)
+    target: str  # EPSG code of the UTM zone now used
+    method: str  # "lon/lat", "utm units", "web mercator", "pyproj"
+
+    def describe(self) -> str:
+        """One sentence for logs and summaries."""
+        source = self.source or "no crs (coordinates look like lon/lat)"
+        return f"coordinates in {source} converted to {self.target} metres ({self.method})"
+
+
+def _degree_like(graph: nx.MultiDiGraph) -> bool:
+    """No crs, x/y within degree ranges, and edge lengths >1000 times the x/y distances."""
+    xs, ys, ratios = [], [], []
+    for _, data in graph.nodes(data=True):
+        x, y = data.get("x"), data.get("y")
+        if not isinstance(x, int | float) or not isinstance(y, int | float):
+            return False
+        xs.append(float(x))
+        ys.append(float(y))
+    if not xs or max(map(abs, xs)) > 180 or max(map(abs, ys)) > 90:
+        return False
+    for u, v, data in graph.edges(data=True):
+        length = data.get("length")
+        if not isinstance(length, int | float) or length <= 0:
+            continue
+        a, b = graph.nodes[u], graph.nodes[v]
+        d = math.hypot(float(a["x"]) - float(b["x"]), float(a["y"]) - float(b["y"]))
+        if d > 0:
+            ratios.append(float(length) / d)
+    return bool(ratios) and float(np.median(ratios)) > 1000.0
+
+
+def _node_arrays(graph: nx.MultiDiGraph) -> tuple[list, np.ndarray, np.ndarray] | None:
+    nodes = list(graph.nodes)
+    try:
+        x = np.array([float(graph.nodes[n]["x"]) for n in nodes], dtype=np.float64)
+        y = np.array([float(graph.nodes[n]["y"]) for n in nodes], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        return None  # validation reports missing or non-numeric coordinates
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        return None
+    return nodes, x, y
+
+
+def _pyproj_to_lonlat(text: str, crs: object, x: np.ndarray, y: np.ndarray) -> tuple:
+    from uavhitch.errors import InvalidGraphError
+
+    try:
+        import pyproj
+    except ImportError:
+        raise InvalidGraphError(
+            [
+                f"graph crs {crs!r} is not lon/lat, UTM or Web Mercator, which uavhitch "
+                "converts itself; install pyproj (pip install 'uavhitch[crs]') to convert "
+                "it, or project the graph to UTM first (osmnx.project_graph(G))"
+            ]
+        ) from None
+    try:
+        source = pyproj.CRS.from_user_input(text if text.startswith(("epsg:", "esri:")) else crs)
+    except pyproj.exceptions.CRSError as exc:
+        raise InvalidGraphError([f"graph crs {crs!r} is not a known CRS ({exc})"]) from exc
+    transformer = pyproj.Transformer.from_crs(source, "EPSG:4326", always_xy=True)
+    lon, lat = transformer.transform(x, y)
+    return source, np.asarray(lon, dtype=np.float64), np.asarray(lat, dtype=np.float64)
+
+
+def project_graph_to_metres(graph: nx.MultiDiGraph) -> tuple[nx.MultiDiGraph, CrsConversion | None]:
+    """Put a road graph's node ``x``/``y`` in UTM metres, whatever CRS it came in.
+
+    * lon/lat (``crs`` EPSG:4326 in any spelling, including OSMnx's old
+      ``{'init': 'epsg:4326'}``; or no ``crs`` and degree-like coordinates whose edge
+      lengths are >1000 times the coordinate distances): projected to the local UTM
+      zone (:func:`utm_for`) by uavhitch itself;
+    * UTM in feet or another unit (``+units=us-ft``): scaled to metres;
+    * Web Mercator (EPSG:3857; not true to scale: its distances are 1/cos(latitude)
+      too long): inverted (spherical Mercator) and projected to UTM;
+    * any other CRS: with pyproj installed, transformed to lon/lat and then to UTM;
+      without it, :class:`~uavhitch.errors.InvalidGraphError` names the CRS and the fix.
+
+    UTM in metres and graphs without ``crs`` with metre-like coordinates are
+    returned as they are. Node ``lon``/``lat`` are set (kept when already given).
+    Edge ``length`` is not touched: OSMnx stores it in metres in every CRS.
+
+    Returns
+    -------
+    graph, conversion
+        The graph (a copy when converted) and what was done (``None``: nothing).
+    """
+    raw = graph.graph.get("crs")
+    text = normalize_crs(raw)
+    if text is not None and parse_crs(text) is not None:
+        return graph, None
+    arrays = _node_arrays(graph)
+    if arrays is None:
+        return graph, None
+    nodes, x, y = arrays
+    if text is None:
+        if not _degree_like(graph):
+            return graph, None
+        method, lon, lat = "lon/lat", x, y
+    elif _is_geographic(text):
+        method, lon, lat = "lon/lat", x, y
+    elif "+proj=utm" in text or re.match(r"epsg:32[67]\d\d$", text):
+        factor = _unit_factor(text)
+        zone = parse_crs(re.sub(r"\+(units|to_meter)=\S+", "+units=m", text))
+        if zone is None or factor is None or not math.isfinite(factor):
+            from uavhitch.errors import InvalidGraphError
+
+            raise InvalidGraphError(
+                [f"graph crs {raw!r}: a UTM zone in unknown units; give it in metres"]
+            )
+        xm, ym = x * factor, y * factor  # false easting/northing scale with the unit
+        lon, lat = zone.inverse(xm, ym)
+        method = "utm units"
+    elif _is_web_mercator(text):
+        lon = np.degrees(x / _A)
+        lat = np.degrees(np.arctan(np.sinh(y / _A)))
+        method = "web mercator"
+    else:
+        _, lon, lat = _pyproj_to_lonlat(text, raw, x, y)
+        method = "pyproj"
+    if np.any(np.abs(lon) > 180) or np.any(np.abs(lat) > 90):
+        from uavhitch.errors import InvalidGraphError
+
+        raise InvalidGraphError(
+            [f"graph crs {raw!r}: node coordinates are not lon/lat degrees in that CRS"]
+        )
+    projection = utm_for(lon, lat)
+    ux, uy = projection.forward(lon, lat)
+    result = graph.copy()
+    for i, node in enumerate(nodes):
+        data = result.nodes[node]
+        data["x"], data["y"] = float(ux[i]), float(uy[i])
+        data.setdefault("lon", float(lon[i]))
+        data.setdefault("lat", float(lat[i]))
+    result.graph["crs"] = projection.epsg
+    result.graph["crs_input"] = str(raw) if raw is not None else None
+    conversion = CrsConversion(
+        source=None if raw is None else str(raw), target=projection.epsg, method=method
+    )
+    return result, conversion

@@ -18,6 +18,9 @@ unless ``simplify=False``.
 
 from __future__ import annotations
 
+import bz2
+import gzip
+import io
 import itertools
 import logging
 import math
@@ -32,7 +35,7 @@ from uavhitch.errors import InvalidGraphError, InvalidInputError
 from uavhitch.network.projection import utm_for
 from uavhitch.network.roads import DEFAULT_SPEED_KPH, highway_class, simplify_graph
 
-__all__ = ["read_graphml", "read_osm_xml"]
+__all__ = ["read_graphml", "read_osm_xml", "sniff_graph_file"]
 
 logger = logging.getLogger(__name__)
 
@@ -51,6 +54,32 @@ def _coerce(value: object) -> object:
     return value
 
 
+def _open_maybe_compressed(path: Path) -> io.BufferedIOBase:
+    """Open a file for reading bytes, decompressing bz2 or gzip (found by content)."""
+    with open(path, "rb") as handle:
+        head = handle.read(3)
+    if head.startswith(b"BZh"):
+        return bz2.open(path, "rb")
+    if head.startswith(b"\x1f\x8b"):
+        return gzip.open(path, "rb")
+    return open(path, "rb")
+
+
+def sniff_graph_file(path: str | Path) -> str | None:
+    """``"osm"``, ``"graphml"`` or ``None``: what a (possibly compressed) XML file holds."""
+    try:
+        with _open_maybe_compressed(Path(path)) as handle:
+            head = handle.read(4096)
+    except (OSError, EOFError, ValueError):
+        return None
+    text = head.decode("utf-8", errors="replace")
+    if re.search(r"<osm[\s>]", text):
+        return "osm"
+    if re.search(r"<graphml[\s>]", text):
+        return "graphml"
+    return None
+
+
 def read_graphml(path: str | Path) -> nx.MultiDiGraph:
     """Read a GraphML road graph; numeric attributes stored as text become floats.
 
@@ -65,9 +94,25 @@ def read_graphml(path: str | Path) -> nx.MultiDiGraph:
     path = Path(path)
     if not path.is_file():
         raise InvalidInputError(f"{path}: no such file")
+    if sniff_graph_file(path) == "osm":
+        raise InvalidGraphError(
+            [
+                f"{path}: is an OSM XML file, not GraphML; read it as OSM (--osm, or osm = ... "
+                "in a scenario file)"
+            ]
+        )
     try:
-        graph = nx.read_graphml(path, force_multigraph=True)
-    except (ET.ParseError, nx.NetworkXError, ValueError, KeyError, TypeError) as exc:
+        with _open_maybe_compressed(path) as handle:
+            graph = nx.read_graphml(handle, force_multigraph=True)
+    except (
+        ET.ParseError,
+        nx.NetworkXError,
+        ValueError,
+        KeyError,
+        TypeError,
+        OSError,
+        EOFError,
+    ) as exc:
         raise InvalidGraphError([f"{path}: not a readable GraphML file ({exc})"]) from exc
     for _, data in graph.nodes(data=True):
         for key in _NUMERIC_NODE:
@@ -101,7 +146,7 @@ def _maxspeed(text: str | None) -> float | None:
 
 
 def read_osm_xml(path: str | Path, *, simplify: bool = True) -> nx.MultiDiGraph:
-    """Build a drivable road graph from an OSM XML (``.osm``) file.
+    """Build a drivable road graph from an OSM XML file (``.osm``, ``.osm.bz2``, ``.osm.gz``).
 
     See the module docstring for the rules. Ways naming nodes absent from the file
     are an error (the file was cut badly).
@@ -114,10 +159,17 @@ def read_osm_xml(path: str | Path, *, simplify: bool = True) -> nx.MultiDiGraph:
     path = Path(path)
     if not path.is_file():
         raise InvalidInputError(f"{path}: no such file")
+    if sniff_graph_file(path) == "graphml":
+        raise InvalidGraphError(
+            [f"{path}: is a GraphML file, not OSM XML; read it as GraphML (--graphml)"]
+        )
     try:
-        root = ET.parse(path).getroot()
+        with _open_maybe_compressed(path) as handle:
+            root = ET.parse(handle).getroot()
     except ET.ParseError as exc:
-        raise InvalidGraphError([f"{path}: not an XML file ({exc})"]) from exc
+        raise InvalidGraphError([f"{path}: not an OSM XML file ({exc})"]) from exc
+    except (OSError, EOFError) as exc:
+        raise InvalidGraphError([f"{path}: cannot read ({exc})"]) from exc
     if root.tag != "osm":
         raise InvalidGraphError([f"{path}: root element is <{root.tag}>, not <osm>"])
     coords: dict[int, tuple[float, float]] = {}

@@ -33,6 +33,8 @@ from __future__ import annotations
 import ast
 import logging
 import math
+import re
+from collections import Counter
 from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import Any, cast
@@ -44,9 +46,11 @@ from uavhitch.errors import InvalidGraphError
 
 __all__ = [
     "DEFAULT_SPEED_KPH",
+    "FALLBACK_SPEED_KPH",
     "ROAD_CLASS_RANK",
     "RoadGraphReport",
     "highway_class",
+    "impute_speeds",
     "largest_strongly_connected",
     "prepare_road_graph",
     "simplify_graph",
@@ -240,12 +244,15 @@ def validate_road_graph(graph: object) -> None:
 
 @dataclass(frozen=True)
 class RoadGraphReport:
-    """What :func:`prepare_road_graph` kept and dropped."""
+    """What :func:`prepare_road_graph` kept, dropped, converted and imputed."""
 
     nodes_in: int
     edges_in: int
     nodes_kept: int
     edges_kept: int
+    crs_conversion: str | None = None  # how x/y were put in metres (None: as given)
+    speeds_imputed: int = 0  # edges of no known class without a speed
+    imputed_speed_kph: float | None = None  # the speed they got
 
     @property
     def nodes_dropped(self) -> int:
@@ -266,47 +273,147 @@ def largest_strongly_connected(graph: nx.MultiDiGraph) -> nx.MultiDiGraph:
     return graph.subgraph(best).copy()
 
 
-def prepare_road_graph(graph: object) -> tuple[nx.MultiDiGraph, RoadGraphReport]:
-    """Validate a road graph, fill ``travel_time`` and keep its largest strong part.
+#: Speed given to edges with no speed and no known class when no other edge has one.
+FALLBACK_SPEED_KPH = 30.0
 
-    Edges without ``travel_time`` get ``length / (speed_kph / 3.6)``, with
-    ``speed_kph`` taken from :data:`DEFAULT_SPEED_KPH` by ``highway`` class where
-    missing. The input is not modified.
+
+def _speed_from_tags(data: dict) -> float | None:
+    """A positive km/h from ``speed_kph`` or an OSM ``maxspeed`` tag (mean of a list)."""
+    for key in ("speed_kph", "maxspeed"):
+        value = data.get(key)
+        if value is None:
+            continue
+        if isinstance(value, str) and value.startswith("["):
+            try:
+                value = ast.literal_eval(value)
+            except (ValueError, SyntaxError):
+                continue
+        values = value if isinstance(value, list | tuple) else [value]
+        speeds = []
+        for item in values:
+            number = _number(item)
+            if number is None and isinstance(item, str):
+                match = re.match(r"\s*(\d+(?:\.\d+)?)\s*(mph)?", item)
+                if match:
+                    number = float(match.group(1)) * (1.609344 if match.group(2) else 1.0)
+            if number is not None and math.isfinite(number) and number > 0:
+                speeds.append(number)
+        if speeds:
+            return float(np.mean(speeds))
+        if key == "speed_kph":
+            return None  # a bad speed_kph is reported by validation, not replaced
+    return None
+
+
+def impute_speeds(graph: nx.MultiDiGraph) -> tuple[int, float | None, Counter[str]]:
+    """Give every edge without ``travel_time`` a ``speed_kph`` (in place).
+
+    In order: its own ``speed_kph``; its OSM ``maxspeed`` (numbers, ``"30 mph"``,
+    lists as OSMnx keeps them: their mean); the default of its road class
+    (:data:`DEFAULT_SPEED_KPH`); else — a class uavhitch does not know, such as
+    ``path`` or ``elevator``, or none — the mean speed of all the other edges (as
+    OSMnx's ``add_edge_speeds`` imputes), or :data:`FALLBACK_SPEED_KPH` when no edge
+    has one. Edges whose ``speed_kph`` is given but invalid are left for validation.
+
+    Returns
+    -------
+    count, speed, classes
+        How many edges got the mean speed, that speed (km/h), and their classes.
+    """
+    known: list[float] = []
+    unknown: list[dict] = []
+    for _, _, data in graph.edges(data=True):
+        if "travel_time" in data:
+            t, length = _number(data["travel_time"]), _number(data.get("length"))
+            if t and length and t > 0 and math.isfinite(t):
+                known.append(length / t * 3.6)
+            continue
+        if "speed_kph" in data and _speed_from_tags({"speed_kph": data["speed_kph"]}) is None:
+            continue
+        speed = _speed_from_tags(data)
+        if speed is None:
+            klass = highway_class(data.get("highway"))
+            speed = DEFAULT_SPEED_KPH[klass] if klass is not None else None
+        if speed is None:
+            unknown.append(data)
+            continue
+        data["speed_kph"] = speed
+        known.append(speed)
+    if not unknown:
+        return 0, None, Counter()
+    mean = float(np.mean(known)) if known else FALLBACK_SPEED_KPH
+    classes: Counter[str] = Counter()
+    for data in unknown:
+        data["speed_kph"] = mean
+        classes[str(data.get("highway", "no class"))] += 1
+    return len(unknown), mean, classes
+
+
+def prepare_road_graph(graph: object) -> tuple[nx.MultiDiGraph, RoadGraphReport]:
+    """Convert a road graph to metres, fill speeds and travel times, keep its largest strong part.
+
+    1. Coordinates in lon/lat, in another unit or in Web Mercator are put in UTM
+       metres (:func:`~uavhitch.network.projection.project_graph_to_metres`; a CRS
+       that cannot be converted is an error naming it and the fix).
+    2. Edges without ``travel_time`` get a speed (:func:`impute_speeds`); the edges
+       that got the mean speed are counted in one warning.
+    3. The contract is checked (:func:`validate_road_graph`); ``travel_time`` is
+       ``length / (speed_kph / 3.6)`` where missing.
+    4. The largest strongly connected part is kept.
+
+    The input is not modified.
 
     Returns
     -------
     graph, report
-        The prepared MultiDiGraph (a copy) and how much was dropped.
+        The prepared MultiDiGraph (a copy) and what was done.
 
     Raises
     ------
     InvalidGraphError
         See :func:`validate_road_graph`.
     """
-    validate_road_graph(graph)
-    result = nx.MultiDiGraph(cast(nx.DiGraph, graph))  # copies (and converts a DiGraph)
-    filled = 0
+    if not isinstance(graph, nx.DiGraph):
+        validate_road_graph(graph)  # raises: not a graph
+    from uavhitch.network.projection import project_graph_to_metres
+
+    source = cast(nx.DiGraph, graph)
+    converted, conversion = project_graph_to_metres(source)
+    if conversion is not None:
+        logger.info("road graph: %s", conversion.describe())
+    result = nx.MultiDiGraph(converted)  # copies (and converts a DiGraph)
+    count, speed, classes = impute_speeds(result)
+    if count:
+        shown = ", ".join(f"{name} x{n}" for name, n in classes.most_common(5))
+        logger.warning(
+            "%d edge(s) have no speed and no known road class (%s): they get %.1f km/h, %s",
+            count,
+            shown,
+            speed,
+            "the mean speed of the other edges"
+            if speed != FALLBACK_SPEED_KPH
+            else "the fallback speed",
+        )
+    validate_road_graph(result)
     for _, _, data in result.edges(data=True):
         data["length"] = float(data["length"])
         if "travel_time" in data:
             data["travel_time"] = float(data["travel_time"])
             continue
-        if "speed_kph" not in data:
-            data["speed_kph"] = DEFAULT_SPEED_KPH[str(highway_class(data.get("highway")))]
-            filled += 1
         data["speed_kph"] = float(data["speed_kph"])
         data["travel_time"] = data["length"] / (data["speed_kph"] / 3.6)
     for _, data in result.nodes(data=True):
         data["x"] = float(data["x"])
         data["y"] = float(data["y"])
-    if filled:
-        logger.info("%d edge(s) got the default speed of their road class", filled)
     kept = largest_strongly_connected(result)
     report = RoadGraphReport(
         nodes_in=result.number_of_nodes(),
         edges_in=result.number_of_edges(),
         nodes_kept=kept.number_of_nodes(),
         edges_kept=kept.number_of_edges(),
+        crs_conversion=conversion.describe() if conversion is not None else None,
+        speeds_imputed=count,
+        imputed_speed_kph=speed,
     )
     if report.nodes_dropped:
         logger.info(

@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -37,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from uavhitch.errors import InvalidInputError, NoPathError
 from uavhitch.network.gtfs import BusPattern
+from uavhitch.network.timetable import expected_wait, stop_departures
 
 __all__ = ["Route", "bus_routes", "path_from_predecessors", "road_routes"]
 
@@ -57,12 +59,24 @@ class Route:
         Vehicle road time from the first stop (s); ``times[0] == 0``, strictly increasing.
     kind
         ``"road"`` or ``"bus"``.
+    departures
+        For a scheduled route (GTFS timetable): each trip's departure from the first
+        stop (s, plan clock: 0 is the start of the service window), sorted; ``None``
+        for crowdsourced routes, whose waits come from Stage I.
+    window_s
+        Length of the service window (s); required with ``departures``.
+    stop_wait
+        Derived: the expected wait at each stop of a scheduled route
+        (:func:`uavhitch.network.timetable.expected_wait`), else ``None``.
     """
 
     id: str
     stops: tuple[int, ...]
     times: np.ndarray
     kind: str
+    departures: np.ndarray | None = None
+    window_s: float | None = None
+    stop_wait: np.ndarray | None = field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
         stops = tuple(int(s) for s in self.stops)
@@ -83,11 +97,56 @@ class Route:
                 problems.append("times: must be finite and strictly increasing")
         if self.kind not in ("road", "bus"):
             problems.append(f"kind: must be 'road' or 'bus', got {self.kind!r}")
+        departures = None
+        if self.departures is not None:
+            departures = np.array(self.departures, dtype=np.float64).reshape(-1)
+            if departures.size == 0 or not np.all(np.isfinite(departures)):
+                problems.append("departures: need at least one finite departure time")
+            elif np.any(np.diff(departures) < 0):
+                problems.append("departures: must be sorted")
+            window = self.window_s
+            if window is None or not math.isfinite(window) or window <= 0:
+                problems.append("window_s: a scheduled route needs a window length > 0")
+        elif self.window_s is not None:
+            problems.append("window_s: only with departures")
         if problems:
             raise InvalidInputError(f"route {self.id!r}: " + "; ".join(problems))
         times.setflags(write=False)
         object.__setattr__(self, "stops", stops)
         object.__setattr__(self, "times", times)
+        if departures is not None:
+            departures.setflags(write=False)
+            object.__setattr__(self, "departures", departures)
+            object.__setattr__(self, "window_s", float(self.window_s))  # type: ignore[arg-type]
+            waits = np.array(
+                [
+                    expected_wait(stop_departures(departures, times, p), float(self.window_s))  # type: ignore[arg-type]
+                    for p in range(len(stops))
+                ]
+            )
+            waits.setflags(write=False)
+            object.__setattr__(self, "stop_wait", waits)
+
+    @property
+    def scheduled(self) -> bool:
+        """Whether waits come from a timetable (else from Stage I at the interchange)."""
+        return self.departures is not None
+
+    def departures_at(self, position: int) -> np.ndarray:
+        """Sorted departure times (plan clock) at the stop at ``position``.
+
+        With :func:`uavhitch.network.timetable.next_departure` this gives the wait of a
+        UAV that reaches the stop at a known time (closed-loop execution).
+        """
+        if self.departures is None:
+            raise InvalidInputError(f"route {self.id!r} has no timetable")
+        return stop_departures(self.departures, self.times, position)
+
+    def boarding_wait(self, position: int, wait: np.ndarray) -> float:
+        """The W of boarding at stop ``position``: the timetable's expected wait, or W_i."""
+        if self.stop_wait is not None:
+            return float(self.stop_wait[position])
+        return float(wait[self.stops[position]])
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Route):
@@ -97,6 +156,13 @@ class Route:
             and self.stops == other.stops
             and self.kind == other.kind
             and np.array_equal(self.times, other.times)
+            and (self.departures is None) == (other.departures is None)
+            and (
+                self.departures is None
+                or other.departures is None
+                or np.array_equal(self.departures, other.departures)
+            )
+            and self.window_s == other.window_s
         )
 
     __hash__ = None  # type: ignore[assignment]
@@ -105,12 +171,14 @@ class Route:
         """All ride edges ``(interchange a, interchange b, passage time)`` of this route.
 
         Boarding at stop position p and alighting at any later q gives passage time
-        ``wait[stops[p]] + times[q] - times[p]``.
+        ``W + times[q] - times[p]``, W from :meth:`boarding_wait` (the timetable's
+        expected wait for a scheduled route, else ``wait[stops[p]]``, Stage I).
         """
         edges = []
         for p, a in enumerate(self.stops):
+            w = self.boarding_wait(p, wait)
             for q in range(p + 1, len(self.stops)):
-                edges.append((a, self.stops[q], float(wait[a] + self.times[q] - self.times[p])))
+                edges.append((a, self.stops[q], float(w + self.times[q] - self.times[p])))
         return edges
 
 
@@ -283,8 +351,15 @@ def bus_routes(
     interchange_of_index: dict[int, int],
     *,
     times: Literal["road", "gtfs"] = "road",
+    window: tuple[float, float] | None = None,
 ) -> tuple[Route, ...]:
     """Routes of the GTFS patterns over interchanges placed at their snapped stops.
+
+    With ``window`` (seconds after midnight), a pattern that carries departures
+    becomes a scheduled route: its departures are put on the plan clock (0 = the
+    window's start) and its waits come from the timetable
+    (:mod:`uavhitch.network.timetable`). Route ids are ``"<type>-<short name>-<dir>"``
+    (``bus-7-0``); a repeated id (two agencies' route "1") gets the GTFS route id too.
 
     Parameters
     ----------
@@ -304,6 +379,7 @@ def bus_routes(
     if times not in ("road", "gtfs"):
         raise InvalidInputError(f"bus_times must be 'road' or 'gtfs', got {times!r}")
     routes = []
+    used: set[str] = set()
     for pattern, indices in zip(patterns, stop_node_index, strict=True):
         stops: list[int] = []
         nodes: list[int] = []
@@ -332,12 +408,27 @@ def bus_routes(
                     int(fallback.sum()),
                 )
             hops = np.where(fallback, hops, scheduled)
+        route_id = pattern.id
+        if route_id in used:
+            route_id = f"{route_id.rsplit('-', 1)[0]}-{pattern.route_id}-{pattern.direction}"
+        suffix = 2
+        while route_id in used:
+            route_id = f"{pattern.id}-{suffix}"
+            suffix += 1
+        used.add(route_id)
+        timed = window is not None and bool(pattern.departures_s)
         routes.append(
             Route(
-                id=pattern.id,
+                id=route_id,
                 stops=tuple(stops),
                 times=np.concatenate([[0.0], np.cumsum(hops)]),
                 kind="bus",
+                departures=(
+                    np.asarray(pattern.departures_s, dtype=np.float64) - window[0]
+                    if timed and window is not None
+                    else None
+                ),
+                window_s=(window[1] - window[0]) if timed and window is not None else None,
             )
         )
     return tuple(routes)

@@ -280,7 +280,17 @@ def _build_plan(
     for i, (x, y) in enumerate(space.interchange_xy.tolist()):
         nodes[f"i{i}"] = PlanNode("interchange", x, y, float(space.wait[i]))
     routes = {
-        r.id: PlanRoute(tuple(f"i{s}" for s in r.stops), tuple(float(t) for t in r.times.tolist()))
+        r.id: PlanRoute(
+            tuple(f"i{s}" for s in r.stops),
+            tuple(float(t) for t in r.times.tolist()),
+            departures=(
+                tuple(float(t) for t in r.departures.tolist())
+                if r.departures is not None and r.wait is not None
+                else None
+            ),
+            window=float(r.window_s) if r.window_s is not None and r.wait is not None else None,
+            wait=tuple(float(w) for w in r.wait.tolist()) if r.wait is not None else None,
+        )
         for r in space.routes
     }
     uavs = []
@@ -302,8 +312,8 @@ def _build_plan(
                     n_rides += 1
                     ride += leg.end - leg.depart
                     wait += leg.depart - leg.board
-                    if payment is not None:
-                        pay += float(payment[leg.a])
+                    if payment is not None and space.routes[leg.route].wait is None:
+                        pay += float(payment[leg.a])  # Stage I pays crowdsourced vehicles only
             req = p.request
             subtasks.append(
                 Subtask(

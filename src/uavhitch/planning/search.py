@@ -497,6 +497,7 @@ def _search(
         table = ReservationTable(n_i, space.capacity)
     forbidden = forbidden or {}
     wait = space.wait
+    uniform = space.uniform_wait
     limit = budget + _SLACK * max(1.0, budget)
 
     # rest[s][k]: lower bounds (time, flight) from target k of stage s to the goal
@@ -646,20 +647,30 @@ def _search(
             else:
                 sl = space.rides_from(u)
             if sl.stop > sl.start:
-                tb = table.earliest_start(u, t, float(wait[u]), forbidden=forbidden.get(u, ()))
-                dest = space.ride_to[sl]
-                ts = tb + wait[u] + space.ride_dt[sl]
-                push_many(
-                    s,
-                    r + 1 if track else 0,
-                    dest,
-                    ts,
-                    np.full(dest.size, f),
-                    lab,
-                    2,
-                    edge_ids[sl],
-                    tb,
+                # one boarding time per distinct wait: W_i, or a timetable's wait
+                groups = (
+                    ((float(wait[u]), sl),)
+                    if uniform[u]
+                    else tuple(
+                        (float(w), edge_ids[sl][space.ride_wait[sl] == w])
+                        for w in np.unique(space.ride_wait[sl])
+                    )
                 )
+                for w, sel in groups:
+                    tb = table.earliest_start(u, t, w, forbidden=forbidden.get(u, ()))
+                    dest = space.ride_to[sel]
+                    ts = tb + w + space.ride_dt[sel]
+                    push_many(
+                        s,
+                        r + 1 if track else 0,
+                        dest,
+                        ts,
+                        np.full(dest.size, f),
+                        lab,
+                        2,
+                        edge_ids[sel],
+                        tb,
+                    )
         if not can_fly:
             continue
         row = space.fly_ii[u] if u < n_i else space.fly_pi[u - n_i]
@@ -697,7 +708,7 @@ def _search(
         else:
             if tb > pt:
                 legs.append(PathLeg("hold", a, a, pt, tb))
-            dep = tb + float(wait[a])
+            dep = tb + float(space.ride_wait[edge])
             route = int(space.ride_route[edge])
             legs.append(PathLeg("ride", a, b, tb, ct, route=route, board=tb, depart=dep))
             if dep > tb:

@@ -75,19 +75,20 @@ def single_hop_leg(
     ok = np.flatnonzero(flight <= limit)  # line 4, flight part
     if ok.size == 0:
         return best
-    bound = t0 + f_di[ok] + space.wait[i[ok]] + space.ride_dt[ok] + f_je[ok]
+    bound = t0 + f_di[ok] + space.ride_wait[ok] + space.ride_dt[ok] + f_je[ok]
     order = ok[np.argsort(bound, kind="stable")]
     bound_sorted = np.sort(bound, kind="stable")
-    boards: dict[int, float] = {}
+    boards: dict[tuple[int, float], float] = {}
     for k, r in enumerate(order.tolist()):
         if bound_sorted[k] >= t_min:
             break
         u = int(i[r])
         arrive_u = t0 + float(f_di[r])
-        if u not in boards:  # line 4, capacity part: hold until a slot is free
-            boards[u] = table.earliest_start(u, arrive_u, float(space.wait[u]))
-        tb = boards[u]
-        depart = tb + float(space.wait[u])
+        w = float(space.ride_wait[r])  # W_i, or the timetable's wait of a scheduled route
+        if (u, w) not in boards:  # line 4, capacity part: hold until a slot is free
+            boards[(u, w)] = table.earliest_start(u, arrive_u, w)
+        tb = boards[(u, w)]
+        depart = tb + w
         at_j = depart + float(space.ride_dt[r])
         total = at_j + float(f_je[r])
         if total < t_min:  # lines 5-7

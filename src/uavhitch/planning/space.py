@@ -35,16 +35,36 @@ __all__ = ["SearchSpace", "SpaceRoute"]
 
 @dataclass(frozen=True, eq=False)
 class SpaceRoute:
-    """An interchange route: stop indices in driving order and vehicle times (s)."""
+    """An interchange route: stop indices in driving order and vehicle times (s).
+
+    A scheduled route (GTFS timetable) also carries ``wait``, the expected wait at
+    each stop (used instead of the interchange's W_i when boarding it), and the
+    timetable it came from (``departures`` from the first stop and ``window_s``),
+    which the plan file carries so that the verifier can recompute ``wait``.
+    """
 
     id: str
     stops: tuple[int, ...]
     times: np.ndarray
+    wait: np.ndarray | None = None
+    departures: np.ndarray | None = None
+    window_s: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stops", tuple(int(s) for s in self.stops))
         times = np.asarray(self.times, dtype=float).reshape(-1)
         object.__setattr__(self, "times", times)
+        if self.wait is not None:
+            wait = np.asarray(self.wait, dtype=float).reshape(-1)
+            if wait.size != len(self.stops) or not np.isfinite(wait).all() or (wait < 0).any():
+                raise InvalidInputError(
+                    f"route {self.id}: wait needs one finite value >= 0 per stop"
+                )
+            object.__setattr__(self, "wait", wait)
+        if self.departures is not None:
+            object.__setattr__(
+                self, "departures", np.asarray(self.departures, dtype=float).reshape(-1)
+            )
         if not isinstance(self.id, str) or not self.id:
             raise InvalidInputError(f"route id must be a non-empty string, got {self.id!r}")
         if len(self.stops) < 2:
@@ -114,6 +134,10 @@ class SearchSpace:
     """(E,) alighting interchange"""
     ride_dt: np.ndarray = field(init=False, repr=False)
     """(E,) vehicle time (s)"""
+    ride_wait: np.ndarray = field(init=False, repr=False)
+    """(E,) wait before the ride: the route's timetable wait, else W of the boarding stop"""
+    uniform_wait: np.ndarray = field(init=False, repr=False)
+    """(I,) whether every ride edge from the interchange waits its W_i (no timetable)"""
     ride_route: np.ndarray = field(init=False, repr=False)
     """(E,) route index"""
     ride_pos: np.ndarray = field(init=False, repr=False)
@@ -227,7 +251,15 @@ class SearchSpace:
             interchange_xy=np.asarray(net.interchange_xy, dtype=float),
             wait=np.asarray(net.wait, dtype=float),
             routes=tuple(
-                SpaceRoute(str(r.id), tuple(r.stops), np.asarray(r.times)) for r in net.routes
+                SpaceRoute(
+                    str(r.id),
+                    tuple(r.stops),
+                    np.asarray(r.times),
+                    wait=getattr(r, "stop_wait", None),
+                    departures=getattr(r, "departures", None),
+                    window_s=getattr(r, "window_s", None),
+                )
+                for r in net.routes
             ),
             uav_speed=float(scenario.uav.speed),
             flight_budget=float(scenario.uav.flight_budget),
@@ -274,25 +306,33 @@ class SearchSpace:
         object.__setattr__(self, "fly_ii", _dist(inter, inter) / v)
         object.__setattr__(self, "fly_pi", _dist(pts, inter) / v)
         object.__setattr__(self, "fly_pp", _dist(pts, pts) / v)
-        # fastest ride per ordered interchange pair: (dt, route, pos_a, pos_b)
-        best: dict[tuple[int, int], tuple[float, int, int, int]] = {}
+        # fastest ride per ordered interchange pair, wait included:
+        # (wait + dt, dt, wait, route, pos_a, pos_b); the first route wins ties
+        best: dict[tuple[int, int], tuple[float, float, float, int, int, int]] = {}
         for ri, r in enumerate(self.routes):
             for a in range(len(r.stops) - 1):
+                w = float(r.wait[a]) if r.wait is not None else float(self.wait[r.stops[a]])
                 for b in range(a + 1, len(r.stops)):
                     key = (r.stops[a], r.stops[b])
                     dt = float(r.times[b] - r.times[a])
-                    if key not in best or dt < best[key][0]:
-                        best[key] = (dt, ri, a, b)
+                    if key not in best or w + dt < best[key][0]:
+                        best[key] = (w + dt, dt, w, ri, a, b)
         keys = sorted(best)
         e_from = np.asarray([k[0] for k in keys], dtype=np.int64)
         e_to = np.asarray([k[1] for k in keys], dtype=np.int64)
-        e_dt = np.asarray([best[k][0] for k in keys], dtype=float)
-        e_route = np.asarray([best[k][1] for k in keys], dtype=np.int64)
-        e_pa = np.asarray([best[k][2] for k in keys], dtype=np.int64)
-        e_pb = np.asarray([best[k][3] for k in keys], dtype=np.int64)
+        e_dt = np.asarray([best[k][1] for k in keys], dtype=float)
+        e_wait = np.asarray([best[k][2] for k in keys], dtype=float)
+        e_route = np.asarray([best[k][3] for k in keys], dtype=np.int64)
+        e_pa = np.asarray([best[k][4] for k in keys], dtype=np.int64)
+        e_pb = np.asarray([best[k][5] for k in keys], dtype=np.int64)
         object.__setattr__(self, "ride_from", e_from)
         object.__setattr__(self, "ride_to", e_to)
         object.__setattr__(self, "ride_dt", e_dt)
+        object.__setattr__(self, "ride_wait", e_wait)
+        uniform = np.ones(n_i, dtype=bool)
+        if keys:
+            uniform[e_from[e_wait != self.wait[e_from]]] = False
+        object.__setattr__(self, "uniform_wait", uniform)
         object.__setattr__(self, "ride_route", e_route)
         object.__setattr__(
             self, "ride_pos", np.stack([e_pa, e_pb], axis=1) if keys else np.zeros((0, 2), np.int64)
@@ -301,13 +341,13 @@ class SearchSpace:
         object.__setattr__(self, "ride_start", starts)
         rev = np.lexsort((e_from, e_to))
         object.__setattr__(self, "rev_to", e_from[rev])
-        object.__setattr__(self, "rev_cost", (self.wait[e_from] + e_dt)[rev] if keys else e_dt)
+        object.__setattr__(self, "rev_cost", (e_wait + e_dt)[rev] if keys else e_dt)
         object.__setattr__(self, "rev_start", np.searchsorted(e_to[rev], np.arange(n_i + 1)))
         # all-pairs static lower bounds among interchanges (csgraph keeps explicit zeros)
         if n_i:
             rows = np.repeat(np.arange(n_i), n_i)
             cols = np.tile(np.arange(n_i), n_i)
-            ride_time = e_dt + self.wait[e_from]
+            ride_time = e_dt + e_wait
             t_graph = sp.coo_matrix(
                 (
                     np.concatenate([self.fly_ii.ravel(), ride_time]),

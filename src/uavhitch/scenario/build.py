@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 from collections.abc import Hashable, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -26,10 +27,38 @@ from uavhitch.network import (
     read_graphml,
     read_osm_xml,
 )
+from uavhitch.network.gtfs import DEFAULT_ROUTE_TYPES, parse_route_types, read_gtfs
 from uavhitch.pricing import PricingParams, waiting_time_seconds
 from uavhitch.scenario.data import Scenario, UavParams, _integer
 
 __all__ = ["build_network", "load_packages_csv", "make_scenario", "snap_to_nodes"]
+
+
+def _lonlat_bbox(road: Any, margin_m: float) -> tuple[float, float, float, float] | None:
+    """The lon/lat box of a road graph (or City) grown by ``margin_m`` metres."""
+    from uavhitch.network.projection import project_graph_to_metres
+
+    graph = road.road if hasattr(road, "road") else project_graph_to_metres(road)[0]
+    try:
+        lon = np.array([d["lon"] for _, d in graph.nodes(data=True)], dtype=np.float64)
+        lat = np.array([d["lat"] for _, d in graph.nodes(data=True)], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        projection = parse_crs(graph.graph.get("crs"))
+        if projection is None or not graph.number_of_nodes():
+            return None
+        x = np.array([d["x"] for _, d in graph.nodes(data=True)], dtype=np.float64)
+        y = np.array([d["y"] for _, d in graph.nodes(data=True)], dtype=np.float64)
+        lon, lat = projection.inverse(x, y)
+    if lon.size == 0:
+        return None
+    dlat = margin_m / 111_320.0
+    dlon = dlat / max(0.05, math.cos(math.radians(float(np.mean(lat)))))
+    return (
+        float(lon.min()) - dlon,
+        float(lat.min()) - dlat,
+        float(lon.max()) + dlon,
+        float(lat.max()) + dlat,
+    )
 
 
 def build_network(
@@ -43,16 +72,29 @@ def build_network(
     seed: int = 0,
     bus: bool = True,
     bus_times: Literal["road", "gtfs"] = "road",
+    bus_wait: Literal["timetable", "stage1"] = "timetable",
     vehicle_share: float = 0.05,
+    gtfs: str | Path | None = None,
+    gtfs_date: str | None = None,
+    gtfs_window: str | None = None,
+    gtfs_route_types: str | Sequence[int] | None = DEFAULT_ROUTE_TYPES,
+    max_bus_snap_m: float = 500.0,
     pricing: PricingParams | None = None,
     use_cache: bool = True,
 ) -> MultimodalNetwork:
     """Load a road network and build its multimodal network in one call.
 
     Exactly one source: ``city`` (``"coquimbo"``, ``"coquimbo-full"``, ``"helsinki"``), ``graphml``
-    or ``osm`` (a file; ``city`` is then ignored). Other options go to
-    :func:`uavhitch.network.build_multimodal_network`; they are kept in
+    or ``osm`` (a file, plain or ``.bz2``/``.gz``; ``city`` is then ignored). Other
+    options go to :func:`uavhitch.network.build_multimodal_network`; they are kept in
     ``network.options`` so that scenario files can name them.
+
+    ``gtfs`` names a GTFS feed (zip or folder) whose routes replace the city's own
+    bus line: read by :func:`uavhitch.network.gtfs.read_gtfs` with ``gtfs_date``
+    (default the busiest weekday), ``gtfs_window`` (default ``07:00-10:00``) and
+    ``gtfs_route_types`` (``"bus,trolleybus"`` by default, ``"all"``), clipped to
+    the road graph's lon/lat box grown by ``max_bus_snap_m``. ``bus_wait`` chooses
+    the waits of scheduled routes: ``"timetable"`` (default) or ``"stage1"``.
 
     Examples
     --------
@@ -79,6 +121,27 @@ def build_network(
         options["city"] = city
     options.update(n_routes=n_routes, seed=seed, bus=bus, bus_times=bus_times)
     options["vehicle_share"] = vehicle_share
+    if bus_wait != "timetable":
+        options["bus_wait"] = bus_wait
+    if max_bus_snap_m != 500.0:
+        options["max_bus_snap_m"] = max_bus_snap_m
+    feed = None
+    if gtfs is not None:
+        types = parse_route_types(gtfs_route_types)
+        feed = read_gtfs(
+            gtfs,
+            route_types=types,
+            date=gtfs_date,
+            window=gtfs_window,
+            bbox=_lonlat_bbox(road, max_bus_snap_m),
+        )
+        options["gtfs"] = str(gtfs)
+        # the defaults resolved, so that a saved scenario loads the same trips back
+        options["gtfs_date"] = feed.report.service_date or "any"
+        options["gtfs_window"] = (
+            "any" if feed.report.window is None else feed.report.window_text_exact
+        )
+        options["gtfs_route_types"] = "all" if types is None else ",".join(str(t) for t in types)
     if interchange_nodes is not None:
         options["interchange_nodes"] = list(interchange_nodes)
     else:
@@ -92,6 +155,11 @@ def build_network(
         seed=seed,
         bus=bus,
         bus_times=bus_times,
+        bus_wait=bus_wait,
+        bus_patterns=feed.patterns if feed is not None else None,
+        gtfs_window=feed.report.window if feed is not None else None,
+        gtfs_report=feed.report if feed is not None else None,
+        max_bus_snap_m=max_bus_snap_m,
         vehicle_share=vehicle_share,
         pricing=pricing,
     )

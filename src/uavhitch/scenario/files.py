@@ -11,6 +11,7 @@ one :class:`~uavhitch.errors.InvalidScenarioError`. :func:`scenario_to_dict` /
 from __future__ import annotations
 
 import dataclasses
+import os
 import tomllib
 from collections.abc import Hashable, Mapping, Sequence
 from pathlib import Path
@@ -45,7 +46,13 @@ _NETWORK_KEYS = {
     "seed",
     "bus",
     "bus_times",
+    "bus_wait",
     "vehicle_share",
+    "gtfs",
+    "gtfs_date",
+    "gtfs_window",
+    "gtfs_route_types",
+    "max_bus_snap_m",
 }
 
 
@@ -83,8 +90,23 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
 
 
 def save_scenario(scenario: Scenario, path: str | Path) -> None:
-    """Write a scenario to a TOML file (``tomli_w``)."""
-    atomic_write(path, tomli_w.dumps(scenario_to_dict(scenario)))
+    """Write a scenario to a TOML file (``tomli_w``).
+
+    Files named in ``[network]`` (``graphml``, ``osm``, ``gtfs``) are written relative
+    to the TOML file's folder (absolute when on another drive), so the file loads
+    back from anywhere.
+    """
+    path = Path(path)
+    data = scenario_to_dict(scenario)
+    folder = path.resolve().parent
+    for key in ("graphml", "osm", "gtfs"):
+        if key in data["network"]:
+            target = Path(data["network"][key]).resolve()
+            try:
+                data["network"][key] = os.path.relpath(target, folder)
+            except ValueError:
+                data["network"][key] = str(target)
+    atomic_write(path, tomli_w.dumps(data))
 
 
 #: The tables of a scenario file and the keys each may hold.
@@ -101,7 +123,12 @@ _NETWORK_TYPES: tuple[tuple[str, type | tuple[type, ...]], ...] = (
     ("seed", int),
     ("bus", bool),
     ("bus_times", str),
+    ("bus_wait", str),
     ("vehicle_share", (int, float)),
+    ("gtfs_date", str),
+    ("gtfs_window", str),
+    ("gtfs_route_types", (str, list)),
+    ("max_bus_snap_m", (int, float)),
 )
 
 
@@ -209,6 +236,14 @@ def _network_options(table: dict | None, base: Path, problems: Problems) -> dict
             problems.check(_integer, f"network.{key}", kwargs[key], minimum=minimum)
     if kwargs.get("bus_times", "road") not in ("road", "gtfs"):
         problems.add("network.bus_times: must be 'road' or 'gtfs'")
+    if kwargs.get("bus_wait", "timetable") not in ("timetable", "stage1"):
+        problems.add("network.bus_wait: must be 'timetable' or 'stage1'")
+    if "max_bus_snap_m" in kwargs:
+        problems.check(_positive, "network.max_bus_snap_m", kwargs["max_bus_snap_m"])
+    if "gtfs" in table:
+        value = problems.check(_typed, "network.gtfs", table["gtfs"], str)
+        if value is not None:
+            kwargs["gtfs"] = _relative(base, value)
     if "interchange_nodes" in table:
         nodes = problems.check(_nodes, "network.interchange_nodes", table["interchange_nodes"])
         if nodes is not None:
