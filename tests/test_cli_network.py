@@ -63,7 +63,7 @@ def test_graphml_input(capsys, tmp_path):
 def test_broken_graphml_exits_cleanly(capsys, tmp_path, content, message):
     path = tmp_path / "broken.graphml"
     if content is None or content == "badcrs":
-        graph = nx.MultiDiGraph(crs="EPSG:999999")
+        graph = nx.MultiDiGraph(crs="EPSG:999999") if content == "badcrs" else nx.MultiDiGraph()
         graph.add_node(0, x=-71.25, y=-29.95)
         graph.add_node(1, x=-71.24, y=-29.95)
         if content is None:

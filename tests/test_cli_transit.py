@@ -9,8 +9,8 @@ import pytest
 
 from uavhitch.cli import main
 from uavhitch.plan import read_plan
-from uavhitch.planning import plan_scenario
 from uavhitch.scenario import build_network, load_scenario, make_scenario, save_scenario
+from uavhitch.solver import solve
 from uavhitch.verify import verify_plan
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -116,5 +116,5 @@ def test_scenario_with_a_feed_saves_and_loads_back_to_the_same_plan(tmp_path):
     text = path.read_text()
     assert "gtfs_date" in text and "../" in text  # defaults resolved, paths relative
     again = load_scenario(path, use_cache=False)
-    first = plan_scenario(scenario).plan.to_json()
-    assert plan_scenario(again).plan.to_json() == first
+    first = solve(scenario).plan.to_json()
+    assert solve(again).plan.to_json() == first

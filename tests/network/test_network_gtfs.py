@@ -52,7 +52,7 @@ def test_broken_feeds():
         read_gtfs_patterns(feed("tx,08:00:00,08:00:00,A,1\n", "R,S,t1,0\n"))
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
-        archive.writestr("stops.txt", "stop_id\n")
+        archive.writestr("stops.txt", "stop_id,stop_lat,stop_lon\n")
     with pytest.raises(InvalidInputError, match=r"lacks routes\.txt"):
         read_gtfs_patterns(buffer.getvalue())
 
