@@ -20,6 +20,7 @@ MODULES = [
     "uavhitch.scenario",
     "uavhitch.scenario.build",
     "uavhitch.solver",
+    "uavhitch.types",
     "uavhitch.verify",
 ]
 

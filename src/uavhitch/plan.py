@@ -22,6 +22,7 @@ from typing import Any, Literal, TypeAlias
 
 from uavhitch._io import atomic_write
 from uavhitch.errors import InvalidInputError
+from uavhitch.types import BUDGET_MODES, BudgetMode
 
 __all__ = [
     "FORMAT",
@@ -44,7 +45,6 @@ __all__ = [
 FORMAT = "uavhitch-plan"
 VERSION = 1
 
-BudgetMode: TypeAlias = Literal["per_leg", "round_trip"]
 NodeKind: TypeAlias = Literal["depot", "package", "interchange"]
 
 
@@ -319,7 +319,7 @@ class Plan:
             raise InvalidInputError(f"plan.version {version} is not supported (only {VERSION})")
         p = r.sub("params")
         mode = p.get("budget_mode", str)
-        if mode not in ("per_leg", "round_trip"):
+        if mode not in BUDGET_MODES:
             raise InvalidInputError(
                 f"plan.params.budget_mode must be 'per_leg' or 'round_trip', got {mode!r}"
             )

@@ -35,7 +35,7 @@ import logging
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, TypeAlias
+from typing import Any
 
 import numpy as np
 
@@ -56,14 +56,12 @@ from uavhitch.planning import (
 )
 from uavhitch.pricing import expected_payment_per_hitch
 from uavhitch.scenario import Scenario
+from uavhitch.types import ESTIMATES, Estimate
 
-__all__ = ["DeliveryStatus", "Estimate", "Solution", "StageSeconds", "solve"]
+__all__ = ["DeliveryStatus", "Solution", "StageSeconds", "passage_times", "solve"]
 
 logger = logging.getLogger(__name__)
 
-Estimate: TypeAlias = Literal["multimodal", "planner"]
-"""Layer 1's passage times: on the full multimodal network, or with the planner's rides."""
-_ESTIMATES: tuple[str, ...] = ("multimodal", "planner")
 
 REASON_UNREACHABLE = (
     "unreachable: no depot-package-depot way within the flight budget "
@@ -345,9 +343,9 @@ def solve(
     every package fails with its reason. The same scenario and arguments give the same
     plan, byte for byte.
     """
-    if estimate not in _ESTIMATES:
+    if estimate not in ESTIMATES:
         raise InvalidInputError(
-            f"unknown estimate {estimate!r}; known: {', '.join(sorted(_ESTIMATES))}"
+            f"unknown estimate {estimate!r}; known: {', '.join(sorted(ESTIMATES))}"
         )
     spec = resolve_planner(planner)
 

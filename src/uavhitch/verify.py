@@ -76,6 +76,7 @@ from typing import Any
 
 from uavhitch.errors import InvalidInputError, PlanInvalidError
 from uavhitch.plan import Plan
+from uavhitch.types import BUDGET_MODES
 
 __all__ = [
     "VerificationReport",
@@ -101,7 +102,6 @@ _TOP_KEYS = (
     "metrics",
 )
 _NODE_KINDS = ("depot", "package", "interchange")
-_BUDGET_MODES = ("per_leg", "round_trip")
 _LEG_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # kind: (string fields, number fields)
     "fly": (("from", "to"), ("depart", "arrive")),
@@ -544,7 +544,7 @@ class _Checker:
                     p.budget = x
         if "budget_mode" in raw:
             mode = raw["budget_mode"]
-            if isinstance(mode, str) and mode in _BUDGET_MODES:
+            if isinstance(mode, str) and mode in BUDGET_MODES:
                 p.mode = mode
             else:
                 self.add(f"{w}: budget_mode must be 'per_leg' or 'round_trip', got {_show(mode)}")

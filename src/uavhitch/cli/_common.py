@@ -10,6 +10,7 @@ from typing import Any
 
 from uavhitch._io import check_output_path
 from uavhitch.errors import InvalidInputError
+from uavhitch.types import BUS_TIMES, BUS_WAITS
 
 __all__ = [
     "PLOT_SUFFIXES",
@@ -88,13 +89,13 @@ def add_transit_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--no-bus", action="store_true", help="leave out transit routes")
     group.add_argument(
         "--bus-times",
-        choices=("road", "gtfs"),
+        choices=BUS_TIMES,
         default="road",
         help="transit time between stops: shortest road time (default) or the schedule",
     )
     group.add_argument(
         "--bus-wait",
-        choices=("timetable", "stage1"),
+        choices=BUS_WAITS,
         default="timetable",
         help="wait for a scheduled vehicle: from its timetable (default) or Stage I",
     )

@@ -27,6 +27,7 @@ from uavhitch.cli._common import (
     transit_kwargs,
 )
 from uavhitch.errors import InvalidInputError
+from uavhitch.types import BUDGET_MODES
 
 __all__ = ["DEFAULTS", "register", "run"]
 
@@ -88,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     fleet.add_argument(
         "--budget-mode",
-        choices=("per_leg", "round_trip"),
+        choices=BUDGET_MODES,
         default=d["budget_mode"],
         help="per_leg: T̄/2 each way (the paper); round_trip: T̄ for d→g→d'",
     )

@@ -48,7 +48,8 @@ import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
-from uavhitch.solver import Estimate, solve
+from uavhitch.solver import solve
+from uavhitch.types import Estimate
 from uavhitch.verify import verify_plan
 
 logger = logging.getLogger(__name__)

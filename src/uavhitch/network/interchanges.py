@@ -27,13 +27,13 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Hashable, Sequence
-from typing import Literal
 
 import networkx as nx
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.network.roads import ROAD_CLASS_RANK, highway_class
+from uavhitch.types import INTERCHANGE_METHODS, InterchangeMethod
 
 __all__ = [
     "FLOW_VEH_PER_HOUR",
@@ -81,7 +81,7 @@ def select_interchanges(
     n: int,
     *,
     seed: int = 0,
-    method: Literal["farthest", "kmeans++"] = "farthest",
+    method: InterchangeMethod = "farthest",
     classes: Sequence[str] | None = None,
 ) -> tuple[Hashable, ...]:
     """Choose ``n`` road nodes spread over the city, deterministic per seed.
@@ -116,7 +116,7 @@ def select_interchanges(
         raise InvalidInputError(
             f"n_interchanges must be in 1..{len(nodes)} (the {pool} of this graph), got {n}"
         )
-    if method not in ("farthest", "kmeans++"):
+    if method not in INTERCHANGE_METHODS:
         raise InvalidInputError(f"method must be 'farthest' or 'kmeans++', got {method!r}")
     xy = node_xy(graph, nodes)
     rng = np.random.default_rng(seed)

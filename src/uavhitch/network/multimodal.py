@@ -14,7 +14,6 @@ from __future__ import annotations
 import logging
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 import networkx as nx
 import numpy as np
@@ -40,6 +39,7 @@ from uavhitch.network.routes import (
     snap_points,
 )
 from uavhitch.pricing import PricingParams, alpha_from_flow, waiting_time_seconds
+from uavhitch.types import BUS_WAITS, BusTimes, BusWait, InterchangeMethod
 
 __all__ = ["MultimodalNetwork", "TransitReport", "build_multimodal_network", "road_csr"]
 
@@ -299,7 +299,7 @@ def build_multimodal_network(
     city: str | None = None,
     n_interchanges: int = 60,
     interchange_nodes: Sequence[Hashable] | None = None,
-    interchange_method: Literal["farthest", "kmeans++"] = "farthest",
+    interchange_method: InterchangeMethod = "farthest",
     interchange_classes: Sequence[str] | None = MAIN_ROAD_CLASSES,
     alpha: Sequence[float] | None = None,
     vehicle_share: float = 0.05,
@@ -309,8 +309,8 @@ def build_multimodal_network(
     snap_m: float = 0.0,
     bus: bool = True,
     bus_patterns: Sequence[BusPattern] | None = None,
-    bus_times: Literal["road", "gtfs"] = "road",
-    bus_wait: Literal["timetable", "stage1"] = "timetable",
+    bus_times: BusTimes = "road",
+    bus_wait: BusWait = "timetable",
     gtfs_window: tuple[float, float] | None = None,
     gtfs_report: GtfsReport | None = None,
     max_bus_snap_m: float = 500.0,
@@ -386,7 +386,7 @@ def build_multimodal_network(
         patterns = tuple(bus_patterns or ())
     if not 0 < vehicle_share <= 1:
         raise InvalidInputError(f"vehicle_share must be in (0, 1], got {vehicle_share}")
-    if bus_wait not in ("timetable", "stage1"):
+    if bus_wait not in BUS_WAITS:
         raise InvalidInputError(f"bus_wait must be 'timetable' or 'stage1', got {bus_wait!r}")
     if not (np.isfinite(max_bus_snap_m) and max_bus_snap_m > 0):
         raise InvalidInputError(f"max_bus_snap_m must be > 0, got {max_bus_snap_m!r}")

@@ -29,7 +29,6 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -39,6 +38,7 @@ from scipy.spatial import cKDTree
 from uavhitch.errors import InvalidInputError, NoPathError
 from uavhitch.network.gtfs import BusPattern
 from uavhitch.network.timetable import expected_wait, stop_departures
+from uavhitch.types import BUS_TIMES, BusTimes
 
 __all__ = ["Route", "bus_routes", "path_from_predecessors", "road_routes"]
 
@@ -350,7 +350,7 @@ def bus_routes(
     stop_node_index: Sequence[np.ndarray],
     interchange_of_index: dict[int, int],
     *,
-    times: Literal["road", "gtfs"] = "road",
+    times: BusTimes = "road",
     window: tuple[float, float] | None = None,
 ) -> tuple[Route, ...]:
     """Routes of the GTFS patterns over interchanges placed at their snapped stops.
@@ -376,7 +376,7 @@ def bus_routes(
         ``"gtfs"``: median scheduled time after the first stop (a hop whose schedule
         does not advance falls back to the road time and is logged).
     """
-    if times not in ("road", "gtfs"):
+    if times not in BUS_TIMES:
         raise InvalidInputError(f"bus_times must be 'road' or 'gtfs', got {times!r}")
     routes = []
     used: set[str] = set()

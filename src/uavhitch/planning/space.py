@@ -22,13 +22,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from uavhitch.errors import InvalidInputError
+from uavhitch.types import BUDGET_MODES, BudgetMode
 
 __all__ = ["SearchSpace", "SpaceRoute"]
 
@@ -116,7 +117,7 @@ class SearchSpace:
     routes: tuple[SpaceRoute, ...]
     uav_speed: float
     flight_budget: float
-    budget_mode: Literal["per_leg", "round_trip"] = "per_leg"
+    budget_mode: BudgetMode = "per_leg"
     capacity: int = 1
     n_uavs: int = 1
     _cache: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
@@ -188,7 +189,7 @@ class SearchSpace:
                 or v <= 0
             ):
                 problems.append(f"{name} must be a finite number > 0, got {v!r}")
-        if self.budget_mode not in ("per_leg", "round_trip"):
+        if self.budget_mode not in BUDGET_MODES:
             problems.append(
                 f"budget_mode must be 'per_leg' or 'round_trip', got {self.budget_mode!r}"
             )

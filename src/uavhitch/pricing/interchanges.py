@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -20,8 +20,8 @@ from uavhitch.errors import InvalidInputError
 from uavhitch.pricing._checks import _check_b, _check_float, _check_horizon, _check_rho
 from uavhitch.pricing.box import _infinite_schedule
 from uavhitch.pricing.waiting import _payment_from_prices, _wait_from_prices
+from uavhitch.types import WaitModel
 
-WaitModel = Literal["expected_wait", "paper_steady"]
 _WAIT_MODELS = ("expected_wait", "paper_steady")
 
 

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.pricing._checks import _check_all, _check_float, _check_horizon, _ro
 from uavhitch.pricing.waiting import _schedule_prices
+from uavhitch.types import PricingSchedule
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,7 +69,7 @@ def monte_carlo(
     seed: int = 0,
     runs: int = 100_000,
     confidence: float = 0.999,
-    schedule: Literal["constrained", "closed_form"] = "constrained",
+    schedule: PricingSchedule = "constrained",
 ) -> MonteCarloResult:
     """Simulate the real process (eq 1) for ``runs`` independent UAVs.
 

@@ -7,7 +7,6 @@ slot itself is not counted (``count_accepting_slot=True`` adds it).
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import numpy as np
 
@@ -15,6 +14,7 @@ from uavhitch.errors import InvalidInputError
 from uavhitch.pricing._checks import _check_all, _check_horizon
 from uavhitch.pricing.box import _infinite_schedule, constrained_optimum
 from uavhitch.pricing.paper import closed_form
+from uavhitch.types import PricingSchedule
 
 
 def _survival(prices: np.ndarray, alpha: float, b: float) -> tuple[np.ndarray, np.ndarray]:
@@ -70,7 +70,7 @@ def expected_wait_slots(
     rho: float,
     horizon: int | None = None,
     count_accepting_slot: bool = False,
-    schedule: Literal["constrained", "closed_form"] = "constrained",
+    schedule: PricingSchedule = "constrained",
 ) -> float:
     """Expected waiting time of one UAV in slots, ``E[N]`` (ERRATA 3).
 
@@ -117,7 +117,7 @@ def expected_payment(
     b: float,
     rho: float,
     horizon: int | None = None,
-    schedule: Literal["constrained", "closed_form"] = "constrained",
+    schedule: PricingSchedule = "constrained",
 ) -> float:
     """Expected price paid per hitch: ``E[p(N) | a hitch happens]``.
 

@@ -13,7 +13,7 @@ import dataclasses
 import math
 from collections.abc import Hashable, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -30,6 +30,7 @@ from uavhitch.network import (
 from uavhitch.network.gtfs import DEFAULT_ROUTE_TYPES, parse_route_types, read_gtfs
 from uavhitch.pricing import PricingParams, waiting_time_seconds
 from uavhitch.scenario.data import Scenario, UavParams, _integer
+from uavhitch.types import BusTimes, BusWait
 
 __all__ = ["build_network", "load_packages_csv", "make_scenario", "snap_to_nodes"]
 
@@ -71,8 +72,8 @@ def build_network(
     n_routes: int = 60,
     seed: int = 0,
     bus: bool = True,
-    bus_times: Literal["road", "gtfs"] = "road",
-    bus_wait: Literal["timetable", "stage1"] = "timetable",
+    bus_times: BusTimes = "road",
+    bus_wait: BusWait = "timetable",
     vehicle_share: float = 0.05,
     gtfs: str | Path | None = None,
     gtfs_date: str | None = None,

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -16,11 +15,9 @@ from uavhitch.errors import InvalidScenarioError
 from uavhitch.network import MultimodalNetwork
 from uavhitch.pricing import PricingParams
 from uavhitch.scenario._problems import Problems
+from uavhitch.types import BUDGET_MODES, BudgetMode
 
 __all__ = ["BudgetMode", "Scenario", "UavParams"]
-
-BudgetMode = Literal["per_leg", "round_trip"]
-_BUDGET_MODES = ("per_leg", "round_trip")
 
 
 def _positive(field: str, value: object) -> float:
@@ -76,7 +73,7 @@ class UavParams:
         problems = Problems()
         speed = problems.check(_positive, "uav.speed", self.speed)
         budget = problems.check(_positive, "uav.flight_budget", self.flight_budget)
-        if self.budget_mode not in _BUDGET_MODES:
+        if self.budget_mode not in BUDGET_MODES:
             problems.add(
                 f"uav.budget_mode: must be 'per_leg' or 'round_trip', got {self.budget_mode!r}"
             )

@@ -33,6 +33,7 @@ from uavhitch.scenario.build import (
     snap_to_nodes,
 )
 from uavhitch.scenario.data import Scenario, UavParams, _fleet_size, _integer, _positive
+from uavhitch.types import BUS_TIMES, BUS_WAITS
 
 __all__ = ["load_scenario", "save_scenario", "scenario_to_dict"]
 
@@ -234,9 +235,9 @@ def _network_options(table: dict | None, base: Path, problems: Problems) -> dict
     for key, minimum in (("n_interchanges", 1), ("n_routes", 0), ("seed", 0)):
         if key in kwargs:
             problems.check(_integer, f"network.{key}", kwargs[key], minimum=minimum)
-    if kwargs.get("bus_times", "road") not in ("road", "gtfs"):
+    if kwargs.get("bus_times", "road") not in BUS_TIMES:
         problems.add("network.bus_times: must be 'road' or 'gtfs'")
-    if kwargs.get("bus_wait", "timetable") not in ("timetable", "stage1"):
+    if kwargs.get("bus_wait", "timetable") not in BUS_WAITS:
         problems.add("network.bus_wait: must be 'timetable' or 'stage1'")
     if "max_bus_snap_m" in kwargs:
         problems.check(_positive, "network.max_bus_snap_m", kwargs["max_bus_snap_m"])
