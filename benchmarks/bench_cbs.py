@@ -6,14 +6,14 @@ Run on purpose (not a test)::
     python benchmarks/bench_cbs.py --quick    # one run each, fewer congested cases
 
 The reference is the CBS of commit 468d9e0 (best-first on the sum of end times,
-binary branching on the first conflict), kept verbatim in
-``tests/planning/test_planning_cbs_reference.py``. The new CBS
+binary branching on the first conflict), kept as
+:func:`uavhitch.planning.cbs_basic.plan_cbs_basic`. The new CBS
 (:mod:`uavhitch.planning.cbs`) is A* on g + clique bound, cardinal-first conflicts,
 bypass and dropping duplicate constraint sets; the ablations switch one of these off
-(``cbs._FEATURES``). Measured per scenario, in one process: rounds finished within
-the 10 s limit, packages delivered, median per-round wall time, high-level nodes
-expanded (all rounds), and whether the round costs agree on rounds where both
-finish (they must: both are optimal).
+(``PlannerOptions(cbs_heuristic=False, ...)``). Measured per scenario, in one process:
+rounds finished within the 10 s limit, packages delivered, median per-round wall time,
+high-level nodes expanded (all rounds), and whether the round costs agree on rounds
+where both finish (they must: both are optimal).
 """
 
 from __future__ import annotations
@@ -24,17 +24,13 @@ import platform
 import statistics
 import sys
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "tests" / "planning"))
-
-from test_planning_cbs_reference import _reference_cbs  # noqa: E402
 
 from _machine import cpu_model  # noqa: E402
 from _machine import nproc as n_cores  # noqa: E402
@@ -50,20 +46,10 @@ from uavhitch.planning import (  # noqa: E402
     plan_tours,
 )
 from uavhitch.planning import cbs as cbs_mod  # noqa: E402
+from uavhitch.planning.cbs_basic import plan_cbs_basic as _reference_cbs  # noqa: E402
 
 OUT = HERE / "results" / "cbs.md"
 TIMEOUT = "CBS found no conflict-free round"
-
-
-@contextmanager
-def features(**kw: bool) -> Iterator[None]:
-    old = dict(cbs_mod._FEATURES)
-    cbs_mod._FEATURES.update(kw)
-    try:
-        yield
-    finally:
-        cbs_mod._FEATURES.clear()
-        cbs_mod._FEATURES.update(old)
 
 
 VARIANTS: dict[str, tuple[Callable, dict[str, bool]]] = {
@@ -80,7 +66,9 @@ VARIANTS: dict[str, tuple[Callable, dict[str, bool]]] = {
 }
 
 
-def run_tours(space: SearchSpace, tours, fn: Callable, limit: float) -> dict:
+def run_tours(
+    space: SearchSpace, tours, fn: Callable, limit: float, feats: dict[str, bool]
+) -> dict:
     rounds: list[tuple[bool, float, int, float]] = []
 
     def planner(space, reqs, table, *, options, counters):
@@ -92,7 +80,8 @@ def run_tours(space: SearchSpace, tours, fn: Callable, limit: float) -> dict:
         rounds.append((not timed_out, dt, counters.cbs_nodes - n0, cost))
         return out
 
-    res = plan_tours(space, tours, planner=planner, options=PlannerOptions(cbs_time_limit=limit))
+    options = PlannerOptions(cbs_time_limit=limit, **{f"cbs_{k}": v for k, v in feats.items()})
+    res = plan_tours(space, tours, planner=planner, options=options)
     return {
         "finished": sum(r[0] for r in rounds),
         "rounds": len(rounds),
@@ -110,9 +99,8 @@ def bench_tours(label: str, space: SearchSpace, tours, reps: int, variants) -> l
     for name in variants:
         fn, feats = VARIANTS[name]
         runs = []
-        with features(**feats):
-            for _ in range(reps if name == "new" else 1):
-                runs.append(run_tours(space, tours, fn, 10.0))
+        for _ in range(reps if name == "new" else 1):
+            runs.append(run_tours(space, tours, fn, 10.0, feats))
         med = {k: statistics.median(r[k] for r in runs) for k in ("round_s", "max_round_s")}
         last = runs[-1]
         costs[name] = last["costs"]

@@ -1,279 +1,29 @@
-"""Reference CBS (the planner as of commit 468d9e0, before the ICBS changes) and
-property tests of the improved :func:`uavhitch.planning.cbs.plan_cbs` against it.
+"""The improved :func:`uavhitch.planning.cbs.plan_cbs` against basic CBS.
 
-``_reference_cbs`` is a verbatim copy of the old high level (independence detection,
-best-first on the sum of end times, binary branching on the first conflict, per-round
-low-level cache). It is exhaustive (its children cover every conflict-free plan), so on
-instances where both finish the two must return the same optimal round cost.
+:func:`uavhitch.planning.cbs_basic.plan_cbs_basic` is the planner as of commit 468d9e0,
+before the ICBS changes (independence detection, best-first on the sum of end times,
+binary branching on the first conflict, per-round low-level cache). It is exhaustive
+(its children cover every conflict-free plan), so on instances where both finish the
+two must return the same optimal round cost.
 """
 
 from __future__ import annotations
 
-import heapq
-import logging
+import json
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import replace
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
+import pytest
+from _planning_synth import random_space
+from _rules import plan_rule_violations
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from uavhitch.errors import NoPathError, SearchTimeoutError
-from uavhitch.planning._subtask import (
-    Outcome,
-    PlannerOptions,
-    SubtaskFailure,
-    SubtaskPath,
-    SubtaskRequest,
-    search_subtask,
-)
-from uavhitch.planning.reservations import ReservationTable
-from uavhitch.planning.search import SearchCounters
-from uavhitch.planning.space import SearchSpace
-
-logger = logging.getLogger(__name__)
-
-Constraints = Mapping[int, tuple[tuple[float, float], ...]]
-
-
-def _ref_find_conflict(
-    space: SearchSpace,
-    table: ReservationTable,
-    paths: Mapping[int, SubtaskPath],
-) -> tuple[int, list[tuple[int, float]], float] | None:
-    """The first occupancy conflict of ``paths`` over the fixed ``table``.
-
-    Returns
-    -------
-    tuple or None
-        ``(interchange, [(agent, start), ...], E)``: the agents to branch on with their
-        occupancy starts, and the end of the forbidden start intervals; ``None`` when
-        the paths are conflict-free.
-    """
-    by_i: dict[int, list[tuple[float, float, int]]] = {}
-    for a in sorted(paths):
-        for i, s, e in paths[a].occupancy:
-            by_i.setdefault(i, []).append((s, e, a))
-    best: tuple[float, int] | None = None
-    found = None
-    cap = space.capacity
-    for i in sorted(by_i):
-        mine = by_i[i]
-        lo = min(s for s, _, _ in mine)
-        hi = max(e for _, e, _ in mine)
-        fixed = [(s, e) for s, e in table.intervals(i) if e > lo and s < hi]
-        starts = sorted({s for s, _, _ in mine} | {s for s, _ in fixed if s >= lo})
-        for tau in starts:
-            if best is not None and (tau, i) >= best:
-                break
-            phi = [(s, e) for s, e in fixed if s <= tau < e]
-            agents = sorted(((a, s, e) for s, e, a in mine if s <= tau < e))
-            if len(phi) + len(agents) > cap:
-                need = cap - len(phi) + 1
-                chosen = agents[:need]
-                end = min([e for _, e in phi] + [e for _, _, e in chosen])
-                best = (tau, i)
-                found = (i, [(a, s) for a, s, _ in chosen], end)
-                break
-    return found
-
-
-def _ref_count_conflicts(
-    space: SearchSpace, table: ReservationTable, paths: Mapping[int, SubtaskPath]
-) -> int:
-    """How many occupancy starts of ``paths`` find their interchange already full.
-
-    Used only to break ties between conflict-tree nodes of equal cost (fewer
-    conflicts first), which keeps CBS optimal.
-    """
-    by_i: dict[int, list[tuple[float, float]]] = {}
-    for p in paths.values():
-        for i, s, e in p.occupancy:
-            by_i.setdefault(i, []).append((s, e))
-    n = 0
-    for i, mine in by_i.items():
-        lo = min(s for s, _ in mine)
-        hi = max(e for _, e in mine)
-        ivs = mine + [(s, e) for s, e in table.intervals(i) if e > lo and s < hi]
-        for s, _ in mine:
-            if sum(1 for a, b in ivs if a <= s < b) > space.capacity:
-                n += 1
-    return n
-
-
-def _reference_cbs(
-    space: SearchSpace,
-    requests: Sequence[SubtaskRequest],
-    table: ReservationTable,
-    *,
-    options: PlannerOptions,
-    counters: SearchCounters,
-) -> list[Outcome]:
-    """The ``cbs`` planner: an optimal (sum of end times) conflict-free round.
-
-    Independence detection (Standley 2010) splits the round: every agent starts alone
-    with its own optimum; when the paths of different groups conflict, their groups
-    merge and CBS re-solves the merged group. The objective is a sum over agents and
-    each group's optimum bounds its agents' cost in any joint plan from below, so the
-    union of the group optima, once conflict-free, is optimal for the round.
-    """
-    t_begin = time.perf_counter()
-    deadline = t_begin + options.cbs_time_limit
-    outcomes: list[Outcome | None] = [None] * len(requests)
-    root: dict[int, SubtaskPath] = {}
-    for a, req in enumerate(requests):
-        try:
-            root[a] = search_subtask(space, req, table, max_rides=None, counters=counters)
-        except NoPathError as exc:  # infeasible whatever the others do: holds use no flight
-            outcomes[a] = SubtaskFailure(req, str(exc))
-    group_of = {a: a for a in root}
-    members: dict[int, list[int]] = {a: [a] for a in root}
-    solution: dict[int, SubtaskPath] | None = dict(root)
-    failure: str | None = None
-    # low-level results of this round by (agent, constraints): the table is fixed
-    # during the round, so a result depends on nothing else
-    cache: dict[tuple[int, Any], SubtaskPath | None] = {}
-    while solution is not None:
-        found = _ref_find_conflict(space, table, solution)
-        if found is None:
-            break
-        # the chosen agents alone overflow the interchange, and no group's own
-        # solution does: they belong to two groups or more
-        gids = sorted({group_of[a] for a, _ in found[1]})
-        if len(gids) < 2:  # pragma: no cover - a group's own solution is conflict-free
-            raise RuntimeError("CBS group solution has an internal conflict")
-        keep = gids[0]
-        for g in gids[1:]:
-            for a in members.pop(g):
-                group_of[a] = keep
-                members[keep].append(a)
-        group = sorted(members[keep])
-        sub, failure = _ref_cbs_group(
-            space,
-            requests,
-            group,
-            {a: root[a] for a in group},
-            table,
-            deadline,
-            options,
-            counters,
-            cache,
-        )
-        if sub is None:
-            solution = None
-            break
-        solution.update(sub)
-    elapsed = time.perf_counter() - t_begin
-    share = elapsed / max(1, len(requests))
-    result: list[Outcome] = []
-    for a, req in enumerate(requests):
-        out = outcomes[a]
-        if out is not None:
-            result.append(replace(out, seconds=share))
-        elif solution is None:
-            result.append(SubtaskFailure(req, failure or "CBS failed", share))
-        else:
-            path = solution[a]
-            table.add_all(path.occupancy)
-            result.append(replace(path, seconds=share))
-    if failure:
-        logger.warning("%s (round of %d subtasks)", failure, len(requests))
-    return result
-
-
-def _ref_cbs_group(
-    space: SearchSpace,
-    requests: Sequence[SubtaskRequest],
-    group: Sequence[int],
-    root: dict[int, SubtaskPath],
-    table: ReservationTable,
-    deadline: float,
-    options: PlannerOptions,
-    counters: SearchCounters,
-    cache: dict[tuple[int, Any], SubtaskPath | None],
-) -> tuple[dict[int, SubtaskPath] | None, str | None]:
-    """Best-first CBS over the agents of ``group``; ``(None, reason)`` past the limits."""
-    seq = 0
-    heap: list[tuple[float, int, int]] = [
-        (_ref_cost(root), _ref_count_conflicts(space, table, root), seq)
-    ]
-    store: dict[
-        int, tuple[dict[int, dict[int, tuple[tuple[float, float], ...]]], dict[int, SubtaskPath]]
-    ] = {seq: ({}, root)}
-    expanded = 0
-    try:
-        while heap:
-            _, _, node = heapq.heappop(heap)
-            cons, paths = store.pop(node)
-            expanded += 1
-            conflict = _ref_find_conflict(space, table, paths)
-            if conflict is None:
-                return paths, None
-            over_time = time.perf_counter() > deadline
-            if over_time or expanded >= options.cbs_max_nodes:
-                limit = (
-                    f"{options.cbs_time_limit:g} s"
-                    if over_time
-                    else f"{options.cbs_max_nodes} nodes"
-                )
-                msg = f"CBS found no conflict-free round within its limit ({limit})"
-                return None, str(SearchTimeoutError(msg))
-            i, chosen, end = conflict
-            for a, s in chosen:
-                mine = dict(cons.get(a, {}))
-                mine[i] = tuple(sorted((*mine.get(i, ()), (s, end))))
-                key = (a, tuple(sorted(mine.items())))
-                if key not in cache:  # the same constraint sets recur across branches
-                    try:
-                        cache[key] = search_subtask(
-                            space,
-                            requests[a],
-                            table,
-                            max_rides=None,
-                            forbidden=mine,
-                            counters=counters,
-                        )
-                    except NoPathError:  # pragma: no cover - constraints only delay
-                        cache[key] = None
-                path = cache[key]
-                if path is None:  # pragma: no cover
-                    continue
-                child_cons = dict(cons)
-                child_cons[a] = mine
-                child_paths = dict(paths)
-                child_paths[a] = path
-                seq += 1
-                store[seq] = (child_cons, child_paths)
-                entry = (
-                    _ref_cost(child_paths),
-                    _ref_count_conflicts(space, table, child_paths),
-                    seq,
-                )
-                heapq.heappush(heap, entry)
-    finally:
-        counters.cbs_nodes += expanded
-    return None, str(SearchTimeoutError("CBS exhausted its conflict tree"))  # pragma: no cover
-
-
-def _ref_cost(paths: Mapping[int, SubtaskPath]) -> float:
-    return float(sum(p.end for p in paths.values()))
-
-
-# ---------------------------------------------------------------------------
-# property tests: the improved CBS against the reference
-# ---------------------------------------------------------------------------
-
-import json  # noqa: E402
-
-import pytest  # noqa: E402
-from _planning_synth import random_space  # noqa: E402
-from _rules import plan_rule_violations  # noqa: E402
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-from uavhitch.planning import cbs as cbs_mod  # noqa: E402
-from uavhitch.planning import plan_tours  # noqa: E402
-from uavhitch.planning.cbs import (  # noqa: E402
+from uavhitch.errors import NoPathError
+from uavhitch.planning import plan_tours
+from uavhitch.planning._subtask import search_subtask
+from uavhitch.planning.cbs import (
     _evaluate,
     _LowLevel,
     _Node,
@@ -282,7 +32,18 @@ from uavhitch.planning.cbs import (  # noqa: E402
     find_conflict,
     plan_cbs,
 )
-from uavhitch.verify import verify_plan  # noqa: E402
+from uavhitch.planning.cbs_basic import plan_cbs_basic as _reference_cbs
+from uavhitch.planning.planner import (
+    Outcome,
+    PlannerOptions,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+)
+from uavhitch.planning.reservations import ReservationTable
+from uavhitch.planning.search import SearchCounters
+from uavhitch.planning.space import SearchSpace
+from uavhitch.verify import verify_plan
 
 _TIMEOUT = "CBS found no conflict-free round within its limit"
 
@@ -398,7 +159,7 @@ def test_clique_bound_is_admissible_at_the_root(seed, n_i, capacity, mode, n, pr
             continue
     low = _LowLevel(space, reqs, table, SearchCounters(), time.perf_counter() + 60.0)
     node = _Node({}, dict(root), sum(p.end for p in root.values()))
-    _evaluate(space, table, node, low)
+    _evaluate(space, table, node, low, PlannerOptions())
     # conflict-free exactly when there is no clique; the first clique is find_conflict's
     assert (node.cliques == ()) == (find_conflict(space, table, root) is None)
     assert (node.cliques == ()) == (count_conflicts(space, table, root) == 0)
@@ -445,16 +206,15 @@ def test_time_limit_is_checked_between_low_level_searches(monkeypatch) -> None:
         max_stops=5,
     )
     reqs = [SubtaskRequest(k, 0, k, 0, 0.0) for k in range(16)]
-    monkeypatch.setitem(cbs_mod._FEATURES, "heuristic", False)
-    monkeypatch.setitem(cbs_mod._FEATURES, "cardinal", False)
-    monkeypatch.setitem(cbs_mod._FEATURES, "bypass", False)
     limit = 0.3
     t0 = time.perf_counter()
     out = plan_cbs(
         space,
         reqs,
         ReservationTable(12, 1),
-        options=PlannerOptions(cbs_time_limit=limit),
+        options=PlannerOptions(
+            cbs_time_limit=limit, cbs_heuristic=False, cbs_cardinal=False, cbs_bypass=False
+        ),
         counters=SearchCounters(),
     )
     elapsed = time.perf_counter() - t0

@@ -89,11 +89,6 @@ logger = logging.getLogger(__name__)
 Constraints = Mapping[int, tuple[tuple[float, float], ...]]
 _EPS = 1e-9
 
-# Ablation switches for benchmarks/bench_cbs.py only (each keeps CBS optimal): the
-# clique bound h (off: h = 0, best-first on g), cardinal-first conflict choice (off:
-# the earliest clique, lowest agents), bypass, duplicate constraint sets.
-_FEATURES = {"heuristic": True, "cardinal": True, "bypass": True, "dedupe": True}
-
 
 @dataclass(frozen=True)
 class Clique:
@@ -348,13 +343,19 @@ class _Node:
     deltas: tuple[tuple[float, ...], ...] = ()
 
 
-def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _LowLevel) -> None:
+def _evaluate(
+    space: SearchSpace,
+    table: ReservationTable,
+    node: _Node,
+    low: _LowLevel,
+    options: PlannerOptions,
+) -> None:
     """Fill the node's cliques, their members' Δ_k, the clique bound h and the conflicts."""
     node.cliques = tuple(find_cliques(space, table, node.paths))
     node.n_conf = count_conflicts(space, table, node.paths) if node.cliques else 0
     deltas = []
     bounds = []
-    if not (_FEATURES["heuristic"] or _FEATURES["cardinal"]):
+    if not (options.cbs_heuristic or options.cbs_cardinal):
         node.h, node.deltas = 0.0, ()
         return
     for q in node.cliques:
@@ -366,7 +367,7 @@ def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _Lo
         deltas.append(tuple(ds))
         bounds.append((sum(sorted(ds)[: q.excess]), q))
     node.deltas = tuple(deltas)
-    if not _FEATURES["heuristic"]:
+    if not options.cbs_heuristic:
         node.h = 0.0
         return
     # greedy agent-disjoint packing of the clique bounds (admissible: see module doc)
@@ -381,9 +382,9 @@ def _evaluate(space: SearchSpace, table: ReservationTable, node: _Node, low: _Lo
     node.h = h
 
 
-def _branch(node: _Node) -> tuple[Clique, list[tuple[int, float]], float]:
+def _branch(node: _Node, options: PlannerOptions) -> tuple[Clique, list[tuple[int, float]], float]:
     """The clique and agents to branch on (cardinal first) and the intervals' end."""
-    if not _FEATURES["cardinal"]:
+    if not options.cbs_cardinal:
         first = node.cliques[0]
         head = first.members[: first.need]
         end = min([e for _, _, e in head] + list(first.fixed_ends))
@@ -426,7 +427,7 @@ def _cbs_group(
     seen: set[Any] = set()
     try:
         start = _Node({}, dict(root), _cost(root))
-        _evaluate(space, table, start, low)
+        _evaluate(space, table, start, low, options)
         push(start)
         while heap:
             low.check()
@@ -440,7 +441,7 @@ def _cbs_group(
                     f"({options.cbs_max_nodes} nodes)"
                 )
                 return None, str(SearchTimeoutError(msg))
-            q, chosen, end = _branch(node)
+            q, chosen, end = _branch(node, options)
             children = []
             bypass = None
             for a, s in chosen:
@@ -451,7 +452,7 @@ def _cbs_group(
                 child_paths = dict(node.paths)
                 child_paths[a] = path
                 g = node.g - node.paths[a].end + path.end
-                if _FEATURES["bypass"] and g <= node.g + _EPS:
+                if options.cbs_bypass and g <= node.g + _EPS:
                     n_conf = count_conflicts(space, table, child_paths)
                     if n_conf < node.n_conf:
                         bypass = (a, path)
@@ -463,16 +464,16 @@ def _cbs_group(
                 node.paths = dict(node.paths)
                 node.paths[bypass[0]] = bypass[1]
                 node.g = _cost(node.paths)
-                _evaluate(space, table, node, low)
+                _evaluate(space, table, node, low, options)
                 push(node)
                 continue
             for child in children:
-                if _FEATURES["dedupe"]:
+                if options.cbs_dedupe:
                     key = _cons_key(child.cons)
                     if key in seen:  # the same feasible set is already in the tree
                         continue
                     seen.add(key)
-                _evaluate(space, table, child, low)
+                _evaluate(space, table, child, low, options)
                 push(child)
     except _OverTime:
         msg = f"CBS found no conflict-free round within its limit ({options.cbs_time_limit:g} s)"

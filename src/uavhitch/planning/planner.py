@@ -33,12 +33,26 @@ __all__ = [
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Options of the planners (only CBS reads them today)."""
+    """Options of the planners (only CBS reads them today).
+
+    The four ``cbs_*`` switches turn off one improvement of the CBS high level each
+    (:mod:`uavhitch.planning.cbs`); CBS stays optimal with any of them off, only
+    slower. They exist for ablations (``benchmarks/bench_cbs.py``).
+    """
 
     cbs_time_limit: float = 10.0
     """Seconds per round before CBS gives up (the round's subtasks then fail)."""
     cbs_max_nodes: int = 100_000
     """Conflict-tree nodes per round before CBS gives up."""
+    cbs_heuristic: bool = True
+    """A* on g + the clique bound h (off: h = 0, best-first on g)."""
+    cbs_cardinal: bool = True
+    """Branch on a cardinal conflict first (off: the earliest clique, lowest agents)."""
+    cbs_bypass: bool = True
+    """Adopt a child's path without branching when it costs no more and has fewer
+    conflicts."""
+    cbs_dedupe: bool = True
+    """Drop a child whose constraint set is already in the tree."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.cbs_time_limit, (int, float)) and self.cbs_time_limit > 0):
@@ -47,6 +61,11 @@ class PlannerOptions:
             raise InvalidInputError(
                 f"cbs_max_nodes must be an integer >= 1, got {self.cbs_max_nodes!r}"
             )
+        for name in ("cbs_heuristic", "cbs_cardinal", "cbs_bypass", "cbs_dedupe"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidInputError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True)
