@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from uavhitch.errors import DataUnavailableError, InvalidInputError
+from uavhitch.errors import InvalidInputError
 from uavhitch.experiments import (
     EXPERIMENT_NAMES,
     Experiment,
@@ -198,19 +198,9 @@ def test_experiment_checks_config_parameters() -> None:
         ENGINE.check_config(bad)
 
 
-def test_unknown_experiment_and_unavailable_components() -> None:
+def test_unknown_experiment() -> None:
     with pytest.raises(InvalidInputError, match="unknown experiment 'nope'"):
         get_experiment("nope")
-    missing = Experiment(
-        name="future",
-        runner=f"{__name__}:engine_run",
-        parameters={"mode": str, "x": int},
-        requires=("uavhitch.no_such_module", "uavhitch.errors:NoSuchThing"),
-    )
-    with pytest.raises(
-        DataUnavailableError, match=r"not available yet.*no_such_module.*NoSuchThing"
-    ):
-        missing.check_available()
 
 
 # --------------------------------------------------------------------------- results file

@@ -20,13 +20,6 @@ from uavhitch.experiments.results import load_results
 from uavhitch.experiments.runner import ExperimentConfig
 
 
-def available(name: str) -> None:
-    try:
-        get_experiment(name).check_available()
-    except DataUnavailableError as exc:
-        pytest.skip(str(exc))
-
-
 def by_key(records: Any) -> dict[str, Any]:
     return {r.key: r for r in records}
 
@@ -35,7 +28,6 @@ def by_key(records: Any) -> dict[str, Any]:
 
 
 def test_quick_pricing_end_to_end(tmp_path: Path) -> None:
-    available("pricing")
     sweep, written = run_experiment(
         "pricing", out_dir=tmp_path, quick=True, runs=1, executor=LocalExecutor(2)
     )
@@ -57,7 +49,6 @@ def test_quick_pricing_end_to_end(tmp_path: Path) -> None:
 
 
 def test_quick_table1_end_to_end(tmp_path: Path) -> None:
-    available("table1")
     sweep, _ = run_experiment(
         "table1", out_dir=tmp_path, quick=True, runs=1, executor=LocalExecutor(2)
     )
@@ -73,7 +64,6 @@ def test_quick_table1_end_to_end(tmp_path: Path) -> None:
 
 
 def test_table1_road_times_match_networkx() -> None:
-    available("table1")
     from uavhitch.experiments.table1 import _road_network, road_time_matrix
     from uavhitch.network.cities import load_city
 
@@ -89,7 +79,6 @@ def test_table1_road_times_match_networkx() -> None:
 
 
 def test_quick_fig6_pairs_planners_on_the_same_scenarios(tmp_path: Path) -> None:
-    available("fig6")
     experiment = get_experiment("fig6")
     config = experiment.load_config(quick=True)
     sweep = run_sweep(experiment, config, out_dir=tmp_path, executor=LocalExecutor(2))
@@ -146,8 +135,6 @@ def test_dask_counts_failures_and_timeouts(tmp_path: Path, dask_client: Any) -> 
 
 
 def test_quick_experiments_on_dask_match_the_local_pool(tmp_path: Path, dask_client: Any) -> None:
-    available("pricing")
-    available("table1")
     for name, metric in (("pricing", "mc_wait_slots"), ("table1", "makespan_s")):
         experiment = get_experiment(name)
         config = experiment.load_config(quick=True).with_overrides(runs=1)
@@ -207,7 +194,6 @@ def test_cli_bad_arguments(
 
 
 def test_cli_runs_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    available("pricing")
     args = [
         "reproduce",
         "pricing",
@@ -239,7 +225,6 @@ def test_cli_runs_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 
 
 def test_cli_custom_config(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    available("table1")
     config = tmp_path / "mine.toml"
     config.write_text(
         "[experiment]\nname = 'table1'\nruns = 1\ntime_limit = 30.0\n"
@@ -268,7 +253,6 @@ def test_dask_executor_unreachable_scheduler() -> None:
 
 @pytest.mark.parametrize("name", ["table2", "fig7", "fig8"])
 def test_quick_stage2_experiments_end_to_end(tmp_path: Path, name: str) -> None:
-    available(name)
     sweep, written = run_experiment(
         name, out_dir=tmp_path, quick=True, runs=1, executor=LocalExecutor(2)
     )

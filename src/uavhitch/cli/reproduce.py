@@ -16,7 +16,7 @@ import time
 from typing import Any, TextIO
 
 from uavhitch._io import check_output_dir
-from uavhitch.errors import DataUnavailableError, InvalidInputError
+from uavhitch.errors import InvalidInputError
 
 DEFAULT_OUT = "reproduction"
 
@@ -147,17 +147,8 @@ def run(args: argparse.Namespace) -> int:
         executor = DaskExecutor(args.scheduler)
     else:
         executor = LocalExecutor(args.workers)
-    skipped = []
     all_failed: list[str] = []
     for experiment in experiments:
-        try:
-            experiment.check_available()
-        except DataUnavailableError as exc:
-            if args.experiment != "all":
-                raise
-            skipped.append(experiment.name)
-            print(f"uavhitch reproduce: skipped: {exc}", file=sys.stderr)
-            continue
         bar = None if args.no_progress else _ProgressBar(experiment.name, sys.stderr)
         sweep, written = run_experiment(
             experiment,
@@ -185,12 +176,4 @@ def run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             all_failed.append(experiment.name)
-    if all_failed:
-        return 1
-    if skipped:
-        print(
-            f"uavhitch reproduce: not available yet: {', '.join(skipped)}",
-            file=sys.stderr,
-        )
-        return 1
-    return 0
+    return 1 if all_failed else 0

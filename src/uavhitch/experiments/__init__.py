@@ -112,7 +112,6 @@ def run_experiment(
         The sweep and the files written (config copy, tables, figure).
     """
     experiment = get_experiment(name) if isinstance(name, str) else name
-    experiment.check_available()
     if config is None:
         config = experiment.load_config(quick=quick)
     config = config.with_overrides(runs=runs, time_limit=time_limit)

@@ -48,6 +48,8 @@ import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
+from uavhitch.scenario import UavParams, make_scenario
+from uavhitch.scenario import build_network as build_city_network
 from uavhitch.solver import solve
 from uavhitch.types import Estimate
 from uavhitch.verify import verify_plan
@@ -73,14 +75,6 @@ STAGE2_PARAMETERS: dict[str, type | tuple[type, ...]] = {
     "verify": bool,
 }
 
-#: Components every Stage II experiment needs.
-STAGE2_REQUIRES: tuple[str, ...] = (
-    "uavhitch.scenario:build_network",
-    "uavhitch.scenario:make_scenario",
-    "uavhitch.solver:solve",
-    "uavhitch.verify:verify_plan",
-)
-
 
 def vehicle_speed(network: Any) -> float:
     """Mean road speed (m/s) of the network: total length / total travel time."""
@@ -96,9 +90,7 @@ def vehicle_speed(network: Any) -> float:
 
 def build_network(setting: Mapping[str, Any], seed: int) -> Any:
     """The run's multimodal network, W_i rescaled when ``max_wait > 0``."""
-    from uavhitch.scenario import build_network as _build
-
-    network = _build(
+    network = build_city_network(
         str(setting["city"]),
         n_interchanges=int(setting["n_interchanges"]),
         n_routes=int(setting["n_routes"]),
@@ -125,8 +117,6 @@ def build_scenario(
     flight_budget: float | None = None,
 ) -> Any:
     """The run's scenario (depots, packages, fleet) on ``network`` (built if None)."""
-    from uavhitch.scenario import UavParams, make_scenario
-
     if network is None:
         network = build_network(setting, seed)
     uav = UavParams(

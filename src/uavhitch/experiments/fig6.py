@@ -24,7 +24,6 @@ from uavhitch.experiments._stage2 import (
     PLAN_VALID_MEAN,
     RUN_COUNTS,
     STAGE2_PARAMETERS,
-    STAGE2_REQUIRES,
     by_setting,
     counts_note,
     failure_rate_with_failed_runs,
@@ -115,7 +114,6 @@ EXPERIMENT = Experiment(
     runner="uavhitch.experiments.fig6:run",
     parameters=STAGE2_PARAMETERS,
     summarize=summarize,
-    requires=STAGE2_REQUIRES,
     paired=("planner",),
     description="Fig. 6: failure rate against transit edges for direct, single-hop, multi-hop",
 )

@@ -18,7 +18,6 @@ from uavhitch.experiments._stage2 import (
     PLAN_VALID_MEAN,
     RUN_COUNTS,
     STAGE2_PARAMETERS,
-    STAGE2_REQUIRES,
     by_setting,
     counts_note,
     grid_rows,
@@ -103,7 +102,6 @@ EXPERIMENT = Experiment(
     runner="uavhitch.experiments.fig7:run",
     parameters=STAGE2_PARAMETERS,
     summarize=summarize,
-    requires=STAGE2_REQUIRES,
     paired=("capacity", "max_wait"),
     description="Fig. 7: delivery time against interchange capacity and response time",
 )

@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from uavhitch.allocation import allocate
 from uavhitch.experiments._stage2 import (
     PACKAGE_FAILURE_RATE,
     RUN_COUNTS,
     STAGE2_PARAMETERS,
-    STAGE2_REQUIRES,
     build_network,
     build_scenario,
     counts_note,
@@ -51,8 +51,6 @@ _PARAMETERS.update({"speed_factor": (int, float), "max_flight_m": (int, float)})
 
 def vehicles_only(scenario: Any, *, seed: int) -> tuple[float, float]:
     """(makespan, mean delivery time per subtask) of N vehicles on shortest road paths."""
-    from uavhitch.allocation import allocate
-
     points = list(scenario.depot_nodes) + list(scenario.package_nodes)
     times = scenario.network.road_times(points, points)
     k, m = len(scenario.depot_nodes), len(scenario.package_nodes)
@@ -176,7 +174,6 @@ EXPERIMENT = Experiment(
     runner="uavhitch.experiments.fig8:run",
     parameters=_PARAMETERS,
     summarize=summarize,
-    requires=(*STAGE2_REQUIRES, "uavhitch.allocation:allocate"),
     paired=("max_flight_m",),
     description="Fig. 8: delivery time against maximum flight distance, vs vehicles only",
 )

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from uavhitch import pricing
 from uavhitch.experiments.results import SettingSummary, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
 
@@ -49,8 +50,6 @@ def _quiet(name: str) -> Iterator[None]:
 
 def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
     """One run: simulate ``mc_uavs`` waiting UAVs at density ``alpha``."""
-    from uavhitch import pricing
-
     alpha, b, rho = float(setting["alpha"]), float(setting["b"]), float(setting["rho"])
     horizon = int(setting["horizon"])
     n = int(setting["mc_uavs"])
@@ -160,8 +159,6 @@ def summarize(
 
 
 def _plot(summaries: Sequence[SettingSummary], config: ExperimentConfig, path: Path) -> None:
-    from uavhitch import pricing
-
     b, rho = float(config.fixed["b"]), float(config.fixed["rho"])
     horizon = int(config.fixed["horizon"])
     alpha_fig = float(config.fixed["alpha_fig"])
@@ -219,10 +216,5 @@ EXPERIMENT = Experiment(
         "alpha_fig": (int, float),
     },
     summarize=summarize,
-    requires=(
-        "uavhitch.pricing:monte_carlo",
-        "uavhitch.pricing:closed_form",
-        "uavhitch.pricing:expected_wait_slots",
-    ),
     description="Stage I: Figs. 2-4 and the UAV waiting time against traffic density",
 )

@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from uavhitch._io import atomic_write
 from uavhitch._version import __version__
-from uavhitch.errors import DataUnavailableError, InvalidInputError
+from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.results import (
     RESULTS_FILENAME,
     ResultsFile,
@@ -317,10 +317,6 @@ class Experiment:
         :meth:`check_config` refuses configs that lack one or add another.
     summarize
         ``summarize(summaries, config, out_dir) -> written paths``: tables and figures.
-    requires
-        ``"module"`` or ``"module:attribute"`` names the runner needs at run time;
-        when one is missing the experiment is *not available yet*
-        (:meth:`check_available`).
     config
         The name of its checked-in config (defaults to ``name``).
     paired
@@ -333,7 +329,6 @@ class Experiment:
     runner: str
     parameters: Mapping[str, type | tuple[type, ...]]
     summarize: SummarizeFunction | None = None
-    requires: tuple[str, ...] = ()
     config: str | None = None
     description: str = ""
     paired: tuple[str, ...] = ()
@@ -350,15 +345,6 @@ class Experiment:
         if not sep or not module or not func:
             raise InvalidInputError(
                 f"experiment {self.name!r}: runner must be 'module:function', got {self.runner!r}"
-            )
-
-    def check_available(self) -> None:
-        """Raise :class:`DataUnavailableError` when a required component is missing."""
-        missing = [ref for ref in self.requires if not _resolvable(ref)]
-        if missing:
-            raise DataUnavailableError(
-                f"experiment {self.name!r} is not available yet: it needs "
-                f"{', '.join(missing)}, which this installation of uavhitch does not have"
             )
 
     def check_config(self, config: ExperimentConfig) -> None:
@@ -398,22 +384,6 @@ class Experiment:
         config = load_config(self.config or self.name, quick=quick)
         self.check_config(config)
         return config
-
-
-def _resolvable(ref: str) -> bool:
-    module, _, attr = ref.partition(":")
-    try:
-        if importlib.util.find_spec(module) is None:
-            return False
-    except (ImportError, ValueError):
-        return False
-    if not attr:
-        return True
-    try:
-        mod = importlib.import_module(module)
-    except ImportError:
-        return False
-    return hasattr(mod, attr)
 
 
 # --------------------------------------------------------------------------- tasks
@@ -612,7 +582,6 @@ def run_sweep(
     SweepResult
         The records of the sweep's tasks that are finished, in task order.
     """
-    experiment.check_available()
     experiment.check_config(config)
     if executor is None:
         from uavhitch.experiments.executors import LocalExecutor

@@ -36,11 +36,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from uavhitch._io import atomic_write
+from uavhitch.allocation import allocate
 from uavhitch.errors import InvalidInputError
 from uavhitch.experiments.results import SettingSummary, markdown_table, saved_figure, write_table
 from uavhitch.experiments.runner import Experiment, ExperimentConfig
+from uavhitch.network.cities import load_city
 
 __all__ = ["EXPERIMENT", "PAPER_TABLE1", "road_time_matrix", "run"]
 
@@ -64,10 +67,6 @@ _TIMES = ("road", "euclidean")
 @functools.lru_cache(maxsize=4)
 def _road_network(name: str) -> tuple[Any, np.ndarray, Any]:
     """(CSR matrix of edge travel times, node xy (n, 2), node ids) of a city, cached."""
-    import scipy.sparse as sp
-
-    from uavhitch.network.cities import load_city
-
     graph = load_city(name).road
     nodes = sorted(graph.nodes)
     index = {node: i for i, node in enumerate(nodes)}
@@ -143,8 +142,6 @@ def build_instance(setting: Mapping[str, Any], rng: np.random.Generator) -> np.n
 def _warm_up(method: str) -> None:
     """Call the allocation once on a tiny instance, so that lazy imports (OR-Tools)
     and first-call costs of a fresh worker process are not timed."""
-    from uavhitch.allocation import allocate
-
     rng = np.random.default_rng(0)
     times = _euclidean(rng.uniform(0.0, 1000.0, size=(5, 2)), 10.0)
     allocate(times, [0, 1], [2, 3, 4], 2, method=method, seed=0)
@@ -152,8 +149,6 @@ def _warm_up(method: str) -> None:
 
 def run(setting: Mapping[str, Any], *, seed: int) -> dict[str, Any]:
     """One run of Table 1: a fresh random instance, the allocation timed alone."""
-    from uavhitch.allocation import allocate
-
     _warm_up(str(setting["method"]))
     rng = np.random.default_rng(seed)
     times = build_instance(setting, rng)
@@ -292,6 +287,5 @@ EXPERIMENT = Experiment(
         "side": (int, float),
     },
     summarize=summarize,
-    requires=("uavhitch.allocation:allocate", "uavhitch.network.cities:load_city"),
     description="Table 1: task allocation time against M packages and K depots",
 )

@@ -19,7 +19,6 @@ from uavhitch.experiments._stage2 import (
     PLAN_VALID_MEAN,
     RUN_COUNTS,
     STAGE2_PARAMETERS,
-    STAGE2_REQUIRES,
     by_setting,
     counts_note,
     grid_rows,
@@ -152,7 +151,6 @@ EXPERIMENT = Experiment(
     runner="uavhitch.experiments.table2:run",
     parameters=STAGE2_PARAMETERS,
     summarize=summarize,
-    requires=STAGE2_REQUIRES,
     paired=("N",),
     description="Table 2: computation and delivery times against UAVs N and depots K",
 )
