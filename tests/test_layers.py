@@ -27,8 +27,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("plan", "pricing"),  # the plan file; Stage I's mathematics
     ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
     ("scenario",),  # a delivery problem on a network
-    ("allocation", "planning", "simulate"),  # Layer 1, Layer 2, stochastic replay
+    ("allocation", "planning"),  # Layer 1; Layer 2
     ("solver", "plotting"),  # solve(): Stage I → Layer 1 → Layer 2; figures
+    ("execute",),  # closed-loop execution of a plan (its replan policy calls Layer 1/2)
+    ("simulate",),  # stochastic replay of a plan, on the executor
     ("experiments",),  # the paper's experiments (call solve)
     ("cli",),  # the command line
     ("__main__",),  # python -m uavhitch
