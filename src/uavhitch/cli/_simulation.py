@@ -28,8 +28,8 @@ def add_policy_options(group: Any) -> None:
         "--replan-interval",
         type=float,
         metavar="S",
-        help="replan: also re-run Layer 1 every S seconds (default: only when a UAV runs "
-        "out of work)",
+        help="replan: re-run Layer 1 every S seconds besides whenever a UAV runs out of "
+        "work (default 300; 0: only then)",
     )
     group.add_argument(
         "--late-after",
@@ -74,7 +74,8 @@ def run_policies(
     from uavhitch.simulate import simulate_plan
 
     policies = policies_of(args)
-    options = ReplanOptions(interval=args.replan_interval, late_after=args.late_after)
+    interval = 300.0 if args.replan_interval is None else args.replan_interval
+    options = ReplanOptions(interval=interval or None, late_after=args.late_after)
     context = execution_context(plan) if "replan" in policies else None
     results = {
         p: simulate_plan(

@@ -35,14 +35,15 @@ _RELEASE, _READY, _LATE, _TICK = 0, 1, 2, 3
 class Job:
     """One subtask to execute: where from and to, and its legs in planned times.
 
-    ``legs`` is ``None`` until a re-planning policy has planned it; ``planned_start``
-    is the time its legs were planned to begin.
+    ``legs`` is ``None`` until a re-planning policy has planned it. ``duration`` is
+    the planned duration of the subtask from ``depot_from`` (``None``: not planned).
     """
 
     depot_from: str
     package: str | None
     depot_to: str
     legs: list[Leg] | None = None
+    duration: float | None = None
 
 
 @dataclass

@@ -14,13 +14,18 @@
   the depot where the UAV is, against the *current* reservations: the UAVs now waiting
   at interchanges and the remaining rides of every other UAV's subtask in progress,
   shifted by that UAV's current delay. With ``reallocate`` (default), Layer 1 runs in
-  the loop: whenever a UAV runs out of work (and, optionally, every ``interval``
-  seconds and when a ride is ``late_after`` seconds past its expected wait), the packages no
-  UAV has started are moved between UAVs to lower the projected makespan (the latest
-  projected finish, from Layer 1's passage-time estimates and each UAV's projected
-  end of its current subtask): a package moves from the UAV that finishes last to the
-  UAV and position where it ends earliest, as a round trip from the depot there, as
-  long as that lowers the larger of the two finishes.
+  the loop: every ``interval`` seconds (Δ, default 5 min), whenever a UAV runs out of
+  work, and optionally when a ride is ``late_after`` seconds past its expected wait,
+  the packages no UAV has started are moved between UAVs to lower the projected
+  makespan (the latest projected finish: each UAV's projected end of its current
+  subtask plus its remaining subtasks, at their planned durations where unchanged and
+  Layer 1's passage-time estimates otherwise). A package moves from the UAV that
+  finishes last to the UAV where it ends earliest, as a round trip from a depot on
+  that UAV's way, as long as that lowers the larger of the two finishes. With
+  ``longest_first`` (default) each run of round trips from one depot in a UAV's
+  unstarted work is sequenced longest first, so that the day ends with short subtasks
+  that can still be balanced (on the default run the UAV that finishes last otherwise
+  ends with a 20–25 minute subtask that nothing can move once started).
 
 Policies are registered by name in :data:`POLICIES`; each run gets a fresh instance.
 """
@@ -50,15 +55,21 @@ __all__ = ["POLICIES", "OpenLoop", "Ordered", "Replan", "ReplanOptions", "make_p
 class ReplanOptions:
     """Options of the ``replan`` policy (times in seconds)."""
 
-    interval: float | None = None
-    """Δ: Layer 1 also re-runs every ``interval`` seconds (``None``: only when a UAV
-    runs out of work). On the default run every 5 or 15 minutes made the makespan
-    worse than re-running only when a UAV runs out of work (see the README)."""
+    interval: float | None = 300.0
+    """Δ: Layer 1 re-runs every ``interval`` seconds, besides whenever a UAV runs out of
+    work (``None``: only then)."""
     late_after: float | None = None
     """A ride not taken ``late_after`` seconds past its expected wait also triggers
     Layer 1 (``None``: off)."""
     reallocate: bool = True
     """Run Layer 1 in the loop (False: only re-plan paths with CABPS)."""
+    longest_first: bool = True
+    """Re-sequence every run of consecutive round trips from one depot in a UAV's
+    unstarted work, longest first (the last subtasks of the day are then short, and a
+    late UAV's work can be balanced until the end)."""
+    planned_durations: bool = True
+    """Project a UAV's remaining work with the plan's own subtask durations where the
+    subtask is unchanged (False: Layer 1's passage-time estimates throughout)."""
 
     def __post_init__(self) -> None:
         for name in ("interval", "late_after"):
@@ -136,6 +147,42 @@ class Replan(OpenLoop):
 
     def setup(self, engine: Engine) -> None:
         self.first = [True] * len(engine.uavs)
+        if self.options.longest_first:
+            for u in engine.uavs:
+                # the first subtask runs as planned; the rest is re-planned anyway
+                u.agenda[1:] = self._longest_first(u.agenda[1:])
+
+    def _trip(self, job: Job) -> float:
+        if job.duration is not None:
+            return job.duration
+        ix = self.index
+        d = ix.depot_index[job.depot_to]
+        if job.package is None:
+            return 0.0
+        g = ix.point(job.package)
+        return float(self.times[d, g] + self.times[g, d])
+
+    def _longest_first(self, agenda: list[Job]) -> list[Job]:
+        """Sort each maximal block of round trips from one depot by decreasing duration."""
+        out: list[Job] = []
+        block: list[Job] = []
+
+        def flush() -> None:
+            out.extend(sorted(block, key=lambda j: -self._trip(j)))
+            block.clear()
+
+        for job in agenda:
+            round_trip = job.package is not None and job.depot_from == job.depot_to
+            if round_trip and block and block[0].depot_from == job.depot_from:
+                block.append(job)
+                continue
+            flush()
+            if round_trip:
+                block.append(job)
+            else:
+                out.append(job)
+        flush()
+        return out
 
     # ------------------------------------------------------------ paths
     def next_job(self, engine: Engine, n: int, t: float) -> Job | None:
@@ -212,6 +259,13 @@ class Replan(OpenLoop):
         uavs = engine.uavs
 
         def cost(prev: int, job: Job) -> float:
+            """Planned duration when the job leaves where it was planned to, else Layer 1's."""
+            if (
+                self.options.planned_durations
+                and job.duration is not None
+                and prev == ix.depot_index[job.depot_from]
+            ):
+                return job.duration
             d = ix.depot_index[job.depot_to]
             if job.package is None:
                 return float(times[prev, d]) if prev != d else 0.0
@@ -277,6 +331,9 @@ class Replan(OpenLoop):
             engine.moves += 1
             if ub.idle:
                 woken.add(b)
+        if self.options.longest_first:
+            for u in uavs:
+                u.agenda[:] = self._longest_first(u.agenda)
         for b in sorted(woken):
             engine.wake(b, t)
 
