@@ -38,6 +38,7 @@ from uavhitch.execute import (
     ExecutionContext,
     ReplanOptions,
     StageIWaits,
+    TimetableWaits,
     WaitModel,
     WaitSampler,
     execute_plan,
@@ -239,6 +240,8 @@ def simulate_plan(
         if policy == "replan":  # re-planned rides may board at any interchange
             stage1.check([k for k, n in plan.nodes.items() if n.kind == "interchange"])
         waits = stage1
+        if any(r.departures is not None for r in plan.routes.values()):
+            waits = TimetableWaits(plan, stage1)
     if policy == "replan" and context is None:
         context = execution_context(plan)
     planned = _planned(plan)

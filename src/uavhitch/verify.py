@@ -355,6 +355,8 @@ class _Route:
     stops: list[str] | None
     times: list[float] | None
     wait: list[float] | None = None  # a scheduled route: recomputed from its timetable
+    departures: list[float] | None = None  # a scheduled route's trips (first stop)
+    window: float | None = None
 
 
 @dataclass
@@ -633,7 +635,11 @@ class _Checker:
             if stops is not None and times is not None and len(stops) != len(times):
                 self.add(f"{w}: {len(stops)} stops but {len(times)} times")
             wait = self.read_timetable(rd, w, times) if stops is not None else None
-            routes[rid] = _Route(stops, times, wait)
+            route = _Route(stops, times, wait)
+            if wait is not None:
+                route.departures = [float(d) for d in rd["departures"]]
+                route.window = float(rd["window"])
+            routes[rid] = route
         return routes
 
     def read_timetable(
@@ -1048,6 +1054,8 @@ class _Checker:
             if board is not None and depart is not None:
                 if self.executed:
                     self.check_realised_wait(leg, board, depart)
+                    if scheduled is not None and scheduled.departures is not None:
+                        self.check_departure(leg, scheduled, a, depart)
                 elif wait is not None:
                     if depart - board < wait - self.dur_tol(wait):
                         self.add(
@@ -1108,6 +1116,28 @@ class _Checker:
                 f"{leg.label}: depart − board = {_fmt(depart - board)} s but {slots} slots × "
                 f"{_fmt(self.slot)} s = {_fmt(expected)} s"
             )
+
+    def check_departure(self, leg: _Leg, route: _Route, a: str | None, depart: float) -> None:
+        """Executed runs on a scheduled route leave at one of its departures from ``a``.
+
+        The timetable repeats with the period of its ``window`` (as the executor
+        assumes past the last departure).
+        """
+        if route.stops is None or route.times is None or route.window is None or a is None:
+            return
+        window = route.window
+        for k, s in enumerate(route.stops):
+            if s != a or k >= len(route.times):
+                continue
+            for d in route.departures or ():
+                x = (depart - route.times[k] - d) / window
+                n = round(x)
+                if n >= 0 and abs(x - n) * window <= max(self.abs, self.rel * abs(depart)):
+                    return
+        self.add(
+            f"{leg.label}: departs at t = {_fmt(depart)} s, which is no departure of its "
+            f"route from {a}"
+        )
 
     def check_budget(
         self, sub: _Subtask, reached: int | None, nodes: Mapping[str, _Node], params: _Params

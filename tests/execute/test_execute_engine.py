@@ -313,3 +313,68 @@ def test_bad_input_is_named() -> None:
         execute_plan(plan, waits=StageIWaits({}, PRICING))
     with pytest.raises(InvalidInputError, match="below the expected wait at alpha = 1"):
         alpha_from_wait(0.5, PRICING)
+
+
+def scheduled_plan(arrive: float = 100.0) -> Plan:
+    """One UAV rides a bus leaving i0 every 300 s (from t = 50 s) to i1."""
+    from uavhitch.network.timetable import expected_wait, stop_departures
+
+    departures = tuple(50.0 + 300.0 * k for k in range(12))
+    window = 3600.0
+    times = (0.0, 400.0)
+    wait = tuple(expected_wait(stop_departures(departures, times, k), window) for k in range(2))
+    nodes = {
+        "d0": PlanNode("depot", 0.0, 0.0),
+        "i0": PlanNode("interchange", 1000.0, 0.0, wait=999.0),  # not used: the route's is
+        "i1": PlanNode("interchange", 5000.0, 0.0, wait=999.0),
+        "g0": PlanNode("package", 5000.0, 300.0),
+    }
+    routes = {"bus": PlanRoute(("i0", "i1"), times, departures, window, wait)}
+    board, w = arrive, wait[0]
+    legs = (
+        FlyLeg("d0", "i0", arrive - 100.0, arrive),
+        RideLeg("bus", "i0", "i1", board, board + w, board + w + 400.0),
+    )
+    t = legs[-1].arrive
+    legs += (FlyLeg("i1", "g0", t, t + 30.0),)
+    back = math.hypot(5000.0, 300.0) / 10.0
+    legs += (FlyLeg("g0", "d0", t + 30.0, t + 30.0 + back),)
+    sub = Subtask("d0", "g0", "d0", arrive - 100.0, t + 30.0 + back, legs)
+    return Plan.build(
+        planner="handmade",
+        params=PlanParams(10.0, 2000.0, "round_trip", 1),
+        nodes=nodes,
+        routes=routes,
+        uavs=[UavSchedule("u0", (sub,))],
+        failed=[],
+    )
+
+
+def test_scheduled_rides_leave_at_the_next_departure() -> None:
+    from uavhitch.execute import TimetableWaits
+
+    plan = scheduled_plan()
+    assert verify_plan(plan) == []
+    # zero variance: the timetable's expected wait, as planned
+    ex = execute_plan(plan, policy="ordered", waits=FixedWaits.from_plan(plan))
+    assert _same_times(plan, ex) <= 1e-9
+    # the clock known: the UAV ready at 100 s takes the bus of 350 s (50 + 300)
+    waits = TimetableWaits(plan, StageIWaits({"i0": 0.5, "i1": 0.5}, PRICING))
+    ex = execute_plan(plan, waits=waits)
+    ride = next(leg for leg in ex.uavs[0].subtasks[0].legs if isinstance(leg, RideLeg))
+    assert (ride.board, ride.depart) == (100.0, 350.0)
+    assert verify_plan(ex) == []
+    data = json.loads(ex.to_json())
+    for leg in data["uavs"][0]["subtasks"][0]["legs"]:
+        if leg["kind"] == "ride":
+            leg["depart"] -= 10.0  # no bus leaves then
+            leg["arrive"] -= 10.0
+    assert any("no departure of its route" in v for v in verify_plan(data))
+    # past the last departure (3350 s) the timetable repeats with its window
+    late = scheduled_plan(arrive=3400.0)
+    ride = next(
+        leg
+        for leg in execute_plan(late, waits=waits).uavs[0].subtasks[0].legs
+        if isinstance(leg, RideLeg)
+    )
+    assert ride.depart == pytest.approx(50.0 + 3600.0)

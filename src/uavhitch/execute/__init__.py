@@ -37,7 +37,14 @@ import numpy as np
 from uavhitch.execute._engine import Engine
 from uavhitch.execute.policies import POLICIES, ReplanOptions, make_policy
 from uavhitch.execute.space import PlanIndex, space_from_plan
-from uavhitch.execute.waits import FixedWaits, StageIWaits, WaitDraw, WaitModel, WaitSampler
+from uavhitch.execute.waits import (
+    FixedWaits,
+    StageIWaits,
+    TimetableWaits,
+    WaitDraw,
+    WaitModel,
+    WaitSampler,
+)
 from uavhitch.plan import Plan
 
 __all__ = [
@@ -47,6 +54,7 @@ __all__ = [
     "PlanIndex",
     "ReplanOptions",
     "StageIWaits",
+    "TimetableWaits",
     "WaitDraw",
     "WaitModel",
     "WaitSampler",

@@ -101,7 +101,14 @@ def space_from_plan(plan: Plan) -> PlanIndex:
                 f"route {rid}: stop {exc.args[0]} is not an interchange"
             ) from None
         t0 = r.times[0] if r.times else 0.0
-        routes.append(SpaceRoute(rid, tuple(stops), np.asarray(r.times, dtype=float) - t0))
+        routes.append(
+            SpaceRoute(
+                rid,
+                tuple(stops),
+                np.asarray(r.times, dtype=float) - t0,
+                wait=None if r.wait is None else np.asarray(r.wait, dtype=float),
+            )
+        )
 
     def xy(ids: list[str]) -> np.ndarray:
         return np.asarray([(plan.nodes[k].x, plan.nodes[k].y) for k in ids], dtype=float).reshape(

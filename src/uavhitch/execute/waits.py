@@ -9,8 +9,10 @@ time ``t``; how long until a vehicle takes it, and what does it pay? Models:
   price ``p(n)`` of the n-th slot of this wait (the box-constrained infinite-horizon
   schedule). The wait is ``N × slot_seconds`` with ``N`` failed slots, drawn exactly
   by :class:`WaitSampler`.
-* :class:`FixedWaits` — every wait is the interchange's expected ``W_i`` (zero
-  variance): the executor then reproduces the plan.
+* :class:`TimetableWaits` — a ride on a scheduled route (GTFS timetable) waits for
+  the next departure at its stop; other rides fall back to another model.
+* :class:`FixedWaits` — every wait is the plan's expected wait (zero variance): the
+  executor then reproduces the plan.
 
 Random draws come from one stream per (seed, run, interchange), so that the k-th
 boarding at an interchange gets the same draw under every policy: runs with the same
@@ -30,7 +32,15 @@ from uavhitch.errors import InvalidInputError
 from uavhitch.plan import Plan
 from uavhitch.pricing import PricingParams, infinite_horizon_schedule
 
-__all__ = ["FixedWaits", "StageIWaits", "WaitDraw", "WaitModel", "WaitSampler", "alpha_from_wait"]
+__all__ = [
+    "FixedWaits",
+    "StageIWaits",
+    "TimetableWaits",
+    "WaitDraw",
+    "WaitModel",
+    "WaitSampler",
+    "alpha_from_wait",
+]
 
 
 @dataclass(frozen=True)
@@ -157,16 +167,30 @@ class FixedWaits:
     """
 
     def __init__(
-        self, waits: Mapping[str, float], *, payment: Mapping[str, float] | None = None
+        self,
+        waits: Mapping[str, float],
+        *,
+        payment: Mapping[str, float] | None = None,
+        route_waits: Mapping[tuple[str, str], float] | None = None,
     ) -> None:
         self.waits = dict(waits)
         self.payment = dict(payment or {})
+        self.route_waits = dict(route_waits or {})
 
     @classmethod
     def from_plan(cls, plan: Plan) -> FixedWaits:
-        """The plan's own expected waits ``W_i``."""
+        """The plan's own expected waits: W_i, or a scheduled route's wait at its stop."""
         nodes = plan.nodes
-        return cls({k: float(n.wait) for k, n in nodes.items() if n.wait is not None})
+        route_waits = {
+            (rid, stop): float(w)
+            for rid, r in plan.routes.items()
+            if r.wait is not None
+            for stop, w in zip(r.stops, r.wait, strict=False)
+        }
+        return cls(
+            {k: float(n.wait) for k, n in nodes.items() if n.wait is not None},
+            route_waits=route_waits,
+        )
 
     @property
     def slot_seconds(self) -> float | None:
@@ -179,7 +203,10 @@ class FixedWaits:
             raise InvalidInputError(f"interchange {node!r} has no wait") from None
 
     def draw(self, node: str, route: str, t: float, rng: np.random.Generator) -> WaitDraw:
-        return WaitDraw(self.expected(node), float(self.payment.get(node, 0.0)), None)
+        wait = self.route_waits.get((route, node))
+        if wait is None:
+            wait = self.expected(node)
+        return WaitDraw(wait, float(self.payment.get(node, 0.0)), None)
 
 
 def alpha_from_wait(wait: float, pricing: PricingParams) -> float:
@@ -223,3 +250,51 @@ def alpha_from_wait(wait: float, pricing: PricingParams) -> float:
         if hi / lo < 1.0 + 1e-12:
             break
     return hi
+
+
+class TimetableWaits:
+    """Scheduled routes wait for their next departure; others use ``fallback``.
+
+    A ride on a route with ``departures`` (a GTFS timetable, see
+    :mod:`uavhitch.network.timetable`) boards the first vehicle that leaves the stop
+    at or after the UAV is ready: the wait is known once the clock is (no random draw,
+    no Stage I payment). Past the last departure the timetable is taken to repeat
+    with the period of its service ``window``. Every other ride draws from
+    ``fallback`` (e.g. :class:`StageIWaits`).
+    """
+
+    def __init__(self, plan: Plan, fallback: WaitModel) -> None:
+        from uavhitch.network.timetable import stop_departures
+
+        self.fallback = fallback
+        self._at: dict[tuple[str, str], np.ndarray] = {}
+        self._window: dict[str, float] = {}
+        for rid, r in plan.routes.items():
+            if r.departures is None or r.window is None:
+                continue
+            self._window[rid] = float(r.window)
+            for pos, stop in enumerate(r.stops):
+                self._at[(rid, stop)] = stop_departures(r.departures, r.times, pos)
+
+    @property
+    def slot_seconds(self) -> float | None:
+        return self.fallback.slot_seconds
+
+    def expected(self, node: str) -> float:
+        return self.fallback.expected(node)
+
+    def scheduled(self, route: str) -> bool:
+        return route in self._window
+
+    def draw(self, node: str, route: str, t: float, rng: np.random.Generator) -> WaitDraw:
+        at = self._at.get((route, node))
+        if at is None:
+            return self.fallback.draw(node, route, t, rng)
+        window = self._window[route]
+        k = 0.0 if t <= at[-1] else math.floor((t - at[0]) / window)
+        while True:
+            shifted = at + k * window
+            j = int(np.searchsorted(shifted, t, side="left"))
+            if j < shifted.size:
+                return WaitDraw(float(shifted[j]) - t, 0.0, None)
+            k += 1.0
