@@ -275,15 +275,38 @@ def test_simulate_pairs_policies_and_verifies(planned) -> None:
 def test_replan_without_reallocation_keeps_every_uavs_packages(planned) -> None:
     scenario, plan = planned
     waits = StageIWaits(alpha_by_interchange(scenario), scenario.pricing)
-    ex = execute_plan(
-        plan, policy="replan", waits=waits, run=1, options=ReplanOptions(reallocate=False)
-    )
-    assert verify_plan(ex) == []
-    for u, v in zip(plan.uavs, ex.uavs, strict=True):
-        assert [s.package for s in u.subtasks if s.package] == [
-            s.package for s in v.subtasks if s.package
-        ]
-    assert ex.metrics["moves"] == 0
+    for longest_first in (False, True):
+        options = ReplanOptions(reallocate=False, longest_first=longest_first)
+        ex = execute_plan(plan, policy="replan", waits=waits, run=1, options=options)
+        assert verify_plan(ex) == []
+        assert ex.metrics["moves"] == 0
+        for u, v in zip(plan.uavs, ex.uavs, strict=True):
+            mine = [s.package for s in u.subtasks if s.package]
+            done = [s.package for s in v.subtasks if s.package]
+            assert sorted(done) == sorted(mine)
+            if not longest_first:
+                assert done == mine
+
+
+def test_longest_first_sequences_round_trips_by_decreasing_duration(planned) -> None:
+    from uavhitch.execute import execution_context
+    from uavhitch.execute._engine import Job
+    from uavhitch.execute.policies import Replan
+
+    _, plan = planned
+    ctx = execution_context(plan)
+    policy = Replan(ctx.index, ctx.times, ReplanOptions())
+    d0, d1 = ctx.index.depots[0], ctx.index.depots[1]
+    g = ctx.index.packages
+    agenda = [
+        Job(d0, g[0], d0, None, 100.0),
+        Job(d0, g[1], d0, None, 300.0),
+        Job(d0, g[2], d1, None, 50.0),  # not a round trip: the blocks end here
+        Job(d1, g[3], d1, None, 10.0),
+        Job(d1, g[4], d1, None, 20.0),
+    ]
+    out = policy._longest_first(agenda)
+    assert [j.package for j in out] == [g[1], g[0], g[2], g[4], g[3]]
 
 
 def test_space_from_plan_recovers_the_planners_space(planned) -> None:
