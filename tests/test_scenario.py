@@ -49,7 +49,8 @@ def test_make_scenario_places_on_road_nodes(network):
     other = make_scenario(network, n_depots=4, n_packages=25, n_uavs=3, seed=12)
     assert again.depot_nodes == s.depot_nodes and again.package_nodes == s.package_nodes
     assert other.package_nodes != s.package_nodes
-    assert s.summary()["packages"] == 25
+    assert s.to_dict()["packages"] == 25
+    assert "fleet" in s.summary() and "25 packages" in s.summary()
 
 
 def test_scenario_pricing_recomputes_waits(network):

@@ -113,7 +113,7 @@ def test_from_a_plain_graph(tmp_path):
     assert net.city == "grid"
     assert len(net.routes) == 5
     assert net.bbox_lonlat() is None
-    summary = net.summary()
+    summary = net.to_dict()
     assert summary["nodes"] == 25 and summary["bbox_lonlat"] is None
     assert net.road_report is not None and net.road_report.nodes_dropped == 1
     assert summary["nodes_dropped"] == 1
@@ -138,7 +138,7 @@ def test_network_validation(default_network):
 
 
 def test_summary(default_network):
-    summary = default_network.summary()
+    summary = default_network.to_dict()
     assert summary["city"] == "coquimbo"
     assert summary["interchanges"] == default_network.n_interchanges
     assert summary["routes"] == 62 and summary["bus_routes"] == 2

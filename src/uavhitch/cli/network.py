@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         use_cache=not args.no_cache,
         **transit_kwargs(args),
     )
-    summary = network.summary()
+    summary = network.to_dict()
     if args.plot is not None:
         from uavhitch.plotting.network import plot_network
 
@@ -77,48 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:
-        bbox = network.bbox_lonlat()
-        print(f"city          {summary['city']}")
-        dropped = summary["nodes_dropped"]
-        note = f" ({dropped} nodes outside the largest strong part dropped)" if dropped else ""
-        print(f"road graph    {summary['nodes']} nodes, {summary['edges']} edges{note}")
-        if bbox:
-            print(f"bbox lon/lat  {bbox[0]:.4f} {bbox[1]:.4f} {bbox[2]:.4f} {bbox[3]:.4f}")
-        if summary["crs_conversion"]:
-            print(f"crs           {summary['crs_conversion']}")
-        if summary["speeds_imputed"]:
-            speed = network.road_report.imputed_speed_kph if network.road_report else None
-            print(
-                f"speeds        {summary['speeds_imputed']} edges of no known class got "
-                f"{speed:.1f} km/h"
-            )
-        print(
-            f"interchanges  {summary['interchanges']}: {summary['interchanges_sampled']} "
-            f"sampled or given, {summary['interchanges_from_stops']} at transit stops"
-        )
-        transit = network.transit
-        if transit is not None:
-            if transit.gtfs is not None:
-                print(f"gtfs          {transit.gtfs.summary()}")
-            far = (
-                f", {transit.stops_far} far from every road skipped (> {transit.max_bus_snap_m:g} m"
-                f", e.g. {', '.join(transit.far_examples)})"
-                if transit.stops_far
-                else ""
-            )
-            print(
-                f"transit       {transit.patterns_kept} of {transit.patterns_in} patterns, "
-                f"{transit.stops_snapped} stops on roads{far}; waits: "
-                f"{'timetable' if summary['scheduled_routes'] else 'Stage I'}"
-            )
-        print(
-            f"routes        {summary['routes']} ({summary['bus_routes']} bus), "
-            f"{summary['mean_stops_per_route']:.1f} stops each, {summary['ride_edges']} ride edges"
-        )
-        print(
-            f"waiting       mean W_i {summary['mean_wait_s']:.0f} s "
-            f"(mean alpha {summary['mean_alpha']:.3f}, {summary['wait_model']})"
-        )
+        print(network.summary())
         if args.plot is not None:
             print(f"plot          {args.plot}")
     return 0

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -249,7 +250,7 @@ class MultimodalNetwork:
             return None
         return (float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max()))
 
-    def summary(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """A JSON-ready summary (nodes, edges, interchanges, routes, waits...)."""
         bbox = self.bbox_lonlat()
         stops = [len(r.stops) for r in self.routes]
@@ -275,6 +276,53 @@ class MultimodalNetwork:
             "speeds_imputed": self.road_report.speeds_imputed if self.road_report else 0,
             "transit": self.transit.to_dict() if self.transit is not None else None,
         }
+
+    def summary(self) -> str:
+        """Readable lines: road graph, interchanges, transit, routes, waits (``to_dict``)."""
+        s: dict[str, Any] = self.to_dict()
+        lines: list[str] = []
+        bbox = self.bbox_lonlat()
+        lines.append(f"city          {s['city']}")
+        dropped = s["nodes_dropped"]
+        note = f" ({dropped} nodes outside the largest strong part dropped)" if dropped else ""
+        lines.append(f"road graph    {s['nodes']} nodes, {s['edges']} edges{note}")
+        if bbox:
+            lines.append(f"bbox lon/lat  {bbox[0]:.4f} {bbox[1]:.4f} {bbox[2]:.4f} {bbox[3]:.4f}")
+        if s["crs_conversion"]:
+            lines.append(f"crs           {s['crs_conversion']}")
+        if s["speeds_imputed"]:
+            speed = self.road_report.imputed_speed_kph if self.road_report else None
+            lines.append(
+                f"speeds        {s['speeds_imputed']} edges of no known class got {speed:.1f} km/h"
+            )
+        lines.append(
+            f"interchanges  {s['interchanges']}: {s['interchanges_sampled']} "
+            f"sampled or given, {s['interchanges_from_stops']} at transit stops"
+        )
+        transit = self.transit
+        if transit is not None:
+            if transit.gtfs is not None:
+                lines.append(f"gtfs          {transit.gtfs.summary()}")
+            far = (
+                f", {transit.stops_far} far from every road skipped (> {transit.max_bus_snap_m:g} m"
+                f", e.g. {', '.join(transit.far_examples)})"
+                if transit.stops_far
+                else ""
+            )
+            lines.append(
+                f"transit       {transit.patterns_kept} of {transit.patterns_in} patterns, "
+                f"{transit.stops_snapped} stops on roads{far}; waits: "
+                f"{'timetable' if s['scheduled_routes'] else 'Stage I'}"
+            )
+        lines.append(
+            f"routes        {s['routes']} ({s['bus_routes']} bus), "
+            f"{s['mean_stops_per_route']:.1f} stops each, {s['ride_edges']} ride edges"
+        )
+        lines.append(
+            f"waiting       mean W_i {s['mean_wait_s']:.0f} s "
+            f"(mean alpha {s['mean_alpha']:.3f}, {s['wait_model']})"
+        )
+        return "\n".join(lines)
 
 
 def interchange_alpha(

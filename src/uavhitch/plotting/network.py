@@ -100,7 +100,7 @@ def plot_network(
     ax.autoscale_view()
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
-    summary = network.summary()
+    summary = network.to_dict()
     ax.set_title(
         title
         or f"{network.city}: {summary['nodes']} nodes, {summary['interchanges']} interchanges, "

@@ -158,10 +158,10 @@ class Scenario:
         """M."""
         return len(self.package_nodes)
 
-    def summary(self) -> dict[str, object]:
-        """A JSON-ready summary."""
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-ready summary: the network's (``MultimodalNetwork.to_dict``) and the fleet."""
         return {
-            **self.network.summary(),
+            **self.network.to_dict(),
             "depots": self.n_depots,
             "packages": self.n_packages,
             "n_uavs": self.n_uavs,
@@ -171,3 +171,16 @@ class Scenario:
             "budget_mode": self.uav.budget_mode,
             "seed": self.seed,
         }
+
+    def summary(self) -> str:
+        """Readable lines: the network's summary, then the fleet and the packages."""
+        uav = self.uav
+        return "\n".join(
+            [
+                self.network.summary(),
+                f"fleet         {self.n_uavs} UAVs, {self.n_depots} depots, "
+                f"{self.n_packages} packages, capacity {self.capacity} per interchange",
+                f"uav           {uav.speed:g} m/s, {uav.flight_budget:g} s of flight "
+                f"({uav.budget_mode}), seed {self.seed}",
+            ]
+        )
