@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from _alloc_helpers import euclid_instance
 
-from uavhitch.allocation._model import WalkModel
-from uavhitch.allocation._validate import validate_instance
+from uavhitch.allocation import validate_instance
 from uavhitch.allocation.circulation import cost_scale, min_cost_circulation
+from uavhitch.allocation.model import WalkModel
 
 
 def _nx_cost(t: np.ndarray, depots: list[int], packages: list[int], hub: int | None) -> int:

@@ -11,10 +11,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import shortest_path
 
-from uavhitch.allocation import allocate
-from uavhitch.allocation._model import WalkModel
-from uavhitch.allocation._validate import validate_instance
+from uavhitch.allocation import allocate, validate_instance
 from uavhitch.allocation.exact import solve_exact
+from uavhitch.allocation.model import WalkModel
 
 
 def _walk_cost(t, dd, order, closed):

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from uavhitch.allocation._model import WalkModel
-from uavhitch.allocation._validate import validate_instance
+from uavhitch.allocation import validate_instance
 from uavhitch.allocation.groups import depot_groups
 from uavhitch.allocation.mct import solve_mct
+from uavhitch.allocation.model import WalkModel
 from uavhitch.errors import DataUnavailableError, InfeasibleError
 from uavhitch.solver import solve
 from uavhitch.verify import verify_plan

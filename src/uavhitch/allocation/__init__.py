@@ -49,7 +49,6 @@ from typing import Protocol
 
 import numpy as np
 
-from uavhitch.allocation._model import Subtask, WalkModel
 from uavhitch.allocation._validate import (
     REASON_NO_ROUND_TRIP,
     Instance,
@@ -61,6 +60,7 @@ from uavhitch.allocation.circulation import min_cost_circulation
 from uavhitch.allocation.exact import solve_exact
 from uavhitch.allocation.groups import depot_groups, reasons_mapping, solve_groups
 from uavhitch.allocation.mct import MethodResult, solve_mct, solve_mct_paper
+from uavhitch.allocation.model import Subtask, WalkModel
 from uavhitch.errors import InvalidInputError
 
 __all__ = [
@@ -68,9 +68,14 @@ __all__ = [
     "Allocation",
     "AllocationMethod",
     "AllocationStatus",
+    "Instance",
+    "MethodResult",
+    "Subtask",
     "UnservableError",
+    "WalkModel",
     "allocate",
     "tour_cost",
+    "validate_instance",
 ]
 
 logger = logging.getLogger(__name__)

@@ -108,7 +108,7 @@ def min_cost_circulation(
     inst
         The validated instance.
     dist
-        ``(K, K)`` shortest empty-move times (:func:`uavhitch.allocation._model.depot_closure`).
+        ``(K, K)`` shortest empty-move times (:func:`uavhitch.allocation.model.depot_closure`).
     hub_capacity
         ``None`` for the closed circulation P1; ``N`` for the open-walk relaxation.
     rounding

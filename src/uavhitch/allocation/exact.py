@@ -3,7 +3,7 @@
 Solves the problem defined in :mod:`uavhitch.allocation.bounds` exactly: Held-Karp
 dynamic programming gives, for every subset of packages, the cheapest walk serving it
 (free start and end depots, best depots between packages through
-:class:`~uavhitch.allocation._model.WalkModel` links); a second dynamic programme over
+:class:`~uavhitch.allocation.model.WalkModel` links); a second dynamic programme over
 subsets then partitions the packages among at most ``N`` UAVs minimising the largest
 walk. With ``closed=True`` every UAV must end at the depot it started from (the
 setting in which P1 bounds the sum of the tours, used to check the paper's bound).
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavhitch.allocation._model import WalkModel
+from uavhitch.allocation.model import WalkModel
 from uavhitch.errors import InvalidInputError
 
 __all__ = ["MAX_EXACT_PACKAGES", "ExactResult", "solve_exact"]

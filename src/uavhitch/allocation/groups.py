@@ -69,9 +69,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from uavhitch.allocation._model import Subtask, WalkModel, depot_closure
 from uavhitch.allocation._validate import REASON_NO_ROUND_TRIP, Instance
 from uavhitch.allocation.circulation import min_cost_circulation
+from uavhitch.allocation.model import Subtask, WalkModel, depot_closure
 
 __all__ = [
     "REASON_NO_ROUND_TRIP",

@@ -1,6 +1,6 @@
 """Local search on the UAV task lists (our addition to Algorithm 2).
 
-Works on package orders with free depot choice (:mod:`uavhitch.allocation._model`):
+Works on package orders with free depot choice (:mod:`uavhitch.allocation.model`):
 re-choosing the depots of a piece never raises its cost, so the split of the tour is
 first "re-depoted", then improved by moves that involve the longest UAV ``L``:
 
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavhitch.allocation._model import WalkModel
+from uavhitch.allocation.model import WalkModel
 
 __all__ = ["LocalSearchStats", "local_search"]
 

@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uavhitch.allocation._model import Subtask, WalkModel
 from uavhitch.allocation.circulation import min_cost_circulation
 from uavhitch.allocation.improve import (
     LocalSearchStats,
     greedy_insertion,
     iterated_local_search,
 )
+from uavhitch.allocation.model import Subtask, WalkModel
 from uavhitch.allocation.split import piece_cost, split_optimal, split_paper
 from uavhitch.allocation.tours import GiantTour, giant_tour
 

@@ -22,8 +22,8 @@ import logging
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from uavhitch.allocation._model import WalkModel
 from uavhitch.allocation.mct import MethodResult
+from uavhitch.allocation.model import WalkModel
 from uavhitch.errors import SearchTimeoutError
 
 __all__ = ["DEFAULT_TIME_LIMIT", "solve_routing"]

@@ -14,7 +14,8 @@ Public API
 - Planners, one signature (see :class:`Planner`), registered as a :class:`PlannerSpec`
   (function, ride limit, name) in :data:`PLANNERS`: ``direct``, ``single_hop``
   (Algorithm 3), ``cabps`` (Algorithm 4), ``cbs``; :func:`get_planner`,
-  :func:`resolve_planner`.
+  :func:`resolve_planner`. A planner of your own can build on :func:`search_subtask`
+  (one subtask's exact search) and :func:`plan_each` (the prioritized loop).
 - :func:`plan_tours`: Algorithm 1's rounds, giving a :class:`PlanningResult` whose
   ``plan`` is a :class:`uavhitch.plan.Plan`.
 - :func:`estimate_passage_times`: Layer 1's passage-time matrix.
@@ -22,6 +23,7 @@ Public API
 
 from __future__ import annotations
 
+from uavhitch.planning._subtask import plan_each, search_subtask
 from uavhitch.planning.cabps import plan_cabps
 from uavhitch.planning.cbs import plan_cbs
 from uavhitch.planning.direct import plan_direct
@@ -75,8 +77,10 @@ __all__ = [
     "plan_cabps",
     "plan_cbs",
     "plan_direct",
+    "plan_each",
     "plan_single_hop",
     "plan_tours",
     "read_orlib_rcsp",
     "resolve_planner",
+    "search_subtask",
 ]

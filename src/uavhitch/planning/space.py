@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -30,6 +30,9 @@ from scipy.sparse.csgraph import dijkstra
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.types import BUDGET_MODES, BudgetMode
+
+if TYPE_CHECKING:  # the scenario layer lies below planning; only its type is needed
+    from uavhitch.scenario import Scenario
 
 __all__ = ["SearchSpace", "SpaceRoute"]
 
@@ -240,10 +243,10 @@ class SearchSpace:
 
     # ------------------------------------------------------------ constructors
     @classmethod
-    def from_scenario(cls, scenario: Any) -> SearchSpace:
-        """Build the space of a :class:`uavhitch.scenario.Scenario` (interfaces.md).
+    def from_scenario(cls, scenario: Scenario) -> SearchSpace:
+        """Build the space of a :class:`uavhitch.scenario.Scenario`.
 
-        This is the only function that reads the scenario's attributes.
+        This is the only function of Layer 2 that reads the scenario's attributes.
         """
         net = scenario.network
         return cls(
