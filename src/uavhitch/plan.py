@@ -67,6 +67,11 @@ class PlanNode:
     y: float
     wait: float | None = None
     """Expected waiting time W_i (s) for a vehicle; interchanges only."""
+    payment: float | None = None
+    """Expected payment per hitch at this interchange (Stage I); interchanges only.
+
+    The plan's ``expected_payment`` metric is the sum of it over the rides boarded here,
+    so that the verifier can recompute it from the plan alone."""
 
 
 @dataclass(frozen=True)
@@ -335,20 +340,26 @@ class Plan:
             if kind not in ("depot", "package", "interchange"):
                 raise InvalidInputError(f"{nr.where}.kind must be depot, package or interchange")
             wait = nr.number("wait") if "wait" in nr.data else None
-            nodes[nid] = PlanNode(kind, nr.number("x"), nr.number("y"), wait)
+            payment = nr.number("payment") if "payment" in nr.data else None
+            nodes[nid] = PlanNode(kind, nr.number("x"), nr.number("y"), wait, payment)
         routes: dict[str, PlanRoute] = {}
         for rid, rr in r.sub("routes").items():
             stops = tuple(rr.items_of("stops", str))
-            times = tuple(float(t) for t in rr.items_of("times", (int, float)))
+            times = tuple(
+                _finite(t, f"{rr.where}.times") for t in rr.items_of("times", (int, float))
+            )
             timetable: dict[str, Any] = {}
             if "departures" in rr.data:
                 timetable["departures"] = tuple(
-                    float(t) for t in rr.items_of("departures", (int, float))
+                    _finite(t, f"{rr.where}.departures")
+                    for t in rr.items_of("departures", (int, float))
                 )
             if "window" in rr.data:
                 timetable["window"] = rr.number("window")
             if "wait" in rr.data:
-                timetable["wait"] = tuple(float(t) for t in rr.items_of("wait", (int, float)))
+                timetable["wait"] = tuple(
+                    _finite(t, f"{rr.where}.wait") for t in rr.items_of("wait", (int, float))
+                )
             routes[rid] = PlanRoute(stops, times, **timetable)
         uavs = []
         for ur in r.list_of("uavs"):
@@ -381,6 +392,7 @@ class Plan:
             value = mr.data[key]
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InvalidInputError(f"plan.metrics.{key} must be a number")
+            _finite(value, f"plan.metrics.{key}")
             metrics[key] = value
         for key in ("makespan", "delivered", "failed"):
             if key not in metrics:
@@ -399,24 +411,72 @@ class Plan:
 
     @classmethod
     def from_json(cls, text: str) -> Plan:
-        """Parse JSON text; malformed JSON raises :class:`InvalidInputError`."""
+        """Parse JSON text; anything but a plan raises :class:`InvalidInputError`.
+
+        Malformed JSON, nesting deeper than the parser's recursion limit, integers
+        longer than Python converts (4,300 digits) and a top level that is not an
+        object are all reported as :class:`InvalidInputError`, never as another
+        exception. A leading byte-order mark is ignored.
+        """
+        if not isinstance(text, str):
+            raise InvalidInputError(f"plan text must be a str, got {type(text).__name__}")
+        text = text.removeprefix("\ufeff")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise InvalidInputError(f"plan is not valid JSON: {exc}") from None
+        except RecursionError:
+            raise InvalidInputError("plan is not a plan: JSON nested too deeply") from None
+        except ValueError as exc:  # e.g. an integer beyond the int conversion limit
+            raise InvalidInputError(f"plan is not valid JSON: {exc}") from None
         if not isinstance(data, dict):
             raise InvalidInputError("plan must be a JSON object")
-        return cls.from_dict(data)
+        try:
+            return cls.from_dict(data)
+        except RecursionError:  # pragma: no cover - from_dict does not recurse deeply
+            raise InvalidInputError("plan is not a plan: nested too deeply") from None
 
 
 def write_plan(plan: Plan, path: str | Path) -> None:
-    """Write ``plan`` as JSON to ``path``."""
+    """Write ``plan`` as JSON to ``path``, atomically.
+
+    The text goes to a temporary file in the same folder, is flushed to disk and
+    renamed over ``path`` (:func:`uavhitch._io.atomic_write`): a write that fails
+    midway leaves the previous file as it was.
+
+    Raises
+    ------
+    OSError
+        When the folder cannot be written (the previous file is then unchanged).
+    """
     atomic_write(path, plan.to_json())
 
 
 def read_plan(path: str | Path) -> Plan:
-    """Read a plan file; structural problems raise :class:`InvalidInputError`."""
-    return Plan.from_json(Path(path).read_text(encoding="utf-8"))
+    """Read a plan file.
+
+    Raises
+    ------
+    InvalidInputError
+        For every file that is not a readable ``uavhitch-plan``: missing, a folder,
+        unreadable, not UTF-8 (a byte-order mark is accepted), not JSON, nested too
+        deeply, or with a missing or ill-typed field (the message names it). No other
+        exception escapes.
+    """
+    source = Path(path)
+    try:
+        raw = source.read_bytes()
+    except IsADirectoryError:
+        raise InvalidInputError(f"{source}: is a directory, not a plan file") from None
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read plan file {source}: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(
+            f"{source} is not a plan: it is not UTF-8 text (byte {exc.start})"
+        ) from None
+    return Plan.from_json(text)
 
 
 # ------------------------------------------------------------------ helpers
@@ -437,6 +497,8 @@ def _node_to_dict(n: PlanNode) -> dict[str, Any]:
     d: dict[str, Any] = {"kind": n.kind, "x": n.x, "y": n.y}
     if n.wait is not None:
         d["wait"] = n.wait
+    if n.payment is not None:
+        d["payment"] = n.payment
     return d
 
 
@@ -495,6 +557,16 @@ def _leg_from(r: _Reader) -> Leg:
     raise InvalidInputError(f"{r.where}.kind must be fly, hold or ride, got {kind!r}")
 
 
+def _finite(value: float, where: str) -> float:
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise InvalidInputError(f"{where} must hold finite numbers")
+    return x
+
+
 class _Reader:
     """Typed access to a JSON object that names the failing field in its errors."""
 
@@ -516,7 +588,10 @@ class _Reader:
         return value
 
     def number(self, key: str) -> float:
-        value = float(self.get(key, (int, float)))
+        try:
+            value = float(self.get(key, (int, float)))
+        except OverflowError:  # an integer beyond the float range
+            value = math.inf
         if not math.isfinite(value):
             raise InvalidInputError(f"{self.where}.{key} must be finite")
         return value

@@ -35,6 +35,12 @@ The rules, numbered as in the plan format's description (``plan-format.md``):
    interchange, a ride occupying ``from`` during the half-open ``[board, depart)``.
 9. Metrics: ``makespan`` is the latest ``end`` of any subtask (0 without subtasks);
    ``delivered`` counts the delivering subtasks, ``failed`` the entries of ``failed``.
+   The optional metrics are recomputed from the legs: ``rides`` (ride legs),
+   ``total_flight_time`` / ``total_ride_time`` / ``total_wait_time`` /
+   ``total_hold_time`` (sums of leg durations), ``mean_delivery_time`` and
+   ``mean_subtask_time`` (means over deliveries), ``expected_payment`` (the sum over
+   rides of the boarding interchange's ``payment``); any other metric is a violation
+   because it cannot be checked. ``plan-format.md`` gives each formula.
 
 An executed run (:mod:`uavhitch.execute`) is a plan with an ``execution`` object: its
 times are realised, so rule 6's ``depart − board >= wait(from)`` (the *expected* wait)
@@ -110,6 +116,24 @@ _LEG_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 
 PlanSource = Plan | Mapping[str, Any] | str | Path
+
+#: The optional metrics of the format and how each is recomputed (rule 9).
+_METRIC_RULES: dict[str, str] = {
+    "rides": "the number of ride legs",
+    "mean_delivery_time": "the mean over deliveries of (first arrival at the package − start)",
+    "mean_subtask_time": "the mean over deliveries of (end − start)",
+    "total_flight_time": "the sum over fly legs of (arrive − depart)",
+    "total_ride_time": "the sum over ride legs of (arrive − depart)",
+    "total_wait_time": "the sum over ride legs of (depart − board)",
+    "total_hold_time": "the sum over hold legs of (end − start)",
+    "expected_payment": "the sum over ride legs of payment(from)",
+}
+_OPTIONAL_METRICS = tuple(_METRIC_RULES)
+_METRICS = ("makespan", "delivered", "failed", *_OPTIONAL_METRICS)
+#: Records of an executed run (a plan with ``execution``): what happened during the
+#: run (random prices, the policy's replans and moves), not recomputable from the file;
+#: only their type and sign are checked. ``True``: an integer count.
+_EXECUTION_RECORDS = {"planned_makespan": False, "payment": False, "replans": True, "moves": True}
 
 
 @dataclass(frozen=True)
@@ -281,6 +305,8 @@ def _parse_json(text: str, source: str) -> Any:
         ) from None
     except RecursionError:
         raise InvalidInputError(f"{source} is not a plan: JSON nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer beyond Python's int conversion limit
+        raise InvalidInputError(f"{source} is not valid JSON: {exc}") from None
 
 
 def _fmt(x: float) -> str:
@@ -330,6 +356,13 @@ def _is_num(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
+def _finite(x: float) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
 def _is_array(x: Any) -> bool:
     return isinstance(x, (list, tuple))
 
@@ -348,6 +381,7 @@ class _Node:
     x: float | None
     y: float | None
     wait: float | None
+    payment: float | None = None
 
 
 @dataclass
@@ -510,6 +544,7 @@ class _Checker:
                 self.check_subtask(sub, nodes, routes, params)
         self.check_capacity(uavs, params)
         delivered, n_failed, makespan = self.check_metrics(uavs, failed)
+        self.check_totals(uavs, nodes)
         return VerificationReport(tuple(self.v), delivered, n_failed, makespan)
 
     # -------------------------------------------------------------- reading
@@ -583,7 +618,11 @@ class _Checker:
             if wait is not None and wait < 0:
                 self.add(f"{w}: wait must be >= 0, got {_fmt(wait)}")
                 wait = None
-            nodes[nid] = _Node(kind, x, y, wait)
+            payment = self.number(nd, "payment", w, required=False)
+            if payment is not None and payment < 0:
+                self.add(f"{w}: payment must be >= 0, got {_fmt(payment)}")
+                payment = None
+            nodes[nid] = _Node(kind, x, y, wait, payment)
         return nodes
 
     def read_routes(self, nodes: Mapping[str, _Node]) -> dict[str, _Route]:
@@ -1274,3 +1313,133 @@ class _Checker:
                 what = "delivering subtasks" if key == "delivered" else "entries in failed"
                 self.add(f"{w}: {key} = {x} but the plan has {value} {what}")
         return delivered, n_failed, makespan
+
+    def check_totals(self, uavs: Sequence[_Uav], nodes: Mapping[str, _Node]) -> None:
+        """Rule 9, optional metrics: each recomputed from the legs (``plan-format.md``).
+
+        A metric that is not one of the format's is reported, since it cannot be
+        checked; so is ``expected_payment`` when a boarding interchange has no
+        ``payment``. A total that cannot be recomputed because a leg or subtask is
+        malformed is not compared (the malformation is already a violation).
+        """
+        raw = self.data.get("metrics")
+        if not isinstance(raw, Mapping):
+            return
+        w = "metrics"
+        executed = "execution" in self.data
+        for key in raw:
+            if executed and key in _EXECUTION_RECORDS:
+                x = raw[key]
+                count = _EXECUTION_RECORDS[key]
+                ok = _is_num(x) and (not count or isinstance(x, int)) and _finite(x) and x >= 0
+                if not ok:
+                    what = "an integer" if count else "a finite number"
+                    self.add(f"{w}: {key} must be {what} >= 0, got {_show(x)}")
+                continue
+            if key not in _METRICS:
+                self.add(
+                    f"{w}: {_show(key)} is not a metric of the plan format, so it cannot be "
+                    f"checked (known: {', '.join(_METRICS)})"
+                )
+        present = [k for k in _OPTIONAL_METRICS if k in raw]
+        if not present:
+            return
+        values: dict[str, float] = {}
+        for key in present:
+            x = raw[key]
+            if key == "rides":
+                if isinstance(x, bool) or not isinstance(x, int) or x < 0:
+                    self.add(f"{w}: rides must be an integer >= 0, got {_show(x)}")
+                    continue
+                values[key] = float(x)
+                continue
+            value = self.number(raw, key, w)
+            if value is None:
+                continue
+            if value < 0:
+                self.add(f"{w}: {key} must be >= 0, got {_fmt(value)}")
+                continue
+            values[key] = value
+        expected = self.recompute_totals(uavs, nodes, set(values))
+        for key, value in values.items():
+            got = expected.get(key)
+            if got is None:
+                continue
+            want, scale = got
+            if key == "rides":
+                if int(value) != int(want):
+                    self.add(f"{w}: rides = {int(value)} but the plan has {int(want)} ride legs")
+                continue
+            if abs(value - want) > max(self.rel * scale, self.abs):
+                self.add(f"{w}: {key} = {_fmt(value)} but {_METRIC_RULES[key]} = {_fmt(want)}")
+
+    def recompute_totals(
+        self, uavs: Sequence[_Uav], nodes: Mapping[str, _Node], wanted: set[str]
+    ) -> dict[str, tuple[float, float]]:
+        """``metric -> (recomputed value, scale of its tolerance)`` where computable."""
+        out: dict[str, tuple[float, float]] = {}
+        if "uavs" not in self.data or any(u.subtasks is None for u in uavs):
+            return out
+        subs = [s for u in uavs for s in (u.subtasks or ())]
+        if any(s.legs is None for s in subs):
+            return out
+        legs = [leg for s in subs for leg in (s.legs or ())]
+        if any(leg.kind is None for leg in legs):
+            return out
+        out["rides"] = (float(sum(leg.kind == "ride" for leg in legs)), 0.0)
+        spans = {
+            "total_flight_time": ("fly", "depart", "arrive"),
+            "total_ride_time": ("ride", "depart", "arrive"),
+            "total_wait_time": ("ride", "board", "depart"),
+            "total_hold_time": ("hold", "start", "end"),
+        }
+        for key, (kind, a, b) in spans.items():
+            terms: list[float] = []
+            for leg in legs:
+                if leg.kind != kind:
+                    continue
+                t0, t1 = leg.t(a), leg.t(b)
+                if t0 is None or t1 is None:
+                    break
+                terms.append(t1 - t0)
+            else:
+                out[key] = (math.fsum(terms), math.fsum(abs(x) for x in terms))
+        if all(s.package_ok for s in subs):
+            deliveries = [s for s in subs if s.package is not None]
+            reach: list[float] = []
+            whole: list[float] = []
+            for s in deliveries:
+                arrive = next((leg.finish for leg in s.legs or () if leg.end_at == s.package), None)
+                if s.start is None or s.end is None or arrive is None:
+                    break
+                reach.append(arrive - s.start)
+                whole.append(s.end - s.start)
+            else:
+                for key, terms in (("mean_delivery_time", reach), ("mean_subtask_time", whole)):
+                    mean = math.fsum(terms) / len(terms) if terms else 0.0
+                    out[key] = (mean, abs(mean))
+        if "expected_payment" in wanted:
+            rides = [leg for leg in legs if leg.kind == "ride"]
+            missing: list[str] = []
+            pays: list[float] = []
+            for leg in rides:
+                stop = leg.s("from")
+                node = nodes.get(stop) if stop is not None else None
+                if stop is None or node is None:
+                    break  # reported by the ride rule
+                if node.payment is None:
+                    missing.append(stop)
+                else:
+                    pays.append(node.payment)
+            else:
+                if missing:
+                    names = sorted(set(missing))
+                    more = f" and {len(names) - 3} more" if len(names) > 3 else ""
+                    self.add(
+                        "metrics: expected_payment cannot be checked: "
+                        f"{len(names)} boarding interchange(s) have no payment "
+                        f"({', '.join(str(n) for n in names[:3])}{more})"
+                    )
+                else:
+                    out["expected_payment"] = (math.fsum(pays), math.fsum(pays))
+        return out

@@ -278,7 +278,8 @@ def _build_plan(
     for g, (x, y) in enumerate(space.package_xy.tolist()):
         nodes[f"g{g}"] = PlanNode("package", x, y)
     for i, (x, y) in enumerate(space.interchange_xy.tolist()):
-        nodes[f"i{i}"] = PlanNode("interchange", x, y, float(space.wait[i]))
+        pay_i = None if payment is None else float(payment[i])
+        nodes[f"i{i}"] = PlanNode("interchange", x, y, float(space.wait[i]), pay_i)
     routes = {
         r.id: PlanRoute(
             tuple(f"i{s}" for s in r.stops),
