@@ -174,8 +174,10 @@ def test_top_level_api_names_resolve() -> None:
 
 
 #: sha256 of ``uavhitch plan`` with no options (the default run of the README). It
-#: changes only when the plan does: the restructuring of issue 11 kept it byte for byte.
-DEFAULT_PLAN_SHA256 = "44b194eb8c54c6ff969e4bb7b5e71505f63cdedd6ea2219059f3bb700c7d36ae"
+#: changes only when the plan does: the restructuring of issue 11 kept it byte for byte;
+#: issue 14 added each interchange's ``payment`` (without it the hash is the old
+#: 44b194eb8c54c6ff969e4bb7b5e71505f63cdedd6ea2219059f3bb700c7d36ae).
+DEFAULT_PLAN_SHA256 = "8d41a0c5d6dc3bcb9c3d4325d8753c92c9c5d5692a2eccbcd0d77ce2582f7729"
 
 
 def test_default_plan_bytes_are_unchanged(tmp_path: Path, capsys) -> None:
