@@ -43,7 +43,8 @@ def test_every_metric_agrees_with_an_independent_recomputation(plan: dict[str, A
     assert math.isclose(m["total_wait_time"], sum(r["depart"] - r["board"] for r in rides))
     flights = _legs(plan, "fly")
     assert math.isclose(m["total_flight_time"], sum(f["arrive"] - f["depart"] for f in flights))
-    pay = sum(plan["nodes"][r["from"]]["payment"] for r in rides)
+    paid = [r for r in rides if "departures" not in plan["routes"][r["route"]]]
+    pay = sum(plan["nodes"][r["from"]]["payment"] for r in paid)
     assert math.isclose(m["expected_payment"], pay)
     deliveries = [s for u in plan["uavs"] for s in u["subtasks"] if s["package"] is not None]
     reach = [
@@ -62,7 +63,7 @@ def test_every_metric_agrees_with_an_independent_recomputation(plan: dict[str, A
     [
         ("rides", 1, "rides = "),
         ("rides", -1, "ride legs"),
-        ("expected_payment", 0.5, "sum over ride legs of payment(from)"),
+        ("expected_payment", 0.5, "of payment(from)"),
         ("expected_payment", -0.01, "expected_payment"),
         ("mean_delivery_time", 10.0, "first arrival at the package"),
         ("mean_subtask_time", -3.0, "mean over deliveries of (end − start)"),

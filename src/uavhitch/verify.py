@@ -39,7 +39,8 @@ The rules, numbered as in the plan format's description (``plan-format.md``):
    ``total_flight_time`` / ``total_ride_time`` / ``total_wait_time`` /
    ``total_hold_time`` (sums of leg durations), ``mean_delivery_time`` and
    ``mean_subtask_time`` (means over deliveries), ``expected_payment`` (the sum over
-   rides of the boarding interchange's ``payment``); any other metric is a violation
+   rides on routes without a timetable of the boarding interchange's ``payment``:
+   Stage I pays crowdsourced vehicles, not buses); any other metric is a violation
    because it cannot be checked. ``plan-format.md`` gives each formula.
 
 An executed run (:mod:`uavhitch.execute`) is a plan with an ``execution`` object: its
@@ -126,7 +127,7 @@ _METRIC_RULES: dict[str, str] = {
     "total_ride_time": "the sum over ride legs of (arrive − depart)",
     "total_wait_time": "the sum over ride legs of (depart − board)",
     "total_hold_time": "the sum over hold legs of (end − start)",
-    "expected_payment": "the sum over ride legs of payment(from)",
+    "expected_payment": "the sum over ride legs on unscheduled routes of payment(from)",
 }
 _OPTIONAL_METRICS = tuple(_METRIC_RULES)
 _METRICS = ("makespan", "delivered", "failed", *_OPTIONAL_METRICS)
@@ -391,6 +392,7 @@ class _Route:
     wait: list[float] | None = None  # a scheduled route: recomputed from its timetable
     departures: list[float] | None = None  # a scheduled route's trips (first stop)
     window: float | None = None
+    scheduled: bool = False  # has a timetable: a bus, not a paid crowdsourced vehicle
 
 
 @dataclass
@@ -544,7 +546,7 @@ class _Checker:
                 self.check_subtask(sub, nodes, routes, params)
         self.check_capacity(uavs, params)
         delivered, n_failed, makespan = self.check_metrics(uavs, failed)
-        self.check_totals(uavs, nodes)
+        self.check_totals(uavs, nodes, routes)
         return VerificationReport(tuple(self.v), delivered, n_failed, makespan)
 
     # -------------------------------------------------------------- reading
@@ -675,6 +677,7 @@ class _Checker:
                 self.add(f"{w}: {len(stops)} stops but {len(times)} times")
             wait = self.read_timetable(rd, w, times) if stops is not None else None
             route = _Route(stops, times, wait)
+            route.scheduled = any(k in rd for k in ("departures", "window", "wait"))
             if wait is not None:
                 route.departures = [float(d) for d in rd["departures"]]
                 route.window = float(rd["window"])
@@ -1314,7 +1317,9 @@ class _Checker:
                 self.add(f"{w}: {key} = {x} but the plan has {value} {what}")
         return delivered, n_failed, makespan
 
-    def check_totals(self, uavs: Sequence[_Uav], nodes: Mapping[str, _Node]) -> None:
+    def check_totals(
+        self, uavs: Sequence[_Uav], nodes: Mapping[str, _Node], routes: Mapping[str, _Route]
+    ) -> None:
         """Rule 9, optional metrics: each recomputed from the legs (``plan-format.md``).
 
         A metric that is not one of the format's is reported, since it cannot be
@@ -1360,7 +1365,7 @@ class _Checker:
                 self.add(f"{w}: {key} must be >= 0, got {_fmt(value)}")
                 continue
             values[key] = value
-        expected = self.recompute_totals(uavs, nodes, set(values))
+        expected = self.recompute_totals(uavs, nodes, routes, set(values))
         for key, value in values.items():
             got = expected.get(key)
             if got is None:
@@ -1374,7 +1379,11 @@ class _Checker:
                 self.add(f"{w}: {key} = {_fmt(value)} but {_METRIC_RULES[key]} = {_fmt(want)}")
 
     def recompute_totals(
-        self, uavs: Sequence[_Uav], nodes: Mapping[str, _Node], wanted: set[str]
+        self,
+        uavs: Sequence[_Uav],
+        nodes: Mapping[str, _Node],
+        routes: Mapping[str, _Route],
+        wanted: set[str],
     ) -> dict[str, tuple[float, float]]:
         """``metric -> (recomputed value, scale of its tolerance)`` where computable."""
         out: dict[str, tuple[float, float]] = {}
@@ -1423,10 +1432,13 @@ class _Checker:
             missing: list[str] = []
             pays: list[float] = []
             for leg in rides:
-                stop = leg.s("from")
+                stop, rid = leg.s("from"), leg.s("route")
                 node = nodes.get(stop) if stop is not None else None
-                if stop is None or node is None:
+                route = routes.get(rid) if rid is not None else None
+                if stop is None or node is None or route is None:
                     break  # reported by the ride rule
+                if route.scheduled:
+                    continue  # a timetabled vehicle (a bus) is not paid by Stage I
                 if node.payment is None:
                     missing.append(stop)
                 else:
