@@ -118,3 +118,37 @@ def test_scenario_with_a_feed_saves_and_loads_back_to_the_same_plan(tmp_path):
     again = load_scenario(path, use_cache=False)
     first = solve(scenario).plan.to_json()
     assert solve(again).plan.to_json() == first
+
+
+def test_stops_far_from_roads_are_skipped_counted_and_named(capsys):
+    network = build_network(
+        graphml=GRAPH, gtfs=FEED, max_bus_snap_m=15.0, n_interchanges=10, n_routes=5
+    )
+    transit = network.transit
+    assert transit is not None
+    assert transit.stops_far + transit.stops_snapped == 78  # every stop of the feed
+    assert transit.stops_far > 0 and transit.patterns_kept == 2
+    bus = [r for r in network.routes if r.kind == "bus"]
+    assert all(len(r.stops) >= 2 and r.scheduled for r in bus)
+    args = ["network", "--graphml", str(GRAPH), "--gtfs", str(FEED), "--max-bus-snap-m", "15"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert f"{transit.stops_far} far from every road skipped (> 15 m" in out
+    assert transit.far_examples[0] in out
+
+
+def test_network_on_an_in_memory_graph_saves_its_roads_and_loads_back(tmp_path):
+    from uavhitch.network import build_multimodal_network, read_graphml
+    from uavhitch.scenario import scenario_to_dict
+
+    graph = read_graphml(DATA / "graphml" / "seoul_gwanak.graphml")  # lon/lat, in memory
+    network = build_multimodal_network(graph, n_interchanges=12, n_routes=6, seed=3)
+    scenario = make_scenario(network, n_depots=2, n_packages=8, n_uavs=2, seed=1)
+    path = tmp_path / "seoul.toml"
+    save_scenario(scenario, path)
+    assert (tmp_path / "seoul-roads.graphml").is_file()
+    again = load_scenario(path, use_cache=False)
+    assert solve(again).plan.to_json() == solve(scenario).plan.to_json()
+    odd = build_multimodal_network(graph, n_interchanges=12, n_routes=6, snap_m=50.0)
+    with pytest.raises(Exception, match="snap_m"):
+        scenario_to_dict(make_scenario(odd, n_depots=1, n_packages=3, n_uavs=1))

@@ -110,9 +110,19 @@ def test_feet_graph_without_pyproj_is_refused_with_the_fix(monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_pyproj)
     graph = read_graphml(SEOUL)
-    graph.graph["crs"] = "EPSG:2263"
+    metres, _ = prepare_road_graph(graph)
+    feet = metres.copy()
+    for _, data in feet.nodes(data=True):
+        data["x"], data["y"] = data["x"] / 0.3048, data["y"] / 0.3048
+        del data["lon"], data["lat"]
+    feet.graph["crs"] = "EPSG:2263"
     with pytest.raises(InvalidGraphError, match=r"EPSG:2263.*install pyproj"):
-        prepare_road_graph(graph)
+        prepare_road_graph(feet)
+    # a metric CRS uavhitch cannot name: x/y distances match the lengths, used as metres
+    metres.graph["crs"] = "EPSG:5186"
+    kept, report = prepare_road_graph(metres)
+    assert report.crs_conversion is None
+    assert kept.nodes[577466441]["x"] == metres.nodes[577466441]["x"]
 
 
 def test_osm_xml_plain_and_bz2():

@@ -86,6 +86,13 @@ def add_transit_arguments(parser: argparse.ArgumentParser) -> None:
         help="GTFS route types to ride: names or numbers, comma-separated, or 'all' "
         "(default bus,trolleybus)",
     )
+    group.add_argument(
+        "--max-bus-snap-m",
+        type=float,
+        default=500.0,
+        metavar="M",
+        help="skip (and count) transit stops farther than M metres from every road (500)",
+    )
     group.add_argument("--no-bus", action="store_true", help="leave out transit routes")
     group.add_argument(
         "--bus-times",
@@ -109,6 +116,8 @@ def transit_kwargs(args: argparse.Namespace) -> dict[str, Any]:
                 raise InvalidInputError(f"--{name.replace('_', '-')} needs --gtfs FEED")
     elif not args.gtfs.exists():
         raise InvalidInputError(f"--gtfs {args.gtfs}: no such file or folder")
+    if not (args.max_bus_snap_m > 0 and args.max_bus_snap_m < float("inf")):
+        raise InvalidInputError(f"--max-bus-snap-m {args.max_bus_snap_m} must be > 0")
     return {
         "gtfs": args.gtfs,
         "gtfs_date": args.gtfs_date,
@@ -117,4 +126,5 @@ def transit_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "bus": not args.no_bus,
         "bus_times": args.bus_times,
         "bus_wait": args.bus_wait,
+        "max_bus_snap_m": args.max_bus_snap_m,
     }

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import csv
 import datetime as dt
+import functools
 import io
 import itertools
 import logging
@@ -404,7 +405,20 @@ class _Source:
     def has(self, name: str) -> bool:
         return name in self.members
 
-    def table(self, name: str, *, required: bool = True) -> list[dict[str, str]]:
+    def table(
+        self,
+        name: str,
+        *,
+        required: bool = True,
+        columns: Sequence[str] | None = None,
+        where: tuple[str, set[str]] | None = None,
+    ) -> list[dict[str, str]]:
+        """Rows as dicts of stripped text (only ``columns`` when given).
+
+        ``where=(column, values)`` keeps only the rows whose column is one of the
+        values; the distinct other values are left in :attr:`filtered_out`.
+        """
+        self.filtered_out: set[str] = set()
         if name not in self.members:
             if required:
                 what = "an empty zip file" if self.archive is not None and not self.members else ""
@@ -436,19 +450,28 @@ class _Source:
             header = []
         except csv.Error as exc:
             raise InvalidInputError(f"{self.name}: {name} is not CSV ({exc})") from exc
-        columns = [h.strip().lstrip("\ufeff").lower() for h in header]
-        missing = [c for c in _REQUIRED.get(name, ()) if c not in columns]
+        names = [h.strip().lstrip("\ufeff").lower() for h in header]
+        missing = [c for c in _REQUIRED.get(name, ()) if c not in names]
         if missing:
             raise InvalidInputError(
                 f"{self.name}: {name} lacks column(s) {', '.join(missing)}"
-                + (" (the file is empty)" if not columns else "")
+                + (" (the file is empty)" if not names else "")
             )
+        wanted = [(k, c) for k, c in enumerate(names) if columns is None or c in columns]
+        key = names.index(where[0]) if where is not None else -1
+        allowed = where[1] if where is not None else set()
         rows = []
         try:
             for values in reader:
-                if not values or all(not v.strip() for v in values):
+                if not any(values):
                     continue
-                rows.append({c: v.strip() for c, v in zip(columns, values, strict=False)})
+                if key >= 0:
+                    value = values[key].strip() if key < len(values) else ""
+                    if value not in allowed:
+                        self.filtered_out.add(value)
+                        continue
+                n = len(values)
+                rows.append({c: values[k].strip() if k < n else "" for k, c in wanted})
         except csv.Error as exc:
             raise InvalidInputError(f"{self.name}: {name} is not valid CSV ({exc})") from exc
         return rows
@@ -456,8 +479,11 @@ class _Source:
 
 def _seconds(text: str | None) -> float | None:
     """GTFS time ``H:MM:SS`` (hours may pass 24) as seconds; ``None`` when empty or bad."""
-    if not text:
-        return None
+    return _parse_seconds(text) if text else None
+
+
+@functools.lru_cache(maxsize=1 << 17)  # a feed repeats few distinct clock strings
+def _parse_seconds(text: str) -> float | None:
     match = _CLOCK.match(text)
     if not match or match.group(3) is None:
         return None
@@ -610,14 +636,55 @@ def read_gtfs(
     span = parse_window(window)
     source = _Source(feed)
     try:
-        stops_rows = source.table("stops.txt")
-        routes_rows = source.table("routes.txt")
-        trips_rows = source.table("trips.txt")
-        times_rows = source.table("stop_times.txt")
+        stops_rows = source.table("stops.txt", columns=_STOP_COLUMNS)
+        routes_rows = source.table("routes.txt", columns=_ROUTE_COLUMNS)
+        trips_rows = source.table("trips.txt", columns=_TRIP_COLUMNS)
+        if not source.has("stop_times.txt"):
+            source.table("stop_times.txt")  # raises: the feed lacks it
         freq_rows = source.table("frequencies.txt", required=False)
         calendar = _Calendar(source)
+        return _read(
+            source,
+            stops_rows,
+            routes_rows,
+            trips_rows,
+            freq_rows,
+            calendar,
+            types=types,
+            span=span,
+            date=date,
+            bbox=bbox,
+        )
     finally:
         source.close()
+
+
+_STOP_COLUMNS = ("stop_id", "stop_name", "stop_lat", "stop_lon")
+_ROUTE_COLUMNS = ("route_id", "route_short_name", "route_type")
+_TRIP_COLUMNS = ("route_id", "service_id", "trip_id", "direction_id")
+_TIME_COLUMNS = (
+    "trip_id",
+    "arrival_time",
+    "departure_time",
+    "stop_id",
+    "stop_sequence",
+    "shape_dist_traveled",
+)
+
+
+def _read(
+    source: _Source,
+    stops_rows: list[dict[str, str]],
+    routes_rows: list[dict[str, str]],
+    trips_rows: list[dict[str, str]],
+    freq_rows: list[dict[str, str]],
+    calendar: _Calendar,
+    *,
+    types: set[int] | None,
+    span: tuple[float, float] | None,
+    date: str | dt.date | None,
+    bbox: tuple[float, float, float, float] | None,
+) -> GtfsFeed:
     name = source.name
     skipped: Counter[str] = Counter()
 
@@ -681,6 +748,10 @@ def read_gtfs(
             direction = 0
         trips[row["trip_id"]] = (row["route_id"], direction)
     known_trips = {row["trip_id"] for row in trips_rows}
+    times_rows = source.table(
+        "stop_times.txt", columns=_TIME_COLUMNS, where=("trip_id", set(trips))
+    )
+    unknown_trips = source.filtered_out - known_trips
 
     visits: dict[str, list[tuple[int, str, float | None, float | None, float | None]]] = (
         defaultdict(list)
@@ -688,10 +759,6 @@ def read_gtfs(
     bad_rows: set[str] = set()
     for row in times_rows:
         trip_id = row["trip_id"]
-        if trip_id not in trips:
-            if trip_id not in known_trips:
-                bad_rows.add(trip_id)
-            continue
         try:
             position = int(float(row["stop_sequence"]))
         except ValueError:
@@ -708,10 +775,8 @@ def read_gtfs(
                 _float(row.get("shape_dist_traveled")),
             )
         )
-    unknown_trips = {t for t in bad_rows if t not in known_trips}
     if unknown_trips:
         skipped["unknown trip in stop_times"] = len(unknown_trips)
-        bad_rows -= unknown_trips
     frequencies: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
     for row in freq_rows:
         start, end = _seconds(row.get("start_time")), _seconds(row.get("end_time"))

@@ -22,7 +22,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.network.cities import MAIN_ROAD_CLASSES, City
+from uavhitch.network.cities import CITIES, MAIN_ROAD_CLASSES, City
 from uavhitch.network.gtfs import BusPattern, GtfsReport
 from uavhitch.network.interchanges import (
     FLOW_VEH_PER_HOUR,
@@ -250,6 +250,9 @@ class MultimodalNetwork:
             return None
         return (float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max()))
 
+    def _timetable_waits(self) -> list[np.ndarray]:
+        return [r.stop_wait for r in self.routes if r.stop_wait is not None]
+
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready summary (nodes, edges, interchanges, routes, waits...)."""
         bbox = self.bbox_lonlat()
@@ -272,6 +275,11 @@ class MultimodalNetwork:
             "interchanges_sampled": sampled,
             "interchanges_from_stops": self.n_interchanges - sampled,
             "scheduled_routes": sum(r.scheduled for r in self.routes),
+            "mean_timetable_wait_s": (
+                float(np.mean(np.concatenate(timed)))
+                if (timed := self._timetable_waits())
+                else None
+            ),
             "crs_conversion": self.road_report.crs_conversion if self.road_report else None,
             "speeds_imputed": self.road_report.speeds_imputed if self.road_report else 0,
             "transit": self.transit.to_dict() if self.transit is not None else None,
@@ -321,6 +329,12 @@ class MultimodalNetwork:
         lines.append(
             f"waiting       mean W_i {s['mean_wait_s']:.0f} s "
             f"(mean alpha {s['mean_alpha']:.3f}, {s['wait_model']})"
+            + (
+                f"; scheduled routes: mean {s['mean_timetable_wait_s']:.0f} s "
+                "from their timetables"
+                if s["mean_timetable_wait_s"] is not None
+                else ""
+            )
         )
         return "\n".join(lines)
 
@@ -568,6 +582,39 @@ def build_multimodal_network(
             csr, patterns, stop_indices, of_index, times=bus_times, window=window
         )
     wait = np.asarray(waiting_time_seconds(alphas, pricing), dtype=np.float64)
+    # how it was built, in the terms of a scenario file (uavhitch.scenario.save_scenario)
+    options: dict[str, object] = {}
+    if isinstance(road, City) and road.name in CITIES and bus_patterns is None:
+        options["city"] = road.name
+    if interchange_nodes is None:
+        options["n_interchanges"] = n_interchanges
+    else:
+        options["interchange_nodes"] = list(interchange_nodes)
+    options.update(
+        n_routes=n_routes,
+        seed=seed,
+        bus=bus,
+        bus_times=bus_times,
+        bus_wait=bus_wait,
+        vehicle_share=vehicle_share,
+        max_bus_snap_m=max_bus_snap_m,
+    )
+    not_in_files = [
+        name
+        for name, value, default in (
+            ("interchange_method", interchange_method, "farthest"),
+            ("interchange_classes", interchange_classes, MAIN_ROAD_CLASSES),
+            ("alpha", alpha, None),
+            ("min_waypoints", min_waypoints, 3),
+            ("max_waypoints", max_waypoints, 6),
+            ("snap_m", snap_m, 0.0),
+        )
+        if value != default and not (value is None and default is None)
+    ]
+    if bus and bus_patterns is not None and patterns:
+        not_in_files.append("bus_patterns (give the feed as a file: gtfs=...)")
+    if not_in_files:
+        options["not_in_files"] = not_in_files
     return MultimodalNetwork(
         city=name,
         road=graph,
@@ -579,6 +626,7 @@ def build_multimodal_network(
         pricing=pricing,
         interchange_class=classes,
         road_report=report,
+        options=options,
         n_sampled=n_sampled,
         transit=transit,
     )

@@ -13,6 +13,7 @@ projected into the zone a GIS would use (Coquimbo: zone 19 south, EPSG:32719).
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 from dataclasses import dataclass
@@ -25,6 +26,8 @@ if TYPE_CHECKING:
     import networkx as nx
 
 from uavhitch.errors import InvalidInputError
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "CrsConversion",
@@ -300,6 +303,27 @@ def _degree_like(graph: nx.MultiDiGraph) -> bool:
     return bool(ratios) and float(np.median(ratios)) > 1000.0
 
 
+#: Median edge length / straight x-y distance of a graph in metres: >= 1 (roads bend),
+#: rarely above 1.25 for city graphs; a graph in feet gives about 0.3.
+_METRIC_RATIO = (0.97, 1.25)
+
+
+def _length_ratio(graph: nx.MultiDiGraph) -> float | None:
+    """Median of edge ``length`` over the straight x/y distance of its ends."""
+    ratios = []
+    for u, v, data in graph.edges(data=True):
+        length = data.get("length")
+        try:
+            length = float(length)
+            a, b = graph.nodes[u], graph.nodes[v]
+            d = math.hypot(float(a["x"]) - float(b["x"]), float(a["y"]) - float(b["y"]))
+        except (TypeError, ValueError, KeyError):
+            continue
+        if d > 0 and math.isfinite(length) and length > 0:
+            ratios.append(length / d)
+    return float(np.median(ratios)) if ratios else None
+
+
 def _node_arrays(graph: nx.MultiDiGraph) -> tuple[list, np.ndarray, np.ndarray] | None:
     nodes = list(graph.nodes)
     try:
@@ -321,8 +345,9 @@ def _pyproj_to_lonlat(text: str, crs: object, x: np.ndarray, y: np.ndarray) -> t
         raise InvalidGraphError(
             [
                 f"graph crs {crs!r} is not lon/lat, UTM or Web Mercator, which uavhitch "
-                "converts itself; install pyproj (pip install 'uavhitch[crs]') to convert "
-                "it, or project the graph to UTM first (osmnx.project_graph(G))"
+                "converts itself, and its x/y distances do not match the edge lengths in "
+                "metres; install pyproj (pip install 'uavhitch[crs]') to convert it, or "
+                "project the graph to UTM first (osmnx.project_graph(G))"
             ]
         ) from None
     try:
@@ -387,6 +412,20 @@ def project_graph_to_metres(graph: nx.MultiDiGraph) -> tuple[nx.MultiDiGraph, Cr
         lat = np.degrees(np.arctan(np.sinh(y / _A)))
         method = "web mercator"
     else:
+        try:
+            import pyproj  # noqa: F401
+        except ImportError:
+            ratio = _length_ratio(graph)
+            if ratio is not None and _METRIC_RATIO[0] <= ratio <= _METRIC_RATIO[1]:
+                logger.warning(
+                    "graph crs %r is not converted (pyproj is not installed); its x/y "
+                    "distances match the edge lengths (median length/distance %.2f), so "
+                    "they are used as metres; lon/lat inputs (GTFS stops, addresses) "
+                    "cannot be placed on it",
+                    raw,
+                    ratio,
+                )
+                return graph, None
         _, lon, lat = _pyproj_to_lonlat(text, raw, x, y)
         method = "pyproj"
     if np.any(np.abs(lon) > 180) or np.any(np.abs(lat) > 90):

@@ -35,7 +35,7 @@ from uavhitch.errors import InvalidGraphError, InvalidInputError
 from uavhitch.network.projection import utm_for
 from uavhitch.network.roads import DEFAULT_SPEED_KPH, highway_class, simplify_graph
 
-__all__ = ["read_graphml", "read_osm_xml", "sniff_graph_file"]
+__all__ = ["read_graphml", "read_osm_xml", "sniff_graph_file", "write_road_graphml"]
 
 logger = logging.getLogger(__name__)
 
@@ -233,3 +233,37 @@ def read_osm_xml(path: str | Path, *, simplify: bool = True) -> nx.MultiDiGraph:
         )
     logger.info("%s: %d nodes, %d edges before simplification", path, len(graph), graph.size())
     return simplify_graph(graph) if simplify else graph
+
+
+def write_road_graphml(graph: nx.MultiDiGraph, path: str | Path) -> None:
+    """Write a prepared road graph as GraphML that :func:`read_graphml` reads back the same.
+
+    Only the attributes of the road-graph contract are written: node ``x``, ``y`` (and
+    ``lon``, ``lat`` when every node has them), edge ``length``, ``travel_time`` and
+    ``highway`` (its road class, or the text of the value), and the graph's ``crs``
+    and ``name``. Written atomically.
+    """
+    from uavhitch._io import atomic_write
+
+    out = nx.MultiDiGraph()
+    for key in ("crs", "name"):
+        if graph.graph.get(key) is not None:
+            out.graph[key] = str(graph.graph[key])
+    with_lonlat = all("lon" in d and "lat" in d for _, d in graph.nodes(data=True))
+    for node, data in graph.nodes(data=True):
+        position = {"x": float(data["x"]), "y": float(data["y"])}
+        if with_lonlat:
+            position.update(lon=float(data["lon"]), lat=float(data["lat"]))
+        out.add_node(node, **position)
+    for u, v, key, data in graph.edges(keys=True, data=True):
+        attrs: dict[str, object] = {
+            "length": float(data["length"]),
+            "travel_time": float(data["travel_time"]),
+        }
+        if data.get("highway") is not None:
+            value = data["highway"]
+            attrs["highway"] = highway_class(value) or str(value)
+        out.add_edge(u, v, key=key, **attrs)
+    buffer = io.BytesIO()
+    nx.write_graphml(out, buffer)
+    atomic_write(path, buffer.getvalue())

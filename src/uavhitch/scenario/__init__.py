@@ -14,6 +14,12 @@ road nodes (seeded); :func:`load_packages_csv` snaps lon/lat points to road node
     bus = true
     bus_times = "road"      # or "gtfs"
     vehicle_share = 0.05
+    gtfs = "FEED.zip"       # optional: a GTFS feed (zip or folder) replacing the city's bus
+    gtfs_date = "2024-03-05"        # default: the feed's busiest weekday ("any": no calendar)
+    gtfs_window = "07:00-10:00"     # the default ("any": the whole day)
+    gtfs_route_types = "bus,trolleybus"  # the default; or "all", "tram,3", [3, 0]
+    bus_wait = "timetable"  # or "stage1"
+    max_bus_snap_m = 500.0  # stops farther from every road are skipped
     [depots]
     nodes = [...]           # road node ids, or lonlat = [[lon, lat], ...]
     [packages]

@@ -126,6 +126,8 @@ def build_network(
         options["bus_wait"] = bus_wait
     if max_bus_snap_m != 500.0:
         options["max_bus_snap_m"] = max_bus_snap_m
+    if not (isinstance(max_bus_snap_m, int | float) and 0 < max_bus_snap_m < math.inf):
+        raise InvalidInputError(f"max_bus_snap_m must be a number > 0, got {max_bus_snap_m!r}")
     feed = None
     if gtfs is not None:
         types = parse_route_types(gtfs_route_types)

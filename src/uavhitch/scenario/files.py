@@ -23,6 +23,7 @@ import tomli_w
 from uavhitch._io import atomic_write
 from uavhitch.errors import InvalidInputError, InvalidScenarioError, UavHitchError
 from uavhitch.network import MultimodalNetwork
+from uavhitch.network.readers import write_road_graphml
 from uavhitch.pricing import PricingParams
 from uavhitch.scenario._problems import Problems
 from uavhitch.scenario.build import (
@@ -64,10 +65,16 @@ def _node_list(network: MultimodalNetwork, nodes: Sequence[Hashable]) -> list:
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """The TOML-ready mapping of a scenario (see the module docstring)."""
     options = dict(scenario.network.options)
+    not_in_files = options.pop("not_in_files", None)
+    if not_in_files:
+        raise InvalidScenarioError(
+            "network: built with options a scenario file cannot hold: "
+            + ", ".join(str(n) for n in not_in_files)  # type: ignore[attr-defined]
+        )
     if not any(k in options for k in ("city", "graphml", "osm")):
         raise InvalidScenarioError(
-            "network: built from an in-memory graph; only networks from build_network "
-            "(a city, GraphML or OSM file) can be saved"
+            "network: built from an in-memory graph; save_scenario writes it as GraphML "
+            "beside the TOML file (scenario_to_dict cannot)"
         )
     network: dict[str, Any] = {}
     for key, value in options.items():
@@ -95,9 +102,18 @@ def save_scenario(scenario: Scenario, path: str | Path) -> None:
 
     Files named in ``[network]`` (``graphml``, ``osm``, ``gtfs``) are written relative
     to the TOML file's folder (absolute when on another drive), so the file loads
-    back from anywhere.
+    back from anywhere. A network built on an in-memory road graph has its (prepared)
+    graph written beside the file as ``<name>-roads.graphml``
+    (:func:`uavhitch.network.readers.write_road_graphml`).
     """
     path = Path(path)
+    network = scenario.network
+    if not any(k in network.options for k in ("city", "graphml", "osm")):
+        # an in-memory road graph: written beside the TOML file, named in it
+        roads = path.with_name(f"{path.stem}-roads.graphml")
+        write_road_graphml(network.road, roads)
+        network = dataclasses.replace(network, options={**network.options, "graphml": str(roads)})
+        scenario = dataclasses.replace(scenario, network=network)
     data = scenario_to_dict(scenario)
     folder = path.resolve().parent
     for key in ("graphml", "osm", "gtfs"):
