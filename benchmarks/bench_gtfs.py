@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import os
 import platform
 import statistics
 import tempfile
@@ -136,13 +137,16 @@ def main() -> int:
                 lambda f=feed: build_network(graphml=GRAPH, gtfs=f, use_cache=False),
             ),
         ]
+    load_before = os.getloadavg()[0]
     results = [(name, median_time(fn, args.runs)) for name, fn in cases]
+    load_after = os.getloadavg()[0]
     kept = read_gtfs(large).report
     lines = [
         "# GTFS reading (benchmarks/bench_gtfs.py)",
         "",
         f"Machine: {cpu_model()}, {nproc()} cores, Python {platform.python_version()}; "
-        f"medians of {args.runs} runs.",
+        f"medians of {args.runs} runs; load average {load_before:.1f} before, "
+        f"{load_after:.1f} after (the machine is shared).",
         "",
         f"Large feed: Coquimbo's real feed replicated {args.copies} times (new routes and "
         f"trip ids, times shifted 23 s per copy): {sizes['routes']} routes, "

@@ -4,7 +4,7 @@ import zipfile
 import pytest
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.network.gtfs import BusPattern, read_gtfs_patterns
+from uavhitch.network.gtfs import BusPattern, read_gtfs, read_gtfs_patterns
 
 
 def feed(stop_times: str, trips: str) -> bytes:
@@ -41,7 +41,10 @@ def test_most_frequent_pattern_with_median_times():
     assert forward.scheduled_s == (0.0, 180.0, 420.0)  # medians of (120, 240) and (300, 540)
     assert backward.stop_ids == ("C", "A")
     assert backward.scheduled_s == (0.0, 60.0)
-    assert backward.departures_s == (90000.0,)
+    assert backward.departures_s == ()  # every day together: no timetable
+    assert read_gtfs(feed(stop_times, trips), date="any", window="any").patterns[
+        1
+    ].departures_s == (90000.0,)
     assert BusPattern.from_dict(forward.to_dict()) == forward
 
 

@@ -38,6 +38,7 @@ trip (:attr:`BusPattern.departures_s`); trips on the other patterns are counted.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as dt
 import functools
 import io
@@ -895,6 +896,10 @@ def read_gtfs_patterns(feed: bytes | str | Path) -> tuple[BusPattern, ...]:
     """The main pattern of every (route, direction) over all days, times and route types.
 
     The form used to build the bundled cities' data; see :func:`read_gtfs` for a
-    service day, a window and a route-type filter.
+    service day, a window and a route-type filter. The patterns carry no departures:
+    trips of every day together are no timetable, so their routes wait W_i of Stage I.
     """
-    return read_gtfs(feed, route_types=None, date=_ANY, window=_ANY).patterns
+    return tuple(
+        dataclasses.replace(p, departures_s=())
+        for p in read_gtfs(feed, route_types=None, date=_ANY, window=_ANY).patterns
+    )
