@@ -237,11 +237,25 @@ def test_csv_snapping(network, tmp_path):
         load_packages_csv(path, network)
 
 
-def test_in_memory_network_cannot_be_saved(tmp_path):
+def test_network_built_in_python_saves_and_loads_back(tmp_path):
+    # on a bundled city: the file names the city
     net = build_multimodal_network(load_city("coquimbo"), n_interchanges=5, n_routes=2)
-    s = make_scenario(net, n_depots=1, n_packages=1, n_uavs=1)
+    s = make_scenario(net, n_depots=1, n_packages=3, n_uavs=1)
+    assert scenario_to_dict(s)["network"]["city"] == "coquimbo"
+    save_scenario(s, tmp_path / "city.toml")
+    again = load_scenario(tmp_path / "city.toml")
+    assert again.network.interchange_nodes == net.interchange_nodes
+    assert [r.stops for r in again.network.routes] == [r.stops for r in net.routes]
+    # on a graph in memory: only save_scenario can (it writes the graph beside the file)
+    raw = build_multimodal_network(load_city("coquimbo").road, n_interchanges=5, n_routes=2)
+    s = make_scenario(raw, n_depots=1, n_packages=3, n_uavs=1)
     with pytest.raises(InvalidScenarioError, match="in-memory"):
         scenario_to_dict(s)
+    save_scenario(s, tmp_path / "graph.toml")
+    assert (tmp_path / "graph-roads.graphml").is_file()
+    assert load_scenario(tmp_path / "graph.toml").network.interchange_nodes == (
+        raw.interchange_nodes
+    )
 
 
 def test_graphml_scenario(tmp_path):

@@ -330,8 +330,7 @@ class MultimodalNetwork:
             f"waiting       mean W_i {s['mean_wait_s']:.0f} s "
             f"(mean alpha {s['mean_alpha']:.3f}, {s['wait_model']})"
             + (
-                f"; scheduled routes: mean {s['mean_timetable_wait_s']:.0f} s "
-                "from their timetables"
+                f"; scheduled routes: mean {s['mean_timetable_wait_s']:.0f} s from their timetables"
                 if s["mean_timetable_wait_s"] is not None
                 else ""
             )
