@@ -24,7 +24,7 @@ PACKAGE = SRC / "uavhitch"
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "_version"),  # the exception tree; the version
     ("_io", "types"),  # atomic file writes; the shared literal types
-    ("plan", "pricing"),  # the plan file; Stage I's mathematics
+    ("plan", "pricing", "passage"),  # the plan file; Stage I's mathematics; Layer 1 times
     ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
     ("scenario",),  # a delivery problem on a network
     ("allocation", "planning"),  # Layer 1; Layer 2

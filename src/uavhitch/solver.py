@@ -5,8 +5,9 @@
 1. **Stage I** (:mod:`uavhitch.pricing`): the W_i of every interchange are already in
    the scenario's network (priced by :func:`uavhitch.scenario.build_network`); here
    the expected payment per hitch is priced for the plan's ``expected_payment``.
-2. **Layer 1 input** (:func:`uavhitch.planning.estimate_passage_times`): the matrix of
-   estimated depot/package passage times on the multimodal network.
+2. **Layer 1 input** (:func:`uavhitch.planning.passage_times`): the estimated
+   depot/package passage times on the multimodal network, in blocks (no packages ×
+   packages array).
 3. **Layer 1** (:func:`uavhitch.allocation.allocate`, Algorithm 2): tours of subtasks
    ``(d, g, d')``, one per UAV, minimising the makespan.
 4. **Layer 2** (:func:`uavhitch.planning.plan_tours`, Algorithm 1's rounds with the
@@ -43,6 +44,7 @@ from uavhitch.allocation import Allocation, UnservableError, allocate
 from uavhitch.allocation import AllocationMethod as _AllocationMethod
 from uavhitch.errors import InvalidInputError
 from uavhitch.plan import Plan
+from uavhitch.passage import PassageTimes
 from uavhitch.planning import (
     Planner,
     PlannerOptions,
@@ -50,10 +52,11 @@ from uavhitch.planning import (
     SearchCounters,
     SearchSpace,
     SubtaskTiming,
-    estimate_passage_times,
     plan_tours,
     resolve_planner,
 )
+from uavhitch.planning import passage_times as planning_passage_times
+from uavhitch.planning.estimate import passage_times_for
 from uavhitch.pricing import expected_payment_per_hitch
 from uavhitch.scenario import Scenario
 from uavhitch.types import ESTIMATES, Estimate
@@ -126,8 +129,10 @@ class Solution:
         Layer 1's result, or ``None`` when nothing could be allocated (no package has a
         finite round trip, or :class:`uavhitch.allocation.UnservableError`).
     times
-        Layer 1's ``(K + M, K + M)`` passage-time matrix (depots first; ``inf`` where
-        there is no way), read-only.
+        Layer 1's passage times (``inf`` where there is no way), read-only, in blocks:
+        depots × depots, depots × packages, packages × depots
+        (:class:`uavhitch.passage.PassageTimes`; ``times[u, v]`` with depots first,
+        ``times.dense()`` the ``(K + M, K + M)`` matrix for small instances).
     payment
         Expected payment per hitch at each interchange (Stage I), or ``None``.
     subtask_timings
@@ -146,7 +151,7 @@ class Solution:
     plan: Plan
     planner: PlannerSpec
     allocation: Allocation | None
-    times: np.ndarray
+    times: PassageTimes
     payment: np.ndarray | None
     subtask_timings: tuple[SubtaskTiming, ...]
     counters: SearchCounters
@@ -255,34 +260,25 @@ def _fmt(value: Any, unit: str = "", digits: int = 1) -> str:
     return f"{value:,.{digits}f}{unit}"
 
 
-def _round_trip_estimate(
-    space: SearchSpace, whole: np.ndarray, max_rides: int | None
-) -> np.ndarray:
-    """Layer 1's passage times when one battery covers d → g → d'.
+def passage_times(space: SearchSpace, *, max_rides: int | None = None) -> PassageTimes:
+    """Layer 1's passage times for ``space`` (the rule :func:`solve` uses), in blocks.
 
-    The true cost of a round trip does not split into two legs. A leg that fits in half
-    the battery is estimated as flown with half (both halves together are a feasible
-    round trip, so their sum bounds the optimal round trip from above); a leg that needs
-    more keeps the estimate with the whole battery (a lower bound). On the bundled city
-    (N = 10, K = 5, M = 100, T̄ = 600 s, seeds 0–2) this lowered the planned makespan by
-    3–17 % against whole-battery estimates alone, which are too optimistic and unbalance
-    the tours.
+    :func:`uavhitch.planning.passage_times` with rides limited to ``max_rides`` per
+    leg. In round-trip mode the true cost of a round trip does not split into two
+    legs: a leg that fits in half the battery is estimated as flown with half (both
+    halves together are a feasible round trip, so their sum bounds the optimal round
+    trip from above); a leg that needs more keeps the estimate with the whole battery
+    (a lower bound). On the bundled city (N = 10, K = 5, M = 100, T̄ = 600 s, seeds
+    0–2) this lowered the planned makespan by 3–17 % against whole-battery estimates
+    alone, which are too optimistic and unbalance the tours. Both budgets come from one
+    label search per depot (:func:`uavhitch.planning.estimate.passage_times_for`).
     """
-    half = estimate_passage_times(space, leg_budget=space.flight_budget / 2.0, max_rides=max_rides)
-    return np.where(np.isfinite(half), half, whole)
-
-
-def passage_times(space: SearchSpace, *, max_rides: int | None = None) -> np.ndarray:
-    """Layer 1's passage-time matrix for ``space`` (the rule :func:`solve` uses).
-
-    :func:`uavhitch.planning.estimate_passage_times` with rides limited to
-    ``max_rides`` per leg; in round-trip mode a leg that fits in half the battery is
-    estimated with half of it (see :func:`_round_trip_estimate`).
-    """
-    times = estimate_passage_times(space, max_rides=max_rides)
-    if space.budget_mode == "round_trip":
-        times = _round_trip_estimate(space, times, max_rides)
-    return times
+    if space.budget_mode != "round_trip":
+        return planning_passage_times(space, max_rides=max_rides)
+    whole, half = passage_times_for(
+        space, [space.flight_budget, space.flight_budget / 2.0], max_rides=max_rides
+    )
+    return half.where_finite(whole)
 
 
 def solve(
@@ -354,7 +350,6 @@ def solve(
     t1 = time.perf_counter()
     space = SearchSpace.from_scenario(scenario)
     times = passage_times(space, max_rides=spec.max_rides if estimate == "planner" else None)
-    times.setflags(write=False)
     t2 = time.perf_counter()
     alloc, tours, unserved = _allocate(
         times,
@@ -401,7 +396,7 @@ def _payment(scenario: Scenario) -> np.ndarray | None:
 
 
 def _allocate(
-    times: np.ndarray,
+    times: PassageTimes,
     space: SearchSpace,
     *,
     method: str | _AllocationMethod,
@@ -410,12 +405,9 @@ def _allocate(
 ) -> tuple[Allocation | None, Sequence[Sequence[tuple[int, int | None, int]]], Mapping[int, str]]:
     """Layer 1 on the packages that have a finite round trip; the reasons of the rest."""
     k, m = space.n_depots, space.n_packages
-    unserved = {
-        g: REASON_UNREACHABLE
-        for g in range(m)
-        if not (np.isfinite(times[:k, k + g]).any() and np.isfinite(times[k + g, :k]).any())
-    }
-    reachable = [k + g for g in range(m) if g not in unserved]
+    servable = np.isfinite(times.dg).any(axis=0) & np.isfinite(times.gd).any(axis=1)
+    unserved: dict[int, str] = dict.fromkeys(np.flatnonzero(~servable).tolist(), REASON_UNREACHABLE)
+    reachable = (k + np.flatnonzero(servable)).tolist()
     empty: list[tuple[tuple[int, int | None, int], ...]] = [() for _ in range(space.n_uavs)]
     if not reachable:  # allocate refuses an empty set
         return None, empty, unserved

@@ -61,6 +61,7 @@ from uavhitch.allocation.exact import solve_exact
 from uavhitch.allocation.groups import depot_groups, reasons_mapping, solve_groups
 from uavhitch.allocation.mct import MethodResult, solve_mct, solve_mct_paper
 from uavhitch.allocation.model import Subtask, WalkModel
+from uavhitch.passage import PassageTimes
 from uavhitch.errors import InvalidInputError
 
 __all__ = [
@@ -70,6 +71,7 @@ __all__ = [
     "AllocationStatus",
     "Instance",
     "MethodResult",
+    "PassageTimes",
     "Subtask",
     "UnservableError",
     "WalkModel",
@@ -129,7 +131,7 @@ METHODS: Mapping[str, AllocationMethod] = MappingProxyType(
 )
 
 
-def tour_cost(times: np.ndarray, tour: Sequence[Subtask]) -> float:
+def tour_cost(times: np.ndarray | PassageTimes, tour: Sequence[Subtask]) -> float:
     """Cost of one UAV's subtasks: ``sum times[d,g] + times[g,d']`` (``times[d,d']`` if empty)."""
     total = 0.0
     for d, g, d2 in tour:
@@ -245,7 +247,7 @@ def _to_global(inst: Instance, tour: list[Subtask]) -> Tour:
 
 
 def allocate(
-    times: np.ndarray,
+    times: np.ndarray | PassageTimes,
     depots: Sequence[int],
     packages: Sequence[int],
     n_uavs: int,
@@ -260,7 +262,9 @@ def allocate(
     ----------
     times
         Square matrix of estimated passage times between allocation-graph points
-        (need not be symmetric; ``inf`` where there is no way; ``>= 0``).
+        (need not be symmetric; ``inf`` where there is no way; ``>= 0``), or its
+        depot/package blocks as a :class:`PassageTimes` (depots ``0..K-1``, packages
+        ``K..K+M-1``; no packages × packages array, for large instances).
     depots, packages
         Disjoint lists of distinct indices into ``times``.
     n_uavs

@@ -9,10 +9,14 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from uavhitch.errors import InfeasibleError, InvalidInputError
+
+if TYPE_CHECKING:
+    from uavhitch.passage import PassageTimes
 
 __all__ = ["REASON_NO_ROUND_TRIP", "Instance", "UnservableError", "validate_instance"]
 
@@ -52,7 +56,8 @@ class Instance:
     Attributes
     ----------
     times
-        The caller's matrix (float64 view, not copied: only read during the call).
+        The caller's matrix (float64 view, not copied: only read during the call) or
+        its :class:`~uavhitch.passage.PassageTimes` blocks.
     depots, packages
         Caller's indices of the depots and of the reachable packages.
     unreachable
@@ -65,7 +70,7 @@ class Instance:
         ``(K, K)`` direct empty-move times (diagonal 0).
     """
 
-    times: np.ndarray
+    times: np.ndarray | PassageTimes
     depots: np.ndarray
     packages: np.ndarray
     unreachable: tuple[int, ...]
@@ -116,14 +121,15 @@ def _index_list(name: str, values: Sequence[int], n: int, problems: list[str]) -
 
 
 def validate_instance(
-    times: np.ndarray, depots: Sequence[int], packages: Sequence[int], n_uavs: int
+    times: np.ndarray | PassageTimes, depots: Sequence[int], packages: Sequence[int], n_uavs: int
 ) -> Instance:
     """Check a Layer 1 instance and build its :class:`Instance`.
 
     Parameters
     ----------
     times
-        Square matrix of estimated passage times (``>= 0``, ``inf`` for "no way").
+        Square matrix of estimated passage times (``>= 0``, ``inf`` for "no way"), or
+        its depot/package blocks (:class:`~uavhitch.passage.PassageTimes`).
     depots, packages
         Disjoint lists of distinct indices into ``times``.
     n_uavs
@@ -143,23 +149,36 @@ def validate_instance(
     UnservableError
         (an :class:`~uavhitch.errors.InfeasibleError`) if every package is unreachable.
     """
+    from uavhitch.passage import PassageTimes
+
     problems: list[str] = []
-    try:
-        arr = np.asarray(times, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"times must be a numeric square matrix ({exc})") from None
-    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
-        raise InvalidInputError(f"times must be a square 2-D matrix, got shape {arr.shape}")
-    n = arr.shape[0]
-    if np.isnan(arr).any():
-        i, j = np.argwhere(np.isnan(arr))[0]
-        problems.append(f"times contains NaN (first at [{i}, {j}])")
-    with np.errstate(invalid="ignore"):
-        has_neg = bool((arr < 0).any())
-    if has_neg:
+    blocks = times if isinstance(times, PassageTimes) else None
+    if blocks is not None:
+        arr = blocks
+        n = blocks.shape[0]
+        parts = (("dd", blocks.dd), ("dg", blocks.dg), ("gd", blocks.gd))
+    else:
+        try:
+            arr = np.asarray(times, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"times must be a numeric square matrix ({exc})") from None
+        if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+            raise InvalidInputError(f"times must be a square 2-D matrix, got shape {arr.shape}")
+        n = arr.shape[0]
+        parts = (("", arr),)
+    for name, part in parts:
+        where = f"times.{name}" if name else "times"
+        if np.isnan(part).any():
+            i, j = np.argwhere(np.isnan(part))[0]
+            problems.append(f"{where} contains NaN (first at [{i}, {j}])")
         with np.errstate(invalid="ignore"):
-            i, j = np.argwhere(arr < 0)[0]
-        problems.append(f"times contains negative values (first times[{i}, {j}] = {arr[i, j]})")
+            has_neg = bool((part < 0).any())
+        if has_neg:
+            with np.errstate(invalid="ignore"):
+                i, j = np.argwhere(part < 0)[0]
+            problems.append(
+                f"{where} contains negative values (first {where}[{i}, {j}] = {part[i, j]})"
+            )
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, int | np.integer):
         problems.append(f"n_uavs must be an integer, got {n_uavs!r}")
     elif n_uavs < 1:
@@ -181,8 +200,10 @@ def validate_instance(
         )
     d = np.asarray(dep, dtype=np.int64)
     g = np.asarray(pkg, dtype=np.int64)
-    t_dg = arr[np.ix_(d, g)]
-    t_gd = arr[np.ix_(g, d)]
+    if blocks is not None:
+        t_dg, t_gd = blocks.take(d, g), blocks.take(g, d)
+    else:
+        t_dg, t_gd = arr[np.ix_(d, g)], arr[np.ix_(g, d)]
     ok = np.isfinite(t_dg).any(axis=0) & np.isfinite(t_gd).any(axis=1)
     unreachable = tuple(int(x) for x in g[~ok])
     if unreachable:
@@ -196,7 +217,7 @@ def validate_instance(
             f"no package has a finite round trip from any depot (all {len(pkg)} unreachable)",
             dict.fromkeys(unreachable, REASON_NO_ROUND_TRIP),
         )
-    t_dd = arr[np.ix_(d, d)].copy()
+    t_dd = blocks.take(d, d) if blocks is not None else arr[np.ix_(d, d)].copy()
     np.fill_diagonal(t_dd, 0.0)
     g = g[ok]
     for a in (d, g, t_dd):

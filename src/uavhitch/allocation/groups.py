@@ -72,6 +72,7 @@ from scipy.sparse.csgraph import connected_components
 from uavhitch.allocation._validate import REASON_NO_ROUND_TRIP, Instance
 from uavhitch.allocation.circulation import min_cost_circulation
 from uavhitch.allocation.model import Subtask, WalkModel, depot_closure
+from uavhitch.passage import PassageTimes
 
 __all__ = [
     "REASON_NO_ROUND_TRIP",
@@ -168,7 +169,7 @@ def _to_global(inst: Instance, tour: list[Subtask]) -> tuple[Subtask, ...]:
     return tuple((int(dep[a]), None if g is None else int(pkg[g]), int(dep[b])) for a, g, b in tour)
 
 
-def _cost(times: np.ndarray, tour: Sequence[Subtask]) -> float:
+def _cost(times: np.ndarray | PassageTimes, tour: Sequence[Subtask]) -> float:
     total = 0.0
     for d, g, d2 in tour:
         total += float(times[d, d2]) if g is None else float(times[d, g] + times[g, d2])

@@ -18,7 +18,9 @@ Public API
   (one subtask's exact search) and :func:`plan_each` (the prioritized loop).
 - :func:`plan_tours`: Algorithm 1's rounds, giving a :class:`PlanningResult` whose
   ``plan`` is a :class:`uavhitch.plan.Plan`.
-- :func:`estimate_passage_times`: Layer 1's passage-time matrix.
+- :func:`passage_times`: Layer 1's passage times in depot/package blocks
+  (:class:`uavhitch.passage.PassageTimes`); :func:`estimate_passage_times`: the same
+  as a dense matrix.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from uavhitch.planning._subtask import plan_each, search_subtask
 from uavhitch.planning.cabps import plan_cabps
 from uavhitch.planning.cbs import plan_cbs
 from uavhitch.planning.direct import plan_direct
-from uavhitch.planning.estimate import estimate_passage_times
+from uavhitch.planning.estimate import PassageTimes, estimate_passage_times, passage_times
 from uavhitch.planning.pipeline import PlanningResult, SubtaskTiming, plan_tours
 from uavhitch.planning.planner import (
     Outcome,
@@ -55,6 +57,7 @@ from uavhitch.planning.space import SearchSpace, SpaceRoute
 __all__ = [
     "PLANNERS",
     "Outcome",
+    "PassageTimes",
     "PathLeg",
     "PathResult",
     "Planner",
@@ -74,6 +77,7 @@ __all__ = [
     "estimate_passage_times",
     "get_planner",
     "multimodal_search",
+    "passage_times",
     "plan_cabps",
     "plan_cbs",
     "plan_direct",

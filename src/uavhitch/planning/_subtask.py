@@ -12,6 +12,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 
+import numpy as np
+
 from uavhitch.errors import NoPathError
 from uavhitch.planning.planner import (
     Outcome,
@@ -22,8 +24,18 @@ from uavhitch.planning.planner import (
     SubtaskRequest,
 )
 from uavhitch.planning.reservations import ReservationTable
-from uavhitch.planning.search import PathLeg, PathResult, SearchCounters, multimodal_search
+from uavhitch.planning.search import (
+    _SLACK,
+    PathLeg,
+    PathResult,
+    SearchCounters,
+    multimodal_search,
+)
 from uavhitch.planning.space import SearchSpace
+
+#: Relative margin by which a straight flight must beat every way with a ride before
+#: the search is skipped (far above the rounding of a few float sums).
+_MARGIN = 1e-9
 
 __all__ = [
     "Outcome",
@@ -63,6 +75,10 @@ def search_subtask(
     first arrives, which is optimal for the whole subtask because the earliest arrival
     of a search is non-decreasing in its start time (FIFO). ``round_trip``: one
     two-stage search d→g→(any depot) under T̄. A reposition: d→d' under T̄.
+
+    A leg (or round trip) that the straight flight serves within budget faster than
+    any way with a ride could is answered in O(1) without a search (the same path,
+    bit for bit: ``_straight_leg``); ``counters.direct`` counts them.
     """
 
     def search(start: int, stages: Sequence[Sequence[int]], t0: float, budget: float) -> PathResult:
@@ -81,22 +97,104 @@ def search_subtask(
             raise NoPathError(budget_reason(space, request))
         return res
 
+    def leg(start: int, target: int, t0: float, budget: float) -> PathResult:
+        fast = _straight_leg(space, start, target, t0, budget)
+        if fast is not None:
+            if counters is not None:
+                counters.direct += 1
+            return fast
+        return search(start, [[target]], t0, budget)
+
     d = space.depot_point(request.depot_from)
     depots = list(range(space.n_depots))
     if request.package is None:
         if request.depot_to == request.depot_from:
             return SubtaskPath(request, request.depot_to, request.start, math.nan, (), (), 0.0)
-        res = search(d, [[request.depot_to]], request.start, space.flight_budget)
+        res = leg(d, request.depot_to, request.start, space.flight_budget)
         return _path(request, [res], request.depot_to, math.nan)
     g = space.package_point(request.package)
     if space.budget_mode == "round_trip":
-        res = search(d, [[g], depots], request.start, space.flight_budget)
+        res = _straight_round_trip(space, d, g, request.start)
+        if res is not None:
+            if counters is not None:
+                counters.direct += 1
+        else:
+            res = search(d, [[g], depots], request.start, space.flight_budget)
         back = res.stage_ends[-1][0]
         return _path(request, [res], space.depot_point(back), res.stage_ends[0][1])
     out_b, back_b = space.leg_budgets()
-    first = search(d, [[g]], request.start, out_b)
-    second = search(g, [[request.depot_to]], first.arrival, back_b)
+    first = leg(d, g, request.start, out_b)
+    second = leg(g, request.depot_to, first.arrival, back_b)
     return _path(request, [first, second], request.depot_to, first.arrival)
+
+
+def _beats_rides(space: SearchSpace, straight: float, p: int, q: int) -> bool:
+    """Whether flying ``p`` → ``q`` straight (``straight`` s) is faster than any way with a
+    ride, with a margin that no rounding of the search's sums can cross."""
+    lb = space.ride_lower_bound(p, q)
+    return straight < lb - _MARGIN * max(1.0, lb)
+
+
+def _straight_leg(
+    space: SearchSpace, p: int, q: int, t0: float, budget: float
+) -> PathResult | None:
+    """The exact search's answer in O(1) when the straight flight is it.
+
+    The search (:func:`uavhitch.planning.search.multimodal_search`) returns the
+    earliest arrival; when the straight flight fits the budget and is faster than the
+    lower bound of every way with a ride (:meth:`SearchSpace.ride_lower_bound`), its
+    goal label leaves the queue first, so the answer is that one flight leg, with the
+    same numbers. Such a leg touches no interchange, so the reservations and the rest
+    of the round cannot change it. ``None``: the search must decide.
+    """
+    if p == q:
+        return None
+    f = space.fly_point(p, q)
+    if not (0.0 + f <= budget + _SLACK * max(1.0, budget)) or not _beats_rides(space, f, p, q):
+        return None
+    n_i = space.n_interchanges
+    t1 = t0 + f
+    return PathResult(
+        arrival=t1,
+        flight=0.0 + f,
+        legs=(PathLeg("fly", n_i + p, n_i + q, t0, t1),),
+        stage_ends=((q, t1, 0.0 + f),),
+        occupancy=(),
+    )
+
+
+def _straight_round_trip(space: SearchSpace, d: int, g: int, t0: float) -> PathResult | None:
+    """Round-trip mode: d → g → nearest depot straight, when that is the search's answer.
+
+    Straight flights d → g and g → the nearest depot (lowest index among equals, as the
+    search's queue order) within T̄ in all, each faster than the lower bound of any way
+    with a ride of its stage: then no way with a ride ends earlier, and no straight
+    return to another depot does. ``None``: the search must decide.
+    """
+    n_i, k = space.n_interchanges, space.n_depots
+    out = space.fly_point(d, g)
+    backs = space.fly_points(g, np.arange(k, dtype=np.int64))
+    j = int(np.argmin(backs))
+    back = float(backs[j])
+    budget = space.flight_budget
+    flight = (0.0 + out) + back
+    if not flight <= budget + _SLACK * max(1.0, budget):
+        return None
+    if not _beats_rides(space, out, d, g):
+        return None
+    # a ride on the way back: from g to any depot's nearest interchange
+    lb_back = float(space.near_fly[g] + space.min_ride + space.near_fly[:k].min())
+    if not back < lb_back - _MARGIN * max(1.0, lb_back):
+        return None
+    t1 = t0 + out
+    t2 = t1 + back
+    return PathResult(
+        arrival=t2,
+        flight=flight,
+        legs=(PathLeg("fly", n_i + d, n_i + g, t0, t1), PathLeg("fly", n_i + g, n_i + j, t1, t2)),
+        stage_ends=((g, t1, 0.0 + out), (j, t2, flight)),
+        occupancy=(),
+    )
 
 
 def _path(

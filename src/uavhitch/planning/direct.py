@@ -36,21 +36,21 @@ def direct_subtask(space: SearchSpace, request: SubtaskRequest) -> SubtaskPath |
     if request.package is None:
         if request.depot_to == request.depot_from:
             return make_path(request, (), request.depot_to, float("nan"), 0.0)
-        f = float(space.fly_pp[d, request.depot_to])
+        f = space.fly_point(d, request.depot_to)
         if f > b + _SLACK * b:
             return None
         leg = PathLeg("fly", n_i + d, n_i + request.depot_to, t0, t0 + f)
         return make_path(request, (leg,), request.depot_to, float("nan"), f)
     g = space.package_point(request.package)
-    out = float(space.fly_pp[d, g])
+    out = space.fly_point(d, g)
     if space.budget_mode == "per_leg":
         half = b / 2.0
         back_to = request.depot_to
-        back = float(space.fly_pp[g, back_to])
+        back = space.fly_point(g, back_to)
         if out > half + _SLACK * half or back > half + _SLACK * half:
             return None
     else:
-        backs = space.fly_pp[g, : space.n_depots]
+        backs = space.fly_points(g, np.arange(space.n_depots))
         back_to = int(np.argmin(backs))
         back = float(backs[back_to])
         if out + back > b + _SLACK * b:

@@ -101,7 +101,8 @@ class PlanningResult:
             f"rounds     {self.rounds}",
             f"compute    {self.runtime:.3f} s total, median {med:.2f} ms per subtask",
             f"searches   {c.searches}, labels expanded {c.labels_expanded}, "
-            f"pushed {c.labels_pushed}" + (f", CBS nodes {c.cbs_nodes}" if c.cbs_nodes else ""),
+            f"pushed {c.labels_pushed}, straight legs without search {c.direct}"
+            + (f", CBS nodes {c.cbs_nodes}" if c.cbs_nodes else ""),
         ]
         if self.skipped:
             lines.append(f"skipped    {len(self.skipped)} (see .skipped)")

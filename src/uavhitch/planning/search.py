@@ -343,6 +343,8 @@ class SearchCounters:
     labels_pushed: int = 0
     labels_expanded: int = 0
     cbs_nodes: int = 0
+    direct: int = 0
+    """Legs answered by the straight flight without a search (proved to be the answer)."""
 
 
 def multimodal_search(
@@ -679,7 +681,7 @@ def _search(
             push_many(s, r, all_inter[mask], t + row[mask], f + row[mask], lab, 1, None, math.nan)
         # fly to this stage's targets: the label moves on to the next stage
         tg = targets[s]
-        frow = space.fly_pi[tg, u] if u < n_i else space.fly_pp[u - n_i, tg]
+        frow = space.fly_pi[tg, u] if u < n_i else space.fly_points(u - n_i, tg)
         push_many(s + 1, 0, n_i + tg, t + frow, f + frow, lab, 1, None, math.nan)
 
     if counters is not None:

@@ -62,7 +62,7 @@ def single_hop_leg(
     limit = budget + _SLACK * max(1.0, budget)
     t_min = math.inf  # line 1
     best: tuple[float, float, tuple[PathLeg, ...]] | None = None
-    direct = float(space.fly_pp[d, e])
+    direct = space.fly_point(d, e)
     if direct <= limit:
         t_min = t0 + direct
         best = (t_min, direct, (PathLeg("fly", n_i + d, n_i + e, t0, t_min),))

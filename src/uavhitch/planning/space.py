@@ -4,6 +4,10 @@ Points (depots first, then packages) and interchanges live in one plane (metres)
 
 * Flight edges join every pair of points / interchanges: straight-line distance over
   the UAV speed, consuming that much flight time (Definition cases (i) and (iii)).
+  Flights between interchanges and from points to interchanges are dense arrays
+  (``(I, I)`` and ``(K+M, I)``); flights between two points are computed on demand
+  (:meth:`SearchSpace.fly_points`), never as a ``(K+M, K+M)`` matrix, so that the
+  space of a city-day (100,000 packages) stays a few hundred megabytes.
 * Ride edges join a stop ``a`` of a route to every later stop ``b`` of the same route
   (case (ii)): passage time ``W_a + times[b] - times[a]``, flight 0. For the search
   only the fastest route between two interchanges matters (the wait depends on the
@@ -85,7 +89,8 @@ class SpaceRoute:
             )
 
 
-#: Largest number of dense flight-time entries (about 4 GiB of float64).
+#: Largest number of dense flight-time entries (about 4 GiB of float64): the
+#: ``(K+M, I)`` point-to-interchange and ``(I, I)`` interchange matrices.
 _MAX_DENSE = 512 * 2**20
 
 
@@ -130,8 +135,10 @@ class SearchSpace:
     """(I, I) flight times between interchanges"""
     fly_pi: np.ndarray = field(init=False, repr=False)
     """(K+M, I) flight times point → interchange"""
-    fly_pp: np.ndarray = field(init=False, repr=False)
-    """(K+M, K+M) flight times between points"""
+    near_fly: np.ndarray = field(init=False, repr=False)
+    """(K+M,) flight time from each point to its nearest interchange (inf if none)"""
+    min_ride: float = field(init=False, repr=False)
+    """least ``W_a + vehicle time`` of any ride edge (inf if none)"""
     ride_from: np.ndarray = field(init=False, repr=False)
     """(E,) boarding interchange of each ride edge (sorted)"""
     ride_to: np.ndarray = field(init=False, repr=False)
@@ -219,14 +226,14 @@ class SearchSpace:
         if len(set(ids)) != len(ids):
             problems.append("route ids must be unique")
         n_points = depots.shape[0] + packages.shape[0]
-        n_total = n_points + inter.shape[0]
-        if not problems and n_points * n_points + n_total * n_total > _MAX_DENSE:
-            # fly_pp and fly_ii/fly_pi are dense float64 matrices
-            gib = 8.0 * (n_points * n_points + n_total * n_total) / 2**30
+        n_i = inter.shape[0]
+        if not problems and n_points * n_i + n_i * n_i > _MAX_DENSE:
+            # fly_pi and fly_ii are dense float64 matrices (point-to-point flights are not)
+            gib = 8.0 * (n_points * n_i + n_i * n_i) / 2**30
             problems.append(
-                f"{n_points:,} depots and packages with {inter.shape[0]:,} "
-                f"interchanges would need about {gib:,.0f} GiB of flight-time matrices; "
-                f"plan at most about {int(math.sqrt(_MAX_DENSE / 2)):,} points at once"
+                f"{n_points:,} depots and packages with {n_i:,} interchanges would need "
+                f"about {gib:,.0f} GiB of point-to-interchange flight times; plan at most "
+                f"about {_MAX_DENSE // max(1, n_i) - n_i:,} points with this many interchanges"
             )
         if problems:
             raise InvalidInputError("invalid search space: " + "; ".join(problems))
@@ -309,7 +316,11 @@ class SearchSpace:
         object.__setattr__(self, "points_xy", pts)
         object.__setattr__(self, "fly_ii", _dist(inter, inter) / v)
         object.__setattr__(self, "fly_pi", _dist(pts, inter) / v)
-        object.__setattr__(self, "fly_pp", _dist(pts, pts) / v)
+        object.__setattr__(
+            self,
+            "near_fly",
+            self.fly_pi.min(axis=1) if n_i else np.full(pts.shape[0], math.inf),
+        )
         # fastest ride per ordered interchange pair, wait included:
         # (wait + dt, dt, wait, route, pos_a, pos_b); the first route wins ties
         best: dict[tuple[int, int], tuple[float, float, float, int, int, int]] = {}
@@ -340,6 +351,9 @@ class SearchSpace:
         object.__setattr__(self, "ride_route", e_route)
         object.__setattr__(
             self, "ride_pos", np.stack([e_pa, e_pb], axis=1) if keys else np.zeros((0, 2), np.int64)
+        )
+        object.__setattr__(
+            self, "min_ride", float((e_wait + e_dt).min()) if keys else math.inf
         )
         starts = np.searchsorted(e_from, np.arange(n_i + 1))
         object.__setattr__(self, "ride_start", starts)
@@ -408,10 +422,33 @@ class SearchSpace:
             p, q = q, p
         ht, hf = self.lb_to_point(q)
         row = self.fly_pi[p]
-        direct = float(self.fly_pp[p, q])
+        direct = self.fly_point(p, q)
         if not self.n_interchanges:
             return direct, direct
         return min(direct, float((row + ht).min())), min(direct, float((row + hf).min()))
+
+    def fly_points(self, p: int, targets: np.ndarray) -> np.ndarray:
+        """Flight times (s) from point ``p`` to the points ``targets`` (computed on demand).
+
+        Bit for bit the entries a dense point-to-point matrix would hold (the same
+        float operations as :func:`_dist`), and symmetric: ``fly(p, q) == fly(q, p)``.
+        """
+        idx = np.asarray(targets, dtype=np.int64).reshape(-1)
+        return _dist(self.points_xy[p : p + 1], self.points_xy[idx])[0] / self.uav_speed
+
+    def fly_point(self, p: int, q: int) -> float:
+        """Flight time (s) from point ``p`` to point ``q``."""
+        return float(self.fly_points(p, np.asarray([q]))[0])
+
+    def ride_lower_bound(self, p: int, q: int) -> float:
+        """A lower bound on the time of any ``p`` → ``q`` way that takes a ride.
+
+        Such a way flies to an interchange, rides at least once (waiting ``W_a`` at
+        the boarding stop) and flies from an interchange to ``q``; holds only add to
+        it. ``inf`` when the space has no ride. Used to recognise in O(1) a subtask
+        that the straight flight serves best (:func:`uavhitch.planning._subtask.search_subtask`).
+        """
+        return float(self.near_fly[p] + self.min_ride + self.near_fly[q])
 
     def rides_into(self, i: int) -> slice:
         """Slice of the reversed ride arrays (``rev_*``) whose alighting stop is ``i``."""
