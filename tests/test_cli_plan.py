@@ -153,6 +153,6 @@ def test_round_trip_layer1_uses_half_battery_legs_where_they_fit() -> None:
     space = SearchSpace.from_scenario(scenario)
     half = estimate_passage_times(space, leg_budget=300.0)
     whole = estimate_passage_times(space)
-    times = result.times
+    times = result.times.dense()
     assert np.array_equal(times, np.where(np.isfinite(half), half, whole))
     assert (times >= whole).all()  # never more optimistic than the whole-battery bound

@@ -65,7 +65,7 @@ def test_solve_is_the_three_layers_composed(scenario, solution: Solution) -> Non
         space, alloc.tours, planner="cabps", payment=payment, unallocated=unreachable
     )
     assert solution.plan.to_json() == by_hand.plan.to_json()
-    assert np.array_equal(solution.times, times)
+    assert np.array_equal(solution.times.dense(), times)
     assert solution.allocation is not None
     assert solution.allocation.tours == alloc.tours
     assert solution.allocation_makespan == alloc.makespan
@@ -129,11 +129,11 @@ def test_a_custom_planner_joins_with_its_ride_limit(scenario) -> None:
     flying = PlannerSpec("cabps_as_direct", plan_cabps, max_rides=0)
     sol = uh.solve(scenario, planner=flying, estimate="planner")
     direct = uh.solve(scenario, planner="direct", estimate="planner")
-    assert np.array_equal(sol.times, direct.times)  # flight-only passage times
+    assert np.array_equal(sol.times.dense(), direct.times.dense())  # flight-only passage times
     assert sol.plan.planner == "cabps_as_direct"
     assert verify_plan(sol.plan) == []
     space = SearchSpace.from_scenario(scenario)
-    assert np.array_equal(sol.times, passage_times(space, max_rides=0))
+    assert np.array_equal(sol.times.dense(), passage_times(space, max_rides=0).dense())
     # a bundled planner's bare function resolves to its registered spec
     by_function = uh.solve(scenario, planner=plan_cabps)
     assert by_function.plan.to_json() == uh.solve(scenario).plan.to_json()

@@ -60,7 +60,7 @@ def setting():
 
 
 def _groups_and_servable(res) -> tuple[list[list[int]], dict[int, int]]:
-    t = res.times
+    t = res.times.dense()
     groups = [g.tolist() for g in depot_groups(t[:4, :4])]
     owner = {}
     for g in range(t.shape[0] - 4):
@@ -77,7 +77,7 @@ def test_two_far_depot_groups_give_a_valid_plan(setting, n_uavs: int) -> None:
     assert groups == [[0, 1], [2, 3]]  # the depot groups cannot reach each other
     sizes = [sum(1 for c in owner.values() if c == i) for i in range(2)]
     assert min(sizes) >= 1  # both groups have packages: the old allocate raised here
-    t = res.times
+    t = res.times.dense()
     reach = [4 + g for g in sorted(owner)]
     with pytest.raises(InfeasibleError, match="cannot reach each other"):
         solve_mct(WalkModel.build(validate_instance(t, range(4), reach, n_uavs)))
@@ -127,7 +127,7 @@ def test_nothing_allocatable_gives_an_all_failed_plan() -> None:
         package_nodes=[nodes[g]],
     )
     res = solve(scenario, planner="cabps")
-    t = res.times
+    t = res.times.dense()
     assert np.isfinite(t[0, 2]) and np.isfinite(t[2, 1])  # in from A, out to B only
     assert not np.isfinite(t[1, 0]) and not np.isfinite(t[2, 0]) and not np.isfinite(t[1, 2])
     plan = res.plan

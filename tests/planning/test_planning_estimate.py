@@ -1,4 +1,6 @@
-"""Layer 1's passage-time matrix against independent single-pair searches."""
+"""Layer 1's passage times: against independent single-pair searches, and equal to the
+former implementation (per-depot searches over the whole point set, kept in
+``_estimate_reference.py``) on random instances and on the bundled city."""
 
 from __future__ import annotations
 
@@ -6,12 +8,21 @@ import math
 
 import numpy as np
 import pytest
+from _estimate_reference import reference_passage_times
 from _planning_synth import random_space
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.planning import estimate_passage_times, multimodal_search
+from uavhitch.errors import DataUnavailableError
+from uavhitch.passage import PassageTimes
+from uavhitch.planning import (
+    SearchSpace,
+    estimate_passage_times,
+    multimodal_search,
+    passage_times,
+)
+from uavhitch.planning.estimate import passage_times_for
 
 
 @settings(max_examples=25, deadline=None)
@@ -56,12 +67,12 @@ def test_matches_single_pair_searches(seed, mode, budget, max_rides) -> None:
 def test_direct_only_is_straight_line_within_budget() -> None:
     space = random_space(2, n_depots=2, n_packages=6, budget=400.0)
     times = estimate_passage_times(space, max_rides=0)
-    fly = space.fly_pp
     for d in range(2):
         for p in range(2, space.n_points):
-            want = fly[d, p] if fly[d, p] <= 200.0 else math.inf
+            fly = space.fly_point(d, p)
+            assert fly == space.fly_point(p, d)  # symmetric, bit for bit
+            want = fly if fly <= 200.0 else math.inf
             assert times[d, p] == pytest.approx(want)
-            want = fly[p, d] if fly[p, d] <= 200.0 else math.inf
             assert times[p, d] == pytest.approx(want)
     # hitching never makes an estimate worse
     full = estimate_passage_times(space)
@@ -72,3 +83,115 @@ def test_direct_only_is_straight_line_within_budget() -> None:
 def test_bad_leg_budget() -> None:
     with pytest.raises(InvalidInputError, match="leg_budget"):
         estimate_passage_times(random_space(1), leg_budget=-1.0)
+
+
+def _same(new: np.ndarray, old: np.ndarray) -> None:
+    """Equal to 1e-9 (relative), with the same unreachable entries."""
+    assert new.shape == old.shape
+    fin = np.isfinite(old)
+    assert np.array_equal(np.isfinite(new), fin)
+    np.testing.assert_allclose(new[fin], old[fin], rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 10**6),
+    st.sampled_from(["per_leg", "round_trip"]),
+    st.floats(60.0, 900.0),
+    st.sampled_from([None, 0, 1, 2]),
+    st.integers(1, 4),
+    st.integers(0, 30),
+    st.integers(0, 14),
+    st.integers(0, 8),
+)
+def test_vectorised_equals_former_implementation(
+    seed, mode, budget, max_rides, n_depots, n_packages, n_inter, n_routes
+) -> None:
+    """The label search over interchanges with the last hop as one array operation gives
+    the numbers of the former per-depot searches over every point (to 1e-9)."""
+    space = random_space(
+        seed,
+        n_interchanges=n_inter,
+        n_routes=n_routes if n_inter >= 2 else 0,
+        n_depots=n_depots,
+        n_packages=n_packages,
+        mode=mode,
+        budget=budget,
+        size=8000.0,
+        vehicle=(0.5, 3.0),
+        max_stops=8,
+    )
+    _same(
+        estimate_passage_times(space, max_rides=max_rides),
+        reference_passage_times(space, max_rides=max_rides),
+    )
+    leg = budget * 0.3
+    _same(
+        estimate_passage_times(space, leg_budget=leg, max_rides=max_rides),
+        reference_passage_times(space, leg_budget=leg, max_rides=max_rides),
+    )
+
+
+def test_many_parcels_at_one_address_and_at_interchanges() -> None:
+    """Packages sharing a position (one address, many parcels) or sitting on an
+    interchange get the numbers of the former implementation and equal rows."""
+    base = random_space(5, n_interchanges=10, n_routes=6, n_depots=2, n_packages=4)
+    pkg = np.vstack([base.package_xy[[0, 0, 0, 1, 1]], base.interchange_xy[[2, 2, 3]]])
+    space = SearchSpace(
+        depot_xy=base.depot_xy,
+        package_xy=pkg,
+        interchange_xy=base.interchange_xy,
+        wait=base.wait,
+        routes=base.routes,
+        uav_speed=base.uav_speed,
+        flight_budget=base.flight_budget,
+    )
+    new = estimate_passage_times(space)
+    _same(new, reference_passage_times(space))
+    k = space.n_depots
+    assert np.array_equal(new[:k, k], new[:k, k + 2])
+    assert np.array_equal(new[k + 5, :k], new[k + 6, :k])
+
+
+def test_bundled_city_equals_former_implementation() -> None:
+    """On the bundled city (default network) the numbers are the former ones, bit for bit."""
+    scen = pytest.importorskip("uavhitch.scenario")
+    try:
+        net = scen.build_network("coquimbo", n_interchanges=60, n_routes=60, seed=0)
+    except DataUnavailableError as exc:  # pragma: no cover
+        pytest.skip(f"bundled city unavailable: {exc}")
+    for mode in ("per_leg", "round_trip"):
+        scenario = scen.make_scenario(
+            net, n_depots=3, n_packages=60, n_uavs=5, uav=scen.UavParams(budget_mode=mode), seed=1
+        )
+        space = SearchSpace.from_scenario(scenario)
+        assert np.array_equal(estimate_passage_times(space), reference_passage_times(space))
+
+
+def test_blocks_and_several_budgets() -> None:
+    space = random_space(11, n_interchanges=12, n_routes=6, n_depots=3, n_packages=20)
+    blocks = passage_times(space)
+    assert isinstance(blocks, PassageTimes)
+    assert blocks.shape == (23, 23)
+    assert blocks.nbytes == 8 * (9 + 2 * 60)  # no packages x packages array
+    dense = estimate_passage_times(space)
+    assert np.array_equal(blocks.dense(), dense)
+    assert blocks[0, 5] == dense[0, 5] and blocks[5, 0] == dense[5, 0]
+    assert math.isinf(blocks[4, 5]) and blocks[4, 4] == 0.0
+    rows, cols = np.array([0, 4, 2]), np.array([5, 1, 4, 0])
+    assert np.array_equal(blocks.take(rows, cols), dense[np.ix_(rows, cols)])
+    a, b = passage_times_for(space, [250.0, 100.0])
+    assert np.array_equal(a.dense(), estimate_passage_times(space, leg_budget=250.0))
+    assert np.array_equal(b.dense(), estimate_passage_times(space, leg_budget=100.0))
+    with pytest.raises(IndexError):
+        blocks[23, 0]
+
+
+def test_bad_max_rides_and_budgets() -> None:
+    space = random_space(1)
+    with pytest.raises(InvalidInputError, match="max_rides"):
+        passage_times(space, max_rides=-1)
+    with pytest.raises(InvalidInputError, match="leg budget"):
+        passage_times_for(space, [])
+    with pytest.raises(InvalidInputError, match="leg_budget"):
+        passage_times_for(space, [math.inf])

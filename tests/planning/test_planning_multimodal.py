@@ -144,7 +144,7 @@ def test_leg_matches_brute_force(case, max_rides) -> None:
         assert alg3 is not None
         assert alg3[0] == pytest.approx(got.arrival, rel=1e-9, abs=1e-9)
     if max_rides == 0:
-        assert got.arrival == pytest.approx(t0 + space.fly_pp[0, 1])
+        assert got.arrival == pytest.approx(t0 + space.fly_point(0, 1))
 
 
 @settings(max_examples=80, deadline=None)
