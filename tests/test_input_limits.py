@@ -17,7 +17,7 @@ from uavhitch.cli import main
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["plan", "--packages", "100000"], "GiB of flight-time matrices"),
+        (["plan", "--packages", "2000000"], "at most 1,000,000 packages"),
         (["plan", "--uavs", "1000000000000"], "at most 100,000 UAVs"),
         (["plan", "--plot", "plan.txt"], "unsupported figure format '.txt'"),
         (["network", "--plot", "."], "is a directory"),

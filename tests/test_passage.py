@@ -45,7 +45,9 @@ def test_bad_blocks_are_named() -> None:
     with pytest.raises(InvalidInputError, match="gd must be"):
         PassageTimes(np.zeros((2, 2)), np.zeros((2, 3)), np.zeros((2, 2)))
     bad = PassageTimes(np.zeros((1, 1)), np.array([[-1.0, np.nan]]), np.ones((2, 1)))
-    with pytest.raises(InvalidInputError, match=r"times\.dg contains NaN.*\n.*times\.dg contains neg"):
+    with pytest.raises(
+        InvalidInputError, match=r"times\.dg contains NaN.*\n.*times\.dg contains neg"
+    ):
         allocate(bad, [0], [1, 2], 1)
     ok = PassageTimes(np.zeros((1, 1)), np.ones((1, 2)), np.ones((2, 1)))
     with pytest.raises(InvalidInputError, match="same shape"):

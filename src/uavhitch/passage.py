@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, overload
 
 import numpy as np
 
@@ -90,18 +91,39 @@ class PassageTimes:
         """Bytes held by the three blocks."""
         return int(self.dd.nbytes + self.dg.nbytes + self.gd.nbytes)
 
-    def __getitem__(self, key: tuple[int, int]) -> float:
-        """``times[u, v]`` for two point indices (package-to-package: ``inf``, ``u == v``: 0)."""
+    @overload
+    def __getitem__(self, key: tuple[int, int]) -> float: ...
+
+    @overload
+    def __getitem__(self, key: tuple[Any, Any]) -> Any: ...
+
+    def __getitem__(self, key: tuple[Any, Any]) -> Any:
+        """``times[u, v]`` for point indices: two integers give a float; integer arrays
+        broadcast as in numpy's fancy indexing (package-to-package ``inf``, ``u == v`` 0)."""
         u, v = key
         k, n = self.n_depots, self.shape[0]
-        u, v = int(u), int(v)
-        if not (0 <= u < n and 0 <= v < n):
-            raise IndexError(f"point index out of range 0..{n - 1}: {key!r}")
-        if u == v:
-            return 0.0
-        if u < k:
-            return float(self.dd[u, v]) if v < k else float(self.dg[u, v - k])
-        return float(self.gd[u - k, v]) if v < k else math.inf
+        if np.ndim(u) == 0 and np.ndim(v) == 0:
+            u, v = int(u), int(v)
+            if not (0 <= u < n and 0 <= v < n):
+                raise IndexError(f"point index out of range 0..{n - 1}: {key!r}")
+            if u == v:
+                return 0.0
+            if u < k:
+                return float(self.dd[u, v]) if v < k else float(self.dg[u, v - k])
+            return float(self.gd[u - k, v]) if v < k else math.inf
+        uu, vv = np.broadcast_arrays(np.asarray(u, dtype=np.int64), np.asarray(v, dtype=np.int64))
+        if ((uu < 0) | (uu >= n) | (vv < 0) | (vv >= n)).any():
+            raise IndexError(f"point index out of range 0..{n - 1}")
+        out = np.full(uu.shape, math.inf)
+        du, dv = uu < k, vv < k
+        sel = du & dv
+        out[sel] = self.dd[uu[sel], vv[sel]]
+        sel = du & ~dv
+        out[sel] = self.dg[uu[sel], vv[sel] - k]
+        sel = ~du & dv
+        out[sel] = self.gd[uu[sel] - k, vv[sel]]
+        out[uu == vv] = 0.0
+        return out
 
     def take(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """The sub-matrix ``times[np.ix_(rows, cols)]`` (point indices)."""

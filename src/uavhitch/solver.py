@@ -43,8 +43,8 @@ import numpy as np
 from uavhitch.allocation import Allocation, UnservableError, allocate
 from uavhitch.allocation import AllocationMethod as _AllocationMethod
 from uavhitch.errors import InvalidInputError
-from uavhitch.plan import Plan
 from uavhitch.passage import PassageTimes
+from uavhitch.plan import Plan
 from uavhitch.planning import (
     Planner,
     PlannerOptions,
@@ -404,7 +404,7 @@ def _allocate(
     time_limit: float | None,
 ) -> tuple[Allocation | None, Sequence[Sequence[tuple[int, int | None, int]]], Mapping[int, str]]:
     """Layer 1 on the packages that have a finite round trip; the reasons of the rest."""
-    k, m = space.n_depots, space.n_packages
+    k = space.n_depots
     servable = np.isfinite(times.dg).any(axis=0) & np.isfinite(times.gd).any(axis=1)
     unserved: dict[int, str] = dict.fromkeys(np.flatnonzero(~servable).tolist(), REASON_UNREACHABLE)
     reachable = (k + np.flatnonzero(servable)).tolist()

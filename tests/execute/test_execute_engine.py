@@ -316,7 +316,8 @@ def test_space_from_plan_recovers_the_planners_space(planned) -> None:
     ours = space_from_plan(plan).space
     theirs = SearchSpace.from_scenario(scenario)
     assert np.array_equal(ours.wait, theirs.wait)
-    assert np.allclose(ours.fly_pp, theirs.fly_pp)
+    assert np.allclose(ours.points_xy, theirs.points_xy)
+    assert np.allclose(ours.fly_pi, theirs.fly_pi)
     assert [r.stops for r in ours.routes] == [r.stops for r in theirs.routes]
 
 

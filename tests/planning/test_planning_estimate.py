@@ -13,8 +13,7 @@ from _planning_synth import random_space
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavhitch.errors import InvalidInputError
-from uavhitch.errors import DataUnavailableError
+from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.passage import PassageTimes
 from uavhitch.planning import (
     SearchSpace,

@@ -153,3 +153,20 @@ def test_read_orlib_rejects_bad_files(tmp_path: Path) -> None:
     bad.write_text("x y z")
     with pytest.raises(InvalidInputError, match="not an OR-Library"):
         read_orlib_rcsp(bad)
+
+
+def test_space_refuses_point_to_interchange_matrices_beyond_memory() -> None:
+    """Flights between points are on demand; the dense (points x interchanges) block is
+    bounded with a clear error naming the sizes."""
+    from uavhitch.planning import SearchSpace
+
+    with pytest.raises(InvalidInputError, match="GiB of point-to-interchange flight times"):
+        SearchSpace(
+            depot_xy=np.zeros((1, 2)),
+            package_xy=np.zeros((3_000_000, 2)),
+            interchange_xy=np.zeros((200, 2)),
+            wait=np.zeros(200),
+            routes=(),
+            uav_speed=10.0,
+            flight_budget=100.0,
+        )

@@ -63,6 +63,7 @@ from uavhitch.allocation.mct import MethodResult, solve_mct, solve_mct_paper
 from uavhitch.allocation.model import Subtask, WalkModel
 from uavhitch.passage import PassageTimes
 from uavhitch.errors import InvalidInputError
+from uavhitch.passage import PassageTimes
 
 __all__ = [
     "METHODS",

@@ -153,8 +153,9 @@ def validate_instance(
 
     problems: list[str] = []
     blocks = times if isinstance(times, PassageTimes) else None
+    arr = np.zeros((0, 0))
+    parts: tuple[tuple[str, np.ndarray], ...]
     if blocks is not None:
-        arr = blocks
         n = blocks.shape[0]
         parts = (("dd", blocks.dd), ("dg", blocks.dg), ("gd", blocks.gd))
     else:
@@ -227,7 +228,7 @@ def validate_instance(
     t_dg.setflags(write=False)
     t_gd.setflags(write=False)
     return Instance(
-        times=arr,
+        times=arr if blocks is None else blocks,
         depots=d,
         packages=g,
         unreachable=unreachable,

@@ -32,8 +32,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from uavhitch.execute._engine import Engine
 from uavhitch.execute.policies import POLICIES, ReplanOptions, make_policy
 from uavhitch.execute.space import PlanIndex, space_from_plan
@@ -45,6 +43,7 @@ from uavhitch.execute.waits import (
     WaitModel,
     WaitSampler,
 )
+from uavhitch.passage import PassageTimes
 from uavhitch.plan import Plan
 
 __all__ = [
@@ -73,7 +72,7 @@ class ExecutionContext:
     """
 
     index: PlanIndex
-    times: np.ndarray
+    times: PassageTimes
 
 
 def execution_context(plan: Plan) -> ExecutionContext:

@@ -43,6 +43,7 @@ import numpy as np
 from uavhitch.errors import InvalidInputError, NoPathError
 from uavhitch.execute._engine import Engine, Job, ride_ranks
 from uavhitch.execute.space import PlanIndex
+from uavhitch.passage import PassageTimes
 from uavhitch.plan import Failure, RideLeg
 from uavhitch.planning._subtask import SubtaskRequest, search_subtask
 from uavhitch.planning.reservations import ReservationTable
@@ -139,7 +140,7 @@ class Replan(OpenLoop):
 
     name = "replan"
 
-    def __init__(self, index: PlanIndex, times: np.ndarray, options: ReplanOptions) -> None:
+    def __init__(self, index: PlanIndex, times: PassageTimes, options: ReplanOptions) -> None:
         self.index = index
         self.times = times
         self.options = options
@@ -343,13 +344,15 @@ def _last(r: int, u: Any, ix: PlanIndex) -> int:
     return ix.depot_index[u.agenda[-1].depot_to] if u.agenda else r
 
 
-def _replan(index: PlanIndex | None, times: np.ndarray | None, options: ReplanOptions) -> OpenLoop:
+def _replan(
+    index: PlanIndex | None, times: PassageTimes | None, options: ReplanOptions
+) -> OpenLoop:
     if index is None or times is None:
         raise InvalidInputError("the replan policy needs the plan's search space")
     return Replan(index, times, options)
 
 
-_FACTORIES: Mapping[str, Callable[[PlanIndex | None, np.ndarray | None, ReplanOptions], OpenLoop]]
+_FACTORIES: Mapping[str, Callable[[PlanIndex | None, PassageTimes | None, ReplanOptions], OpenLoop]]
 _FACTORIES = MappingProxyType(
     {
         "open_loop": lambda index, times, options: OpenLoop(),
@@ -372,7 +375,7 @@ def make_policy(
     name: str,
     *,
     index: PlanIndex | None = None,
-    times: np.ndarray | None = None,
+    times: PassageTimes | None = None,
     options: ReplanOptions | None = None,
 ) -> OpenLoop:
     """A fresh policy instance; ``replan`` needs the plan's search space and Layer 1 times."""

@@ -114,10 +114,11 @@ def search_subtask(
         return _path(request, [res], request.depot_to, math.nan)
     g = space.package_point(request.package)
     if space.budget_mode == "round_trip":
-        res = _straight_round_trip(space, d, g, request.start)
-        if res is not None:
+        straight = _straight_round_trip(space, d, g, request.start)
+        if straight is not None:
             if counters is not None:
                 counters.direct += 1
+            res = straight
         else:
             res = search(d, [[g], depots], request.start, space.flight_budget)
         back = res.stage_ends[-1][0]

@@ -32,12 +32,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from uavhitch.passage import PassageTimes
 from uavhitch.errors import InvalidInputError
+from uavhitch.passage import PassageTimes
 from uavhitch.planning.search import _SLACK, SearchCounters, earliest_arrivals
 from uavhitch.planning.space import SearchSpace
 
 __all__ = ["PassageTimes", "estimate_passage_times", "passage_times"]
+
 
 def _default_leg(space: SearchSpace) -> float:
     return space.flight_budget / 2.0 if space.budget_mode == "per_leg" else space.flight_budget
