@@ -61,7 +61,6 @@ from uavhitch.allocation.exact import solve_exact
 from uavhitch.allocation.groups import depot_groups, reasons_mapping, solve_groups
 from uavhitch.allocation.mct import MethodResult, solve_mct, solve_mct_paper
 from uavhitch.allocation.model import Subtask, WalkModel
-from uavhitch.passage import PassageTimes
 from uavhitch.errors import InvalidInputError
 from uavhitch.passage import PassageTimes
 

@@ -212,7 +212,6 @@ def _label_search(
     heap: list[tuple[float, int]] = []
     push = heapq.heappush
     pushed = expanded = 0
-    wait = space.wait
     fly_ii = space.fly_ii
 
     def push_many(

@@ -352,9 +352,7 @@ class SearchSpace:
         object.__setattr__(
             self, "ride_pos", np.stack([e_pa, e_pb], axis=1) if keys else np.zeros((0, 2), np.int64)
         )
-        object.__setattr__(
-            self, "min_ride", float((e_wait + e_dt).min()) if keys else math.inf
-        )
+        object.__setattr__(self, "min_ride", float((e_wait + e_dt).min()) if keys else math.inf)
         starts = np.searchsorted(e_from, np.arange(n_i + 1))
         object.__setattr__(self, "ride_start", starts)
         rev = np.lexsort((e_from, e_to))
