@@ -152,3 +152,13 @@ def test_network_on_an_in_memory_graph_saves_its_roads_and_loads_back(tmp_path):
     odd = build_multimodal_network(graph, n_interchanges=12, n_routes=6, snap_m=50.0)
     with pytest.raises(Exception, match="snap_m"):
         scenario_to_dict(make_scenario(odd, n_depots=1, n_packages=3, n_uavs=1))
+
+
+def test_feed_options_with_a_scenario_file_are_refused(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("seed = 0\n")
+    assert main(["plan", "--scenario", str(scenario), "--gtfs", str(FEED)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be combined with --scenario" in err and "[network]" in err
+    assert main(["network", "--gtfs", str(FEED), "--gtfs-date", "1999-01-01"]) == 2
+    assert "the calendar covers 20" in capsys.readouterr().err

@@ -58,3 +58,22 @@ def test_own_city_from_graphml(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert summary["delivered"] + summary["failed"] == 12
     assert summary["delivered"] > 0
     assert verify_plan(out) == []
+
+
+def test_own_city_example_rides_the_feeds_buses(tmp_path: Path) -> None:
+    from uavhitch.plan import read_plan
+    from uavhitch.solver import solve
+
+    scenario = load_scenario(EXAMPLES / "own_city.toml")
+    assert scenario.network.transit is not None
+    assert scenario.network.transit.gtfs is not None
+    assert scenario.network.transit.gtfs.service_date == "2015-12-29"
+    plan = solve(scenario).plan
+    assert verify_plan(plan) == []
+    rides = [
+        leg.route for u in plan.uavs for s in u.subtasks for leg in s.legs if leg.kind == "ride"
+    ]
+    assert any(plan.routes[r].departures is not None for r in rides)
+    out = tmp_path / "plan.json"
+    out.write_text(plan.to_json())
+    assert read_plan(out).routes.keys() == plan.routes.keys()

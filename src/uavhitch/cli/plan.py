@@ -127,6 +127,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    if args.scenario is not None:
+        given = [
+            f"--{name.replace('_', '-')}"
+            for name in ("gtfs", "gtfs_date", "gtfs_window")
+            if getattr(args, name) is not None
+        ]
+        if given:
+            raise InvalidInputError(
+                f"{', '.join(given)} cannot be combined with --scenario; put gtfs = ... "
+                "(gtfs_date, gtfs_window) in the scenario file's [network] table"
+            )
     checks = [
         ("--interchanges", args.interchanges >= 1),
         ("--routes", args.routes >= 0),

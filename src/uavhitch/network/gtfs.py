@@ -551,6 +551,11 @@ class _Calendar:
             days.update(start + dt.timedelta(days=k) for k in range(span + 1))
         return sorted(days)
 
+    def span_text(self) -> str:
+        """`` (the calendar covers A to B)`` or an empty string."""
+        days = self.dates()
+        return f" (the calendar covers {days[0]} to {days[-1]})" if days else ""
+
     def busiest_weekday(self, trips_per_service: Counter[str]) -> dt.date | None:
         best: tuple[int, dt.date] | None = None
         for day in self.dates():
@@ -729,6 +734,7 @@ def _read(
         if not running:
             raise InvalidInputError(
                 f"{name}: no service runs on {service_date}; choose another --gtfs-date"
+                + calendar.span_text()
             )
 
     trips: dict[str, tuple[str, int]] = {}
