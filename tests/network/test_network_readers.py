@@ -53,10 +53,13 @@ def test_broken_graphml_files(tmp_path):
     with pytest.raises(InvalidGraphError) as info:
         prepare_road_graph(read_graphml(path))
     assert len(info.value.problems) == 2
+    # an undirected street graph (osmnx.convert.to_undirected) is driven both ways
     undirected = tmp_path / "c.graphml"
-    nx.write_graphml(nx.Graph(grid_graph(2)), undirected)
-    with pytest.raises(InvalidGraphError, match="MultiDiGraph"):
-        prepare_road_graph(read_graphml(undirected))
+    one_way = nx.Graph(grid_graph(2))
+    nx.write_graphml(one_way, undirected)
+    prepared, _ = prepare_road_graph(read_graphml(undirected))
+    assert prepared.is_directed()
+    assert prepared.number_of_edges() == 2 * one_way.number_of_edges()
 
 
 OSM = textwrap.dedent(

@@ -31,7 +31,9 @@ def test_expected_wait_is_the_mean_of_next_departure_waits(times, seed):
     window = 3600.0
     rng = np.random.default_rng(seed)
     arrivals = rng.uniform(d[0], d[-1], 40_000)
-    waits = np.array([next_departure(d, t) - t for t in arrivals])
+    waits = d[np.searchsorted(d, arrivals, side="left")] - arrivals
+    for t, w in zip(arrivals[:50], waits[:50], strict=True):  # the function, one by one
+        assert next_departure(d, t) - t == pytest.approx(w)
     # the closed form averages over [first, last] departure inside the window
     assert expected_wait(d, window) == pytest.approx(waits.mean(), rel=0.03, abs=2.0)
 

@@ -352,6 +352,7 @@ def impute_speeds(graph: nx.MultiDiGraph) -> tuple[int, float | None, Counter[st
 def prepare_road_graph(graph: object) -> tuple[nx.MultiDiGraph, RoadGraphReport]:
     """Convert a road graph to metres, fill speeds and travel times, keep its largest strong part.
 
+    0. An undirected graph is made directed, every edge both ways.
     1. Coordinates in lon/lat, in another unit or in Web Mercator are put in UTM
        metres (:func:`~uavhitch.network.projection.project_graph_to_metres`; a CRS
        that cannot be converted is an error naming it and the fix).
@@ -373,6 +374,10 @@ def prepare_road_graph(graph: object) -> tuple[nx.MultiDiGraph, RoadGraphReport]
     InvalidGraphError
         See :func:`validate_road_graph`.
     """
+    if isinstance(graph, nx.Graph) and not graph.is_directed():
+        # an undirected street graph (osmnx.convert.to_undirected): every street both ways
+        logger.info("road graph is undirected: every edge is driven both ways")
+        graph = nx.MultiDiGraph(graph.to_directed())
     if not isinstance(graph, nx.DiGraph):
         validate_road_graph(graph)  # raises: not a graph
     from uavhitch.network.projection import project_graph_to_metres
