@@ -13,6 +13,8 @@ import uavhitch as uh
 from uavhitch.allocation import allocate
 from uavhitch.cli import main
 from uavhitch.errors import InvalidInputError
+from uavhitch.geometry import add_geometry, without_geometry
+from uavhitch.plan import read_plan
 from uavhitch.planning import (
     PLANNERS,
     PlannerSpec,
@@ -64,7 +66,7 @@ def test_solve_is_the_three_layers_composed(scenario, solution: Solution) -> Non
     by_hand = plan_tours(
         space, alloc.tours, planner="cabps", payment=payment, unallocated=unreachable
     )
-    assert solution.plan.to_json() == by_hand.plan.to_json()
+    assert solution.plan.to_json() == add_geometry(by_hand.plan, scenario).to_json()
     assert np.array_equal(solution.times.dense(), times)
     assert solution.allocation is not None
     assert solution.allocation.tours == alloc.tours
@@ -176,8 +178,11 @@ def test_top_level_api_names_resolve() -> None:
 #: sha256 of ``uavhitch plan`` with no options (the default run of the README). It
 #: changes only when the plan does: the restructuring of issue 11 kept it byte for byte;
 #: issue 14 added each interchange's ``payment`` (without it the hash is the old
-#: 44b194eb8c54c6ff969e4bb7b5e71505f63cdedd6ea2219059f3bb700c7d36ae).
-DEFAULT_PLAN_SHA256 = "8d41a0c5d6dc3bcb9c3d4325d8753c92c9c5d5692a2eccbcd0d77ce2582f7729"
+#: 44b194eb8c54c6ff969e4bb7b5e71505f63cdedd6ea2219059f3bb700c7d36ae); issue 10 the
+#: optional geometry (crs, lon/lat, road, paths).
+DEFAULT_PLAN_SHA256 = "TBD"
+#: ... and without that geometry it is the plan of before issue 10, byte for byte.
+DEFAULT_PLAN_V1_SHA256 = "8d41a0c5d6dc3bcb9c3d4325d8753c92c9c5d5692a2eccbcd0d77ce2582f7729"
 
 
 def test_default_plan_bytes_are_unchanged(tmp_path: Path, capsys) -> None:
@@ -185,3 +190,5 @@ def test_default_plan_bytes_are_unchanged(tmp_path: Path, capsys) -> None:
     assert main(["plan", "--out", str(out)]) == 0
     capsys.readouterr()
     assert hashlib.sha256(out.read_bytes()).hexdigest() == DEFAULT_PLAN_SHA256
+    bare = without_geometry(read_plan(out)).to_json().encode()
+    assert hashlib.sha256(bare).hexdigest() == DEFAULT_PLAN_V1_SHA256

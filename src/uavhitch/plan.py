@@ -34,6 +34,7 @@ __all__ = [
     "Plan",
     "PlanNode",
     "PlanParams",
+    "PlanRoad",
     "PlanRoute",
     "RideLeg",
     "Subtask",
@@ -45,6 +46,7 @@ __all__ = [
 FORMAT = "uavhitch-plan"
 VERSION = 1
 
+RouteTiming: TypeAlias = Literal["road", "given"]
 NodeKind: TypeAlias = Literal["depot", "package", "interchange"]
 
 
@@ -72,6 +74,13 @@ class PlanNode:
 
     The plan's ``expected_payment`` metric is the sum of it over the rides boarded here,
     so that the verifier can recompute it from the plan alone."""
+    lon: float | None = None
+    """Longitude (degrees, WGS 84) of ``x``, ``y`` in the plan's ``crs`` (optional)."""
+    lat: float | None = None
+    """Latitude (degrees, WGS 84), given together with ``lon``."""
+    road_node: str | None = None
+    """Original id of the road node the point lies at or snapped to (the OSM node id
+    where the road graph came from OpenStreetMap; see :attr:`PlanRoad.id_kind`)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +91,12 @@ class PlanRoute:
     from the first stop, plan clock), ``window`` (the service window's length, s) and
     ``wait`` (the expected wait at each stop that rides on it use; see
     :mod:`uavhitch.network.timetable`). All three are ``None`` otherwise.
+
+    The optional road geometry: ``path`` is the vehicle's road path (ids of
+    :attr:`Plan.road` nodes) from the first stop to the last, ``path_stops`` the
+    position of each stop in ``path``, and ``timing`` says whether ``times`` are the
+    road travel times along ``path`` (``"road"``) or given by a timetable or
+    otherwise (``"given"``, e.g. a GTFS schedule).
     """
 
     stops: tuple[str, ...]
@@ -89,6 +104,34 @@ class PlanRoute:
     departures: tuple[float, ...] | None = None
     window: float | None = None
     wait: tuple[float, ...] | None = None
+    path: tuple[str, ...] | None = None
+    path_stops: tuple[int, ...] | None = None
+    timing: RouteTiming | None = None
+
+
+@dataclass(frozen=True)
+class PlanRoad:
+    """The road network a plan was made on, as columns (optional part of a plan).
+
+    Node ``k`` has id ``ids[k]`` (the original road-node id as a string), projected
+    ``x[k]``, ``y[k]`` (m, in the plan's ``crs``) and, when the CRS is known,
+    ``lon[k]``, ``lat[k]`` (WGS 84 degrees). Edge ``j`` runs from node index ``u[j]``
+    to ``v[j]`` with ``length[j]`` (m) and ``travel_time[j]`` (s, the least over
+    parallel edges). ``id_kind`` names what the ids are: ``"osm"`` (OpenStreetMap
+    node ids), ``"aequilibrae"`` (AequilibraE node ids) or ``"graph"`` (the ids of
+    the user's graph).
+    """
+
+    id_kind: str
+    ids: tuple[str, ...]
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    lon: tuple[float, ...] | None
+    lat: tuple[float, ...] | None
+    u: tuple[int, ...]
+    v: tuple[int, ...]
+    length: tuple[float, ...]
+    travel_time: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -133,7 +176,9 @@ class RideLeg:
     """A ride on ``route`` from stop ``from_`` to a later stop ``to``.
 
     The UAV occupies ``from_`` during ``[board, depart)`` while it waits for a vehicle
-    (``depart - board >= wait(from_)``), then rides until ``arrive``.
+    (``depart - board >= wait(from_)``), then rides until ``arrive``. ``path``
+    (optional) is the vehicle's road path from ``from_`` to ``to``: ids of
+    :attr:`Plan.road` nodes.
     """
 
     route: str
@@ -146,6 +191,7 @@ class RideLeg:
     slots: int | None = None
     """Executed runs only: failed slots before a vehicle accepted (``depart − board`` is
     ``slots × slot_seconds`` of the plan's ``execution``); ``None`` in a plan."""
+    path: tuple[str, ...] | None = None
 
     @property
     def begin(self) -> float:
@@ -199,6 +245,10 @@ class Plan:
     ``metrics`` always holds ``makespan``, ``delivered`` and ``failed`` (recomputed
     from the content by :meth:`build`); planners may add further deterministic
     metrics (never wall-clock times, which would break byte-identical output).
+
+    ``crs`` (the CRS of ``x``/``y``, e.g. ``"EPSG:32719"``) and ``road`` (the road
+    network) are optional; :func:`uavhitch.geometry.add_geometry` fills them, the
+    nodes' lon/lat and road ids and the rides' road paths from a scenario.
     """
 
     planner: str
@@ -213,6 +263,8 @@ class Plan:
     policy, seed, run index, ``slot_seconds`` and the planned metrics. Times are then
     realised times, and a ride's ``depart − board`` is the realised wait, which may be
     shorter than the interchange's expected ``wait``."""
+    crs: str | None = None
+    road: PlanRoad | None = None
 
     @classmethod
     def build(
@@ -278,35 +330,46 @@ class Plan:
 
     # ----------------------------------------------------------- serialization
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready form of the plan, keys in the order of the format."""
+        """The JSON-ready form of the plan, keys in the order of the format.
+
+        The optional fields (``crs``, ``road``, lon/lat, road ids and paths) appear
+        only when set, so a plan without them has exactly the version-1 form.
+        """
         out: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
             "planner": self.planner,
-            "params": {
-                "uav_speed": self.params.uav_speed,
-                "flight_budget": self.params.flight_budget,
-                "budget_mode": self.params.budget_mode,
-                "capacity": self.params.capacity,
-            },
-            "nodes": {nid: _node_to_dict(n) for nid, n in self.nodes.items()},
-            "routes": {rid: _route_to_dict(r) for rid, r in self.routes.items()},
-            "uavs": [
-                {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]}
-                for u in self.uavs
-            ],
-            "failed": [
-                {"package": f.package, "uav": f.uav, "reason": f.reason} for f in self.failed
-            ],
-            "metrics": dict(self.metrics),
         }
+        if self.crs is not None:
+            out["crs"] = self.crs
+        out["params"] = {
+            "uav_speed": self.params.uav_speed,
+            "flight_budget": self.params.flight_budget,
+            "budget_mode": self.params.budget_mode,
+            "capacity": self.params.capacity,
+        }
+        out["nodes"] = {nid: _node_to_dict(n) for nid, n in self.nodes.items()}
+        out["routes"] = {rid: _route_to_dict(r) for rid, r in self.routes.items()}
+        if self.road is not None:
+            out["road"] = _road_to_dict(self.road)
+        out["uavs"] = [
+            {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]} for u in self.uavs
+        ]
+        out["failed"] = [
+            {"package": f.package, "uav": f.uav, "reason": f.reason} for f in self.failed
+        ]
+        out["metrics"] = dict(self.metrics)
         if self.execution is not None:
             out["execution"] = dict(self.execution)
         return out
 
     def to_json(self) -> str:
-        """The plan as JSON text (deterministic: same plan, same bytes)."""
-        return json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"
+        """The plan as JSON text (deterministic: same plan, same bytes).
+
+        Indented by one space per level like ``json.dumps(indent=1)``, except that the
+        long arrays of the optional geometry (road columns, paths) stay on one line.
+        """
+        return dumps_plan_dict(self.to_dict())
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Plan:
@@ -334,6 +397,7 @@ class Plan:
             budget_mode=mode,
             capacity=p.get("capacity", int),
         )
+        crs = r.get("crs", str) if "crs" in r.data else None
         nodes: dict[str, PlanNode] = {}
         for nid, nr in r.sub("nodes").items():
             kind = nr.get("kind", str)
@@ -341,7 +405,21 @@ class Plan:
                 raise InvalidInputError(f"{nr.where}.kind must be depot, package or interchange")
             wait = nr.number("wait") if "wait" in nr.data else None
             payment = nr.number("payment") if "payment" in nr.data else None
-            nodes[nid] = PlanNode(kind, nr.number("x"), nr.number("y"), wait, payment)
+            lon = nr.number("lon") if "lon" in nr.data else None
+            lat = nr.number("lat") if "lat" in nr.data else None
+            if (lon is None) != (lat is None):
+                raise InvalidInputError(f"{nr.where}: give both lon and lat or neither")
+            road_node = nr.get("road_node", str) if "road_node" in nr.data else None
+            nodes[nid] = PlanNode(
+                kind,
+                nr.number("x"),
+                nr.number("y"),
+                wait,
+                payment,
+                lon=lon,
+                lat=lat,
+                road_node=road_node,
+            )
         routes: dict[str, PlanRoute] = {}
         for rid, rr in r.sub("routes").items():
             stops = tuple(rr.items_of("stops", str))
@@ -360,7 +438,15 @@ class Plan:
                 timetable["wait"] = tuple(
                     _finite(t, f"{rr.where}.wait") for t in rr.items_of("wait", (int, float))
                 )
-            routes[rid] = PlanRoute(stops, times, **timetable)
+            path = tuple(rr.items_of("path", str)) if "path" in rr.data else None
+            path_stops = tuple(rr.items_of("path_stops", int)) if "path_stops" in rr.data else None
+            timing = rr.get("timing", str) if "timing" in rr.data else None
+            if timing not in (None, "road", "given"):
+                raise InvalidInputError(f"{rr.where}.timing must be 'road' or 'given'")
+            routes[rid] = PlanRoute(
+                stops, times, path=path, path_stops=path_stops, timing=timing, **timetable
+            )
+        road = _road_from(r.sub("road")) if "road" in r.data else None
         uavs = []
         for ur in r.list_of("uavs"):
             subtasks = []
@@ -407,6 +493,8 @@ class Plan:
             failed=failed,
             metrics=metrics,
             execution=execution,
+            crs=crs,
+            road=road,
         )
 
     @classmethod
@@ -490,6 +578,12 @@ def _route_to_dict(route: PlanRoute) -> dict[str, Any]:
         data["window"] = route.window
     if route.wait is not None:
         data["wait"] = list(route.wait)
+    if route.path is not None:
+        data["path"] = _Inline(route.path)
+    if route.path_stops is not None:
+        data["path_stops"] = _Inline(route.path_stops)
+    if route.timing is not None:
+        data["timing"] = route.timing
     return data
 
 
@@ -499,7 +593,105 @@ def _node_to_dict(n: PlanNode) -> dict[str, Any]:
         d["wait"] = n.wait
     if n.payment is not None:
         d["payment"] = n.payment
+    if n.lon is not None and n.lat is not None:
+        d["lon"] = n.lon
+        d["lat"] = n.lat
+    if n.road_node is not None:
+        d["road_node"] = n.road_node
     return d
+
+
+def _road_to_dict(road: PlanRoad) -> dict[str, Any]:
+    nodes: dict[str, Any] = {"id": _Inline(road.ids), "x": _Inline(road.x), "y": _Inline(road.y)}
+    if road.lon is not None and road.lat is not None:
+        nodes["lon"] = _Inline(road.lon)
+        nodes["lat"] = _Inline(road.lat)
+    return {
+        "id_kind": road.id_kind,
+        "nodes": nodes,
+        "edges": {
+            "u": _Inline(road.u),
+            "v": _Inline(road.v),
+            "length": _Inline(road.length),
+            "travel_time": _Inline(road.travel_time),
+        },
+    }
+
+
+def _road_from(r: _Reader) -> PlanRoad:
+    nr, er = r.sub("nodes"), r.sub("edges")
+    ids = tuple(nr.items_of("id", str))
+
+    def column(key: str) -> tuple[float, ...]:
+        values = tuple(float(v) for v in nr.items_of(key, (int, float)))
+        if len(values) != len(ids) or not all(math.isfinite(v) for v in values):
+            raise InvalidInputError(f"{nr.where}.{key} must hold {len(ids)} finite numbers")
+        return values
+
+    if ("lon" in nr.data) != ("lat" in nr.data):
+        raise InvalidInputError(f"{nr.where}: give both lon and lat or neither")
+    has_lonlat = "lon" in nr.data
+    u = tuple(er.items_of("u", int))
+    v = tuple(er.items_of("v", int))
+    length = tuple(float(x) for x in er.items_of("length", (int, float)))
+    travel = tuple(float(x) for x in er.items_of("travel_time", (int, float)))
+    if not len(u) == len(v) == len(length) == len(travel):
+        raise InvalidInputError(f"{er.where}: u, v, length and travel_time differ in length")
+    if any(not 0 <= k < len(ids) for k in (*u, *v)):
+        raise InvalidInputError(f"{er.where}: u and v must be node indices 0..{len(ids) - 1}")
+    return PlanRoad(
+        id_kind=r.get("id_kind", str),
+        ids=ids,
+        x=column("x"),
+        y=column("y"),
+        lon=column("lon") if has_lonlat else None,
+        lat=column("lat") if has_lonlat else None,
+        u=u,
+        v=v,
+        length=length,
+        travel_time=travel,
+    )
+
+
+class _Inline(list):
+    """A JSON array written on one line by :func:`dumps_plan_dict`."""
+
+
+_INLINE_TOKEN = "\\u0000uavhitch-inline-"  # how json.dumps writes the placeholders
+
+
+def dumps_plan_dict(data: Mapping[str, Any]) -> str:
+    """JSON text of a plan dict: ``json.dumps(indent=1)`` with :class:`_Inline` arrays on one line.
+
+    The C encoder writes every array; the inline ones are first replaced by unique
+    placeholder strings, then by their one-line form. If the data themselves contain
+    the placeholder text (they never should), everything is written indented instead.
+    """
+    inline: list[list[Any]] = []
+
+    def swap(value: Any) -> Any:
+        if isinstance(value, _Inline):
+            inline.append(list(value))
+            return f"\x00uavhitch-inline-{len(inline) - 1}"
+        if isinstance(value, dict):
+            return {k: swap(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [swap(v) for v in value]
+        return value
+
+    swapped = swap(data)
+    text = json.dumps(swapped, indent=1, allow_nan=False)
+    if not inline:
+        return text + "\n"
+    if text.count(_INLINE_TOKEN) != len(inline):
+        return json.dumps(data, indent=1, allow_nan=False) + "\n"
+    pieces = text.split('"' + _INLINE_TOKEN)
+    out = [pieces[0]]
+    for piece in pieces[1:]:
+        number, _, rest = piece.partition('"')
+        out.append(json.dumps(inline[int(number)], allow_nan=False))
+        out.append(rest)
+    return "".join(out) + "\n"
 
 
 def _leg_to_dict(leg: Leg) -> dict[str, Any]:
@@ -513,7 +705,7 @@ def _leg_to_dict(leg: Leg) -> dict[str, Any]:
         }
     if isinstance(leg, HoldLeg):
         return {"kind": "hold", "at": leg.at, "start": leg.start, "end": leg.end}
-    d = {
+    d: dict[str, Any] = {
         "kind": "ride",
         "route": leg.route,
         "from": leg.from_,
@@ -524,6 +716,8 @@ def _leg_to_dict(leg: Leg) -> dict[str, Any]:
     }
     if leg.slots is not None:
         d["slots"] = leg.slots
+    if leg.path is not None:
+        d["path"] = _Inline(leg.path)
     return d
 
 
@@ -553,6 +747,7 @@ def _leg_from(r: _Reader) -> Leg:
             r.number("depart"),
             r.number("arrive"),
             slots=r.get("slots", int) if "slots" in r.data else None,
+            path=tuple(r.items_of("path", str)) if "path" in r.data else None,
         )
     raise InvalidInputError(f"{r.where}.kind must be fly, hold or ride, got {kind!r}")
 

@@ -43,6 +43,7 @@ import numpy as np
 from uavhitch.allocation import Allocation, UnservableError, allocate
 from uavhitch.allocation import AllocationMethod as _AllocationMethod
 from uavhitch.errors import InvalidInputError
+from uavhitch.geometry import add_geometry
 from uavhitch.passage import PassageTimes
 from uavhitch.plan import Plan
 from uavhitch.planning import (
@@ -373,7 +374,7 @@ def solve(
     )
     return Solution(
         scenario=scenario,
-        plan=result.plan,
+        plan=add_geometry(result.plan, scenario),
         planner=spec,
         allocation=alloc,
         times=times,

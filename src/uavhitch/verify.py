@@ -50,6 +50,12 @@ slots before a vehicle accepted) and ``execution.slot_seconds`` is given, ``depa
 board = slots × slot_seconds``. Every other rule applies unchanged: an executed run
 must keep the capacity and the flight budget like any plan.
 
+10–13. The optional geometry, when present (:mod:`uavhitch._verify_geometry`): lon/lat
+   consistent with x/y in the plan's UTM ``crs``; the ``road`` network well formed,
+   no edge shorter than its chord; route and ride ``path`` real road paths through
+   their stops whose travel time (each edge's length at its speed) matches the
+   timetable and the ride time.
+
 Beyond the format's page it also checks that UAV ids are unique and that a failure's
 ``uav``, when given, is one of the plan's UAVs.
 
@@ -81,6 +87,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uavhitch._verify_geometry import check_geometry
 from uavhitch.errors import InvalidInputError, PlanInvalidError
 from uavhitch.plan import Plan
 from uavhitch.types import BUDGET_MODES
@@ -545,6 +552,7 @@ class _Checker:
             for sub in u.subtasks or ():
                 self.check_subtask(sub, nodes, routes, params)
         self.check_capacity(uavs, params)
+        self.v.extend(check_geometry(self.data, rel_tol=self.rel, abs_tol=self.abs))
         delivered, n_failed, makespan = self.check_metrics(uavs, failed)
         self.check_totals(uavs, nodes, routes)
         return VerificationReport(tuple(self.v), delivered, n_failed, makespan)

@@ -24,6 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from uavhitch.execute.waits import WaitModel
+from uavhitch.geometry import carry_geometry
 from uavhitch.plan import Failure, FlyLeg, HoldLeg, Leg, Plan, RideLeg, Subtask, UavSchedule
 
 __all__ = ["Engine", "Job", "Policy", "UavState"]
@@ -347,7 +348,7 @@ class Engine:
         if self.waits.slot_seconds is not None:
             execution["slot_seconds"] = self.waits.slot_seconds
         failed = sorted(self.failed, key=lambda f: f.package)
-        return Plan.build(
+        executed = Plan.build(
             planner=self.plan.planner,
             params=self.plan.params,
             nodes=self.plan.nodes,
@@ -357,6 +358,8 @@ class Engine:
             extra_metrics=extra,
             execution=execution,
         )
+        # the executed run keeps the plan's map: CRS, lon/lat, road, ride road paths
+        return carry_geometry(self.plan, executed)
 
 
 def ride_ranks(plan: Plan) -> Mapping[tuple[int, int], int]:
