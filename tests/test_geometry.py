@@ -251,3 +251,16 @@ def test_reader_rejects_half_given_lonlat(data: dict) -> None:
     del data["nodes"]["d0"]["lat"]
     with pytest.raises(InvalidInputError, match="both lon and lat"):
         Plan.from_dict(data)
+
+
+@pytest.mark.parametrize("policy", ["open_loop", "replan"])
+def test_executed_runs_keep_the_geometry(plan: Plan, scenario, policy: str) -> None:
+    from uavhitch.execute import StageIWaits, execute_plan
+    from uavhitch.simulate import alpha_by_interchange
+
+    waits = StageIWaits(alpha_by_interchange(scenario), scenario.pricing)
+    run = execute_plan(plan, policy=policy, waits=waits, seed=3)
+    assert run.crs == plan.crs and run.road == plan.road
+    rides = _rides(run)
+    assert rides and all(leg.path is not None for leg in rides)
+    assert verify_plan(run) == []
