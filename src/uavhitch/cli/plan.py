@@ -114,6 +114,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
     out.add_argument("--json", action="store_true", help="print the summary as JSON")
     out.add_argument(
+        "--view",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="FILE.html",
+        help="write an interactive offline HTML view (default file: --out with .html); "
+        "with --simulate, the executed run 0 is drawn beside the plan",
+    )
+    out.add_argument(
         "--simulate",
         type=int,
         default=0,
@@ -165,9 +174,26 @@ def _check_outputs(args: argparse.Namespace) -> None:
     check_plot_path(args.plot, inputs=inputs)
     if args.executed_out is not None:
         check_output_path(args.executed_out, option="--executed-out", inputs=inputs)
+    view = _view_path(args)
+    if view is not None:
+        check_output_path(
+            view, option="--view", inputs=inputs, suffixes=(".html", ".htm"), what="page"
+        )
     check_distinct(
-        [("--out", args.out), ("--plot", args.plot), ("--executed-out", args.executed_out)]
+        [
+            ("--out", args.out),
+            ("--plot", args.plot),
+            ("--executed-out", args.executed_out),
+            ("--view", view),
+        ]
     )
+
+
+def _view_path(args: argparse.Namespace) -> Path | None:
+    """Where ``--view`` writes: its file, or ``--out`` with ``.html``; None without it."""
+    if args.view is None:
+        return None
+    return Path(args.view) if args.view else args.out.with_suffix(".html")
 
 
 def _scenario_inputs(path: Path | None) -> list[Path]:
@@ -291,6 +317,13 @@ def run(args: argparse.Namespace) -> int:
             summary["paired"] = paired_report(sims)
         if args.executed_out is not None:
             summary["executed_file"] = str(args.executed_out)
+    view = _view_path(args)
+    if view is not None:
+        from uavhitch.viewer import write_view
+
+        executed = next(iter(sims.values())).executed if sims else None
+        write_view(solution.plan, view, compare=executed)
+        summary["view_file"] = str(view)
     if args.json:
         print(json.dumps(summary, indent=1, allow_nan=False))
     else:
@@ -300,6 +333,8 @@ def run(args: argparse.Namespace) -> int:
         print(solution.summary())
         print(f"verified    {'valid' if n_bad == 0 else f'{n_bad} violations'}")
         print(f"plan        {args.out}")
+        if view is not None:
+            print(f"view        {view}")
         if sims:
             print_results(sims)
     invalid_runs = sum(r.invalid_runs or 0 for r in sims.values())
