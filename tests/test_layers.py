@@ -23,11 +23,11 @@ PACKAGE = SRC / "uavhitch"
 #: above everything and nothing may import from it.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "_version"),  # the exception tree; the version
-    ("_io", "types"),  # atomic file writes; the shared literal types
+    ("_io", "types", "_verify_geometry"),  # atomic writes; literal types; geometry rules
     ("plan", "pricing", "passage"),  # the plan file; Stage I's mathematics; Layer 1 times
     ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
-    ("scenario",),  # a delivery problem on a network
-    ("allocation", "planning"),  # Layer 1; Layer 2
+    ("scenario", "geometry", "export"),  # a problem; a plan's map; GIS exports
+    ("allocation", "planning", "viewer"),  # Layer 1; Layer 2; the HTML viewer
     ("solver", "plotting"),  # solve(): Stage I → Layer 1 → Layer 2; figures
     ("execute",),  # closed-loop execution of a plan (its replan policy calls Layer 1/2)
     ("simulate",),  # stochastic replay of a plan, on the executor

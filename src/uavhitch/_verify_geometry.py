@@ -7,7 +7,8 @@ plan without geometry passes them all.
 10. ``crs`` is a string. A node's ``lon``/``lat`` come together, are finite degrees in
     range, and project (with the plan's CRS, which must then be a WGS 84 UTM zone,
     :mod:`uavhitch.network.projection`) to the node's ``x``/``y`` within
-    :data:`LONLAT_TOL_M`. ``road_node`` is a string and, with a ``road``, one of its
+    :data:`LONLAT_TOL_M` (the checker's own projection, :func:`utm_forward`).
+    ``road_node`` is a string and, with a ``road``, one of its
     ids; an interchange lies at its road node (within :data:`LONLAT_TOL_M`).
 11. ``road``: node columns ``id``, ``x``, ``y`` (and ``lon``/``lat``, checked as in
     rule 10) of one length, ids unique; edge columns ``u``, ``v`` (node indices),
@@ -29,19 +30,73 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from uavhitch.network.projection import UtmProjection, parse_crs
-
-__all__ = ["LONLAT_TOL_M", "SCALE_TOL", "check_geometry"]
+__all__ = ["LONLAT_TOL_M", "SCALE_TOL", "check_geometry", "utm_forward"]
 
 #: Largest distance (m) between x/y and the projection of lon/lat.
 LONLAT_TOL_M = 0.01
 #: Relative slack on "an edge is no shorter than its chord" for the UTM scale factor.
 SCALE_TOL = 0.005
+
+
+# ---------------------------------------------------------------- projection
+# The checker's own transverse Mercator: Krüger's series in n to 4th order (Karney,
+# "Transverse Mercator with an accuracy of a few nanometers", J. Geodesy 2011, eqs.
+# 7-11 and 35), a different algorithm from the planner's (Snyder's series in
+# uavhitch.network.projection), so that the two check each other; inside a UTM zone
+# they agree to well under a millimetre.
+_A = 6378137.0
+_F = 1.0 / 298.257223563
+_N = _F / (2.0 - _F)
+_RECT = _A / (1.0 + _N) * (1.0 + _N**2 / 4.0 + _N**4 / 64.0)
+_ALPHA = (
+    _N / 2.0 - 2.0 / 3.0 * _N**2 + 5.0 / 16.0 * _N**3 + 41.0 / 180.0 * _N**4,
+    13.0 / 48.0 * _N**2 - 3.0 / 5.0 * _N**3 + 557.0 / 1440.0 * _N**4,
+    61.0 / 240.0 * _N**3 - 103.0 / 140.0 * _N**4,
+    49561.0 / 161280.0 * _N**4,
+)
+_E = 2.0 * math.sqrt(_N) / (1.0 + _N)  # the first eccentricity
+_UTM = re.compile(r"^\s*epsg:(32[67])(\d\d)\s*$", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class _Zone:
+    zone: int
+    south: bool
+
+    @property
+    def epsg(self) -> str:
+        return f"EPSG:{(32700 if self.south else 32600) + self.zone}"
+
+
+def _zone_of(crs: str) -> _Zone | None:
+    """A WGS 84 UTM zone named ``EPSG:326zz`` / ``EPSG:327zz``, else None."""
+    m = _UTM.match(crs)
+    if m is None or not 1 <= int(m.group(2)) <= 60:
+        return None
+    return _Zone(int(m.group(2)), m.group(1) == "327")
+
+
+def utm_forward(lon: Any, lat: Any, zone: int, south: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Project WGS 84 degrees to UTM ``zone`` metres (Krüger series, see above)."""
+    lam = np.radians(np.asarray(lon, dtype=np.float64) - (-183.0 + 6.0 * zone))
+    phi = np.radians(np.asarray(lat, dtype=np.float64))
+    sin = np.sin(phi)
+    t = np.sinh(np.arctanh(sin) - _E * np.arctanh(_E * sin))
+    xi = np.arctan2(t, np.cos(lam))
+    eta = np.arctanh(np.sin(lam) / np.sqrt(1.0 + t * t))
+    x, y = eta.copy(), xi.copy()
+    for j, a in enumerate(_ALPHA, start=1):
+        x += a * np.cos(2 * j * xi) * np.sinh(2 * j * eta)
+        y += a * np.sin(2 * j * xi) * np.cosh(2 * j * eta)
+    k0 = 0.9996
+    return 500000.0 + k0 * _RECT * x, (10000000.0 if south else 0.0) + k0 * _RECT * y
 
 
 def _num(x: Any) -> bool:
@@ -59,7 +114,7 @@ class _Geo:
         self.rel = rel
         self.abs = abs_
         self.v: list[str] = []
-        self.proj: UtmProjection | None = None
+        self.proj: _Zone | None = None
         self.crs_named = False
         # road
         self.has_road = False
@@ -88,7 +143,7 @@ class _Geo:
             self.v.append(f"plan: crs must be a string, got {type(crs).__name__}")
             return
         self.crs_named = True
-        self.proj = parse_crs(crs)
+        self.proj = _zone_of(crs)
 
     def lonlat_ok(self, where: str, lon: Any, lat: Any, x: Any, y: Any) -> bool:
         """Range and projection check of one lon/lat pair; False after reporting."""
@@ -102,7 +157,7 @@ class _Geo:
             return True  # reported once by the caller
         if not (_num(x) and _num(y)):
             return True  # x/y problems are rules 1-9's
-        px, py = self.proj.forward([lon], [lat])
+        px, py = utm_forward([lon], [lat], self.proj.zone, self.proj.south)
         off = math.hypot(float(px[0]) - x, float(py[0]) - y)
         if off > LONLAT_TOL_M:
             self.v.append(
@@ -269,7 +324,9 @@ class _Geo:
         x = np.asarray(cols["x"], dtype=np.float64)
         y = np.asarray(cols["y"], dtype=np.float64)
         out_of_range = (np.abs(lon) > 180) | (np.abs(lat) > 90)
-        px, py = proj.forward(np.where(out_of_range, 0, lon), np.where(out_of_range, 0, lat))
+        px, py = utm_forward(
+            np.where(out_of_range, 0, lon), np.where(out_of_range, 0, lat), proj.zone, proj.south
+        )
         off = np.hypot(px - x, py - y)
         bad = np.flatnonzero(out_of_range | (off > LONLAT_TOL_M))
         if bad.size:
