@@ -180,7 +180,7 @@ def test_top_level_api_names_resolve() -> None:
 #: issue 14 added each interchange's ``payment`` (without it the hash is the old
 #: 44b194eb8c54c6ff969e4bb7b5e71505f63cdedd6ea2219059f3bb700c7d36ae); issue 10 the
 #: optional geometry (crs, lon/lat, road, paths).
-DEFAULT_PLAN_SHA256 = "TBD"
+DEFAULT_PLAN_SHA256 = "03faed56689cc7d15bc4fb4788a45416b68b0dedd6a52c9f29eceb8740fd6834"
 #: ... and without that geometry it is the plan of before issue 10, byte for byte.
 DEFAULT_PLAN_V1_SHA256 = "8d41a0c5d6dc3bcb9c3d4325d8753c92c9c5d5692a2eccbcd0d77ce2582f7729"
 
