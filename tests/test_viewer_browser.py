@@ -87,7 +87,7 @@ class Page:
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
         self.page.on("request", lambda r: self.requests.append(r.url))
         self.page.goto(url)
-        self.page.wait_for_function("window.uavhitchView && window.uavhitchView.ready")
+        self.page.wait_for_function("() => window.uavhitchView && window.uavhitchView.ready")
 
     def js(self, expr: str, arg=None):
         return self.page.evaluate(expr, arg)
@@ -183,7 +183,7 @@ def test_fragment_opens_the_page_at_that_time(view, plan: Plan) -> None:
     assert float(page.js("document.getElementById('time').value")) == pytest.approx(t)
     assert page.js("document.getElementById('clock').textContent").startswith(f"t = {t:.1f} s")
     page.set_slider(100.0)
-    page.page.wait_for_function("location.hash === '#t=100.0'")
+    page.page.wait_for_function("() => location.hash === '#t=100.0'")
 
 
 def test_screenshot_at_a_fixed_time_is_not_blank(view, plan: Plan) -> None:
@@ -299,3 +299,16 @@ def test_compare_mode_draws_the_executed_run_beside_the_plan(
         assert labels == ["planned", "executed"]
     finally:
         page.close()
+
+
+def test_play_moves_the_clock_and_pause_stops_it(view, plan: Plan) -> None:
+    page = view("#t=10")
+    page.page.select_option("#speed", "1200")
+    page.page.click("#play")
+    page.page.wait_for_function("() => uavhitchView.time() > 200")
+    page.page.click("#play")  # pause
+    stopped = page.js("uavhitchView.time()")
+    page.page.wait_for_timeout(300)
+    assert page.js("uavhitchView.time()") == stopped
+    assert page.js("document.getElementById('play').textContent").endswith("play")
+    assert page.errors == []
