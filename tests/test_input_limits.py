@@ -17,8 +17,8 @@ from uavhitch.cli import main
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["plan", "--packages", "2000000"], "at most 1,000,000 packages"),
-        (["plan", "--uavs", "1000000000000"], "at most 100,000 UAVs"),
+        (["plan", "--packages", "2000000"], "GiB for the dense flight-time matrices"),
+        (["plan", "--uavs", "1000000000000"], "--uavs must be <= 100,000"),
         (["plan", "--plot", "plan.txt"], "unsupported figure format '.txt'"),
         (["network", "--plot", "."], "is a directory"),
         (["pricing", "--plot", "fig.txt"], "unsupported figure format"),

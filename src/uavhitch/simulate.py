@@ -225,10 +225,16 @@ def simulate_plan(
         ``runs < 1``, an unknown policy, or an interchange that a ride boards at has
         no alpha in (0, 1].
     """
+    from uavhitch._limits import MAX_RUNS, check_count
     from uavhitch.verify import verify_plan
 
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise InvalidInputError(f"runs must be an integer >= 1, got {runs!r}")
+    check_count(
+        "runs",
+        runs,
+        minimum=1,
+        maximum=MAX_RUNS,
+        why="about 23 ms per run for 100 packages here: 10,000 runs take 4 minutes",
+    )
     boards = sorted(
         {leg.from_ for _, s in plan.subtasks() for leg in s.legs if isinstance(leg, RideLeg)}
     )

@@ -49,6 +49,7 @@ from typing import Protocol
 
 import numpy as np
 
+from uavhitch._limits import MAX_UAVS, check_count, check_number, check_seed
 from uavhitch.allocation._validate import (
     REASON_NO_ROUND_TRIP,
     Instance,
@@ -246,6 +247,9 @@ def _to_global(inst: Instance, tour: list[Subtask]) -> Tour:
     return tuple((int(dep[a]), None if g is None else int(pkg[g]), int(dep[b])) for a, g, b in tour)
 
 
+_UAVS_WHY = "one tour per UAV; 10,000,000 UAVs did not finish in an hour"
+
+
 def allocate(
     times: np.ndarray | PassageTimes,
     depots: Sequence[int],
@@ -286,7 +290,9 @@ def allocate(
     Raises
     ------
     InvalidInputError
-        For bad input (the message names every problem) or an unknown method.
+        For bad input (the message names every problem) or an unknown method; also a
+        seed outside ``[0, 2**63 - 1]``, a ``time_limit`` that is not a finite number
+        > 0, and more than ``MAX_UAVS`` (100,000) UAVs (:mod:`uavhitch._limits`).
     UnservableError
         (an :class:`~uavhitch.errors.InfeasibleError`) only if NO package can be
         allocated at all; its ``reasons`` maps every package to why. Callers that must
@@ -312,6 +318,12 @@ def allocate(
         name, func = getattr(method, "__name__", "custom"), method
     else:
         raise InvalidInputError(f"method must be a name or a function, got {method!r}")
+    check_seed(seed)
+    if time_limit is not None:
+        check_number("time_limit", time_limit, minimum=0.0, exclusive_minimum=True)
+    if isinstance(n_uavs, int | np.integer) and not isinstance(n_uavs, bool) and n_uavs > 1:
+        # the lower bound is one of validate_instance's problems, reported with the others
+        check_count("n_uavs", n_uavs, minimum=1, maximum=MAX_UAVS, why=_UAVS_WHY)
     inst = validate_instance(times, depots, packages, n_uavs)
     groups = depot_groups(inst.t_dd)
     pb: PaperBound | None = None

@@ -11,33 +11,46 @@ depots are recovered from the argmins (:meth:`WalkModel.subtasks`).
 
 Costs are scaled to integers (``scale = min(1000, 2**50 / ((M + 1) * max link))``,
 rounded to nearest) for the solver only; the returned tours are costed in real times.
-The search (cheapest-arc start, guided local search) stops at ``time_limit`` seconds,
-so its result can vary with machine load; ``seed`` is not used by OR-Tools here.
+The search (cheapest-arc start, guided local search) is bounded by a fixed number
+of solutions (:data:`DEFAULT_SOLUTION_LIMIT`, OR-Tools' ``solution_limit``), not by
+wall time, so the same instance gives the same allocation on any machine and under
+any load (the single-threaded OR-Tools search is deterministic for fixed
+parameters). ``time_limit`` is only a safety cap; when the cap stops the search
+before the solution budget is spent, the result depends on the machine, a warning is
+logged and ``stats["reproducible"]`` is ``False``. ``seed`` is not used by OR-Tools.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from uavhitch.allocation.mct import MethodResult
 from uavhitch.allocation.model import WalkModel
-from uavhitch.errors import SearchTimeoutError
+from uavhitch.errors import InvalidInputError, SearchTimeoutError
 
-__all__ = ["DEFAULT_TIME_LIMIT", "solve_routing"]
+__all__ = ["DEFAULT_SOLUTION_LIMIT", "DEFAULT_TIME_LIMIT", "solve_routing"]
 
 logger = logging.getLogger(__name__)
 
-DEFAULT_TIME_LIMIT = 1.0
+#: Solutions the guided local search may generate (its deterministic budget).
+DEFAULT_SOLUTION_LIMIT = 300
+#: Safety cap on wall time (s); a search stopped by it is not reproducible.
+DEFAULT_TIME_LIMIT = 120.0
 _SPAN_COEFFICIENT = 100
 
 
 def solve_routing(
-    model: WalkModel, *, seed: int = 0, time_limit: float | None = None
+    model: WalkModel,
+    *,
+    seed: int = 0,
+    time_limit: float | None = None,
+    solution_limit: int = DEFAULT_SOLUTION_LIMIT,
 ) -> MethodResult:
-    """Solve the min-max allocation with OR-Tools routing (time-limited baseline).
+    """Solve the min-max allocation with OR-Tools routing (a deterministic baseline).
 
     Parameters
     ----------
@@ -46,7 +59,10 @@ def solve_routing(
     seed
         Unused (kept for the common method signature).
     time_limit
-        Search time in seconds (default :data:`DEFAULT_TIME_LIMIT`).
+        Safety cap on the search time in seconds (default :data:`DEFAULT_TIME_LIMIT`);
+        the result is reproducible only when the solution budget ends the search.
+    solution_limit
+        Solutions the search may generate (default :data:`DEFAULT_SOLUTION_LIMIT`).
 
     Returns
     -------
@@ -60,6 +76,14 @@ def solve_routing(
     inst = model.inst
     m, n = inst.n_packages, inst.n_uavs
     limit = DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)
+    if not (limit > 0 and np.isfinite(limit)):
+        raise InvalidInputError(f"time_limit must be a finite number of seconds > 0, got {limit!r}")
+    if (
+        isinstance(solution_limit, bool)
+        or not isinstance(solution_limit, int)
+        or solution_limit < 1
+    ):
+        raise InvalidInputError(f"solution_limit must be an integer >= 1, got {solution_limit!r}")
     model = model.with_dense()
     order = np.concatenate([[m], np.arange(m)])  # node 0 = sentinel, node i+1 = package i
     cost = model.link_matrix(order, order)
@@ -81,9 +105,20 @@ def solve_routing(
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     )
     params.time_limit.FromMilliseconds(max(1, round(limit * 1000)))
+    params.solution_limit = solution_limit
+    started = time.perf_counter()
     sol = routing.SolveWithParameters(params)
+    elapsed = time.perf_counter() - started
     if sol is None:
         raise SearchTimeoutError(f"OR-Tools routing found no solution in {limit} s")
+    reproducible = elapsed < 0.95 * limit
+    if not reproducible:
+        logger.warning(
+            "routing allocation stopped by its %.3g s safety time limit before its budget "
+            "of %d solutions: the result depends on this machine's speed and load",
+            limit,
+            solution_limit,
+        )
     orders: list[list[int]] = []
     for v in range(n):
         idx = routing.Start(v)
@@ -98,5 +133,10 @@ def solve_routing(
     logger.debug("routing baseline: makespan %.6g after %.3g s", max(costs), limit)
     return MethodResult(
         tours=[model.subtasks(o) for o in orders],
-        stats={"time_limit": limit, "objective": float(sol.ObjectiveValue())},
+        stats={
+            "time_limit": limit,
+            "solution_limit": solution_limit,
+            "reproducible": reproducible,
+            "objective": float(sol.ObjectiveValue()),
+        },
     )

@@ -6,13 +6,13 @@ import argparse
 import json
 from pathlib import Path
 
+from uavhitch import _limits as lim
 from uavhitch.cli._common import (
     add_transit_arguments,
     check_input_file,
     check_plot_path,
     transit_kwargs,
 )
-from uavhitch.errors import InvalidInputError
 from uavhitch.network.cities import CITIES
 
 __all__ = ["register", "run"]
@@ -50,12 +50,15 @@ def run(args: argparse.Namespace) -> int:
     from uavhitch.scenario import build_network
 
     check_plot_path(args.plot, inputs=(args.graphml, args.osm))
-    if args.interchanges < 1:
-        raise InvalidInputError("--interchanges must be >= 1")
-    if args.routes < 0:
-        raise InvalidInputError("--routes must be >= 0")
-    if args.seed < 0:
-        raise InvalidInputError("--seed must be >= 0")
+    lim.check_count("--interchanges", args.interchanges, minimum=1)
+    lim.check_count(
+        "--routes",
+        args.routes,
+        minimum=0,
+        maximum=lim.MAX_ROUTES,
+        why="generating routes grows about quadratically: 10,000 take 32 s here",
+    )
+    lim.check_seed(args.seed, "--seed")
     for path in (args.graphml, args.osm):
         check_input_file(path)
     network = build_network(

@@ -16,8 +16,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from uavhitch._io import check_output_path
 from uavhitch.cli._common import (
     add_transit_arguments,
@@ -136,6 +134,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    """Every number in range, every size within the limits of :mod:`uavhitch._limits`."""
     if args.scenario is not None:
         given = [
             f"--{name.replace('_', '-')}"
@@ -147,22 +146,45 @@ def _check_args(args: argparse.Namespace) -> None:
                 f"{', '.join(given)} cannot be combined with --scenario; put gtfs = ... "
                 "(gtfs_date, gtfs_window) in the scenario file's [network] table"
             )
-    checks = [
-        ("--interchanges", args.interchanges >= 1),
-        ("--routes", args.routes >= 0),
-        ("--uavs", args.uavs >= 1),
-        ("--depots", args.depots >= 1),
-        ("--packages", args.packages >= 1),
-        ("--speed", np.isfinite(args.speed) and args.speed > 0),
-        ("--flight-budget", np.isfinite(args.flight_budget) and args.flight_budget > 0),
-        ("--capacity", args.capacity >= 1),
-        ("--seed", args.seed >= 0),
-        ("--simulate", args.simulate >= 0),
-    ]
-    for name, ok in checks:
-        if not ok:
-            value = getattr(args, name.lstrip("-").replace("-", "_"))
-            raise InvalidInputError(f"{name} {value} is out of range")
+    from uavhitch import _limits as lim
+
+    lim.check_count("--interchanges", args.interchanges, minimum=1)
+    lim.check_count(
+        "--routes",
+        args.routes,
+        minimum=0,
+        maximum=lim.MAX_ROUTES,
+        why="generating routes grows about quadratically: 10,000 take 32 s here",
+    )
+    lim.check_count("--uavs", args.uavs, minimum=1, maximum=lim.MAX_UAVS, why="one tour per UAV")
+    lim.check_count("--depots", args.depots, minimum=1)
+    lim.check_count("--packages", args.packages, minimum=1)
+    lim.check_points(args.depots, args.packages)
+    lim.check_number(
+        "--speed",
+        args.speed,
+        minimum=0.0,
+        exclusive_minimum=True,
+        maximum=lim.MAX_SPEED,
+        why="m/s; no UAV flies faster",
+    )
+    lim.check_number(
+        "--flight-budget",
+        args.flight_budget,
+        minimum=0.0,
+        exclusive_minimum=True,
+        maximum=lim.MAX_FLIGHT_BUDGET,
+        why="s of flight per battery: 11.6 days",
+    )
+    lim.check_count("--capacity", args.capacity, minimum=1, maximum=2**31 - 1)
+    lim.check_seed(args.seed, "--seed")
+    lim.check_count(
+        "--simulate",
+        args.simulate,
+        minimum=0,
+        maximum=lim.MAX_RUNS,
+        why="about 23 ms per run for 100 packages here: 10,000 runs take 4 minutes",
+    )
     for path in (args.graphml, args.osm, args.scenario):
         check_input_file(path)
 

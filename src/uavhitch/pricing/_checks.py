@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uavhitch._limits import MIN_ALPHA
 from uavhitch.errors import InvalidInputError
 
 
@@ -23,6 +24,11 @@ def _check_alpha(alpha: object) -> float:
     a = _check_float("alpha", alpha)
     if not 0.0 < a <= 1.0:
         raise InvalidInputError(f"alpha must be in (0, 1], got {a!r}")
+    if a < MIN_ALPHA:
+        raise InvalidInputError(
+            f"alpha must be >= {MIN_ALPHA:g} (below it the recursions divide by 1 − (1 − "
+            f"alpha) = 0 in float64; a vehicle would pass once in 10^15 slots), got {a!r}"
+        )
     return a
 
 

@@ -7,10 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavhitch._limits import check_count, check_seed, memory_budget
 from uavhitch.errors import InvalidInputError
 from uavhitch.pricing._checks import _check_all, _check_float, _check_horizon, _ro
 from uavhitch.pricing.waiting import _schedule_prices
 from uavhitch.types import PricingSchedule
+
+#: Arrays per simulated UAV: waits (int64), prices (float64), the alive index and
+#: the per-slot draws and masks.
+_BYTES_PER_RUN = 64
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,13 +105,19 @@ def monte_carlo(
 
     alpha, b, rho = _check_all(alpha, b, rho)
     h = None if horizon is None else _check_horizon(horizon)
-    if isinstance(runs, bool) or not isinstance(runs, int | np.integer) or runs < 2:
-        raise InvalidInputError(f"runs must be an integer >= 2, got {runs!r}")
+    budget = memory_budget()
+    check_count(
+        "runs",
+        runs,
+        minimum=2,
+        maximum=budget // _BYTES_PER_RUN,
+        why=f"about {_BYTES_PER_RUN} bytes of arrays per run; the memory limit is "
+        f"{budget / 2**30:,.1f} GiB (half of this machine's memory, or UAVHITCH_MEMORY_GB)",
+    )
     conf = _check_float("confidence", confidence)
     if not 0.0 < conf < 1.0:
         raise InvalidInputError(f"confidence must be in (0, 1), got {conf!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise InvalidInputError(f"seed must be an integer, got {seed!r}")
+    check_seed(seed)
     prices = _schedule_prices(alpha, b, rho, h, schedule)
     rng = np.random.default_rng(int(seed))
     n_runs = int(runs)

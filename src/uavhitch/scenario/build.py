@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from uavhitch._limits import MAX_ROUTES, check_count, check_points, check_seed
 from uavhitch.errors import InvalidInputError, InvalidScenarioError
 from uavhitch.network import (
     MultimodalNetwork,
@@ -60,6 +61,9 @@ def _lonlat_bbox(road: Any, margin_m: float) -> tuple[float, float, float, float
         float(lon.max()) + dlon,
         float(lat.max()) + dlat,
     )
+
+
+_ROUTES_WHY = "generating routes grows about quadratically: 10,000 take 32 s here"
 
 
 def build_network(
@@ -105,6 +109,10 @@ def build_network(
     """
     if graphml is not None and osm is not None:
         raise InvalidInputError("give one of graphml and osm, not both")
+    # sizes first, before any file is read or route generated
+    check_count("n_interchanges", n_interchanges, minimum=1)
+    check_count("n_routes", n_routes, minimum=0, maximum=MAX_ROUTES, why=_ROUTES_WHY)
+    check_seed(seed)
     options: dict[str, object] = {}
     if graphml is not None:
         road: Any = read_graphml(graphml)
@@ -295,6 +303,22 @@ def make_scenario(
     network's recomputes W_i.
     """
     uav = UavParams() if uav is None else uav
+    check_seed(seed)
+    k_given = None if depot_nodes is None else len(depot_nodes)
+    m_given = None if package_nodes is None else len(package_nodes)
+    for field, count, given in (
+        ("n_depots", n_depots, k_given),
+        ("n_packages", n_packages, m_given),
+    ):
+        if given is not None and count is not None and count != given:
+            nodes_field = "depot_nodes" if field == "n_depots" else "package_nodes"
+            raise InvalidScenarioError(
+                f"{field}: {count!r} but {nodes_field} has {given}; give one or make them agree"
+            )
+    check_points(
+        k_given if k_given is not None else _integer("n_depots", n_depots, minimum=1),
+        m_given if m_given is not None else _integer("n_packages", n_packages, minimum=1),
+    )
     pricing = network.pricing if pricing is None else pricing
     network = _with_pricing(network, pricing)
     rng = np.random.default_rng(seed)

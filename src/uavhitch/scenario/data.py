@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavhitch._limits import MAX_FLIGHT_BUDGET, MAX_SPEED, MAX_TIME
 from uavhitch.errors import InvalidScenarioError
 from uavhitch.network import MultimodalNetwork
 from uavhitch.pricing import PricingParams
@@ -76,6 +77,15 @@ class UavParams:
         problems = Problems()
         speed = problems.check(_positive, "uav.speed", self.speed)
         budget = problems.check(_positive, "uav.flight_budget", self.flight_budget)
+        if speed is not None and speed > MAX_SPEED:
+            problems.add(
+                f"uav.speed: must be <= {MAX_SPEED:,.0f} m/s (no UAV flies faster), got {speed:g}"
+            )
+        if budget is not None and budget > MAX_FLIGHT_BUDGET:
+            problems.add(
+                f"uav.flight_budget: must be <= {MAX_FLIGHT_BUDGET:,.0f} s (11.6 days of "
+                f"flight; plan times must stay below {MAX_TIME:g} s), got {budget:g}"
+            )
         if self.budget_mode not in BUDGET_MODES:
             problems.add(
                 f"uav.budget_mode: must be 'per_leg' or 'round_trip', got {self.budget_mode!r}"
@@ -137,6 +147,32 @@ class Scenario:
             object.__setattr__(self, f"{name}_xy", xy)
         if not self.depot_nodes:
             problems.add("depots: at least one depot is needed")
+        seen: dict[object, int] = {}
+        repeated = []
+        for n in self.depot_nodes:
+            seen[n] = seen.get(n, 0) + 1
+            if seen[n] == 2:
+                repeated.append(n)
+        if repeated:
+            problems.add(
+                f"depots.nodes: {len(repeated)} road node(s) given more than once "
+                f"(first: {repeated[:5]}); each depot must be a distinct node"
+            )
+        # a package may snap to a depot's road node from its own address, but one at
+        # the very point of a depot is no delivery (allocate refuses it too)
+        dxy, pxy = self.depot_xy, self.package_xy
+        if dxy.ndim == 2 and pxy.ndim == 2 and dxy.shape[1:] == pxy.shape[1:] == (2,):
+            at_depot = {tuple(r) for r in dxy.tolist()}
+            both = [
+                self.package_nodes[i]
+                for i, r in enumerate(pxy.tolist())
+                if tuple(r) in at_depot and i < len(self.package_nodes)
+            ]
+            if both:
+                problems.add(
+                    f"packages: {len(both)} package(s) at the position of a depot "
+                    f"(first nodes: {both[:5]}); a package at a depot needs no UAV"
+                )
         if not self.package_nodes:
             problems.add("packages: at least one package is needed")
         n_uavs = problems.check(_fleet_size, self.n_uavs)

@@ -1,0 +1,164 @@
+"""The one place where input sizes and numeric ranges are bounded (issue 14).
+
+Every entry point (the CLI and the library functions named below) checks its
+arguments here *before any work*, so that a size the machine cannot hold or a run
+that would not end in reasonable time is refused at once with a message that names
+the limit and why it exists, instead of a traceback, an out-of-memory kill or a hang.
+
+Memory limits derive from :func:`memory_budget` (half of this machine's physical
+memory, at most 64 GiB; ``UAVHITCH_MEMORY_GB`` overrides it). Time limits derive from
+measured rates on the reference machine of ``BENCHMARKS.md`` (2 shared cores);
+``benchmarks/bench_limits.py`` re-measures them. The README's "Limits" table lists them.
+
+Numbers that are physically meaningless (a UAV faster than 1,000 m/s, a battery of
+more than 10^6 s, times past 10^9 s where float64 loses the verifier's 1e-6 s
+resolution) are refused as well.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from uavhitch.errors import InvalidInputError
+
+__all__ = [
+    "MAX_FLIGHT_BUDGET",
+    "MAX_MC_DRAWS",
+    "MAX_ROUTES",
+    "MAX_RUNS",
+    "MAX_SEED",
+    "MAX_SPEED",
+    "MAX_TIME",
+    "MAX_UAVS",
+    "MIN_ALPHA",
+    "check_count",
+    "check_number",
+    "check_points",
+    "check_seed",
+    "max_points",
+    "memory_budget",
+]
+
+#: Largest UAV speed (m/s): well past any multirotor or fixed-wing delivery UAV.
+MAX_SPEED = 1_000.0
+#: Largest flight budget T̄ (s): 11.6 days of flight, past any battery.
+MAX_FLIGHT_BUDGET = 1e6
+#: Largest time stamp or duration (s) a plan may hold: float64 keeps 1e-7 s steps below
+#: 1e9 s, finer than the verifier's 1e-6 s tolerance.
+MAX_TIME = 1e9
+#: Largest fleet: Layer 1 keeps one tour per UAV and Layer 2 plans them in rounds;
+#: allocate() at 10^7 UAVs did not finish in an hour.
+MAX_UAVS = 100_000
+#: Largest number of generated vehicle routes: building grows about quadratically
+#: (3,000 routes 2 s, 10,000 routes 32 s on the reference machine).
+MAX_ROUTES = 5_000
+#: Largest number of stochastic replays (``--simulate`` / ``simulate_plan``): about
+#: 23 ms per run for 100 packages on the reference machine, so 10,000 runs ≈ 4 min.
+MAX_RUNS = 10_000
+#: Largest number of Monte Carlo draws in ``pricing.monte_carlo`` (runs × horizon
+#: slots are simulated with float64 arrays of ``runs``): 10^9 draws take minutes.
+MAX_MC_DRAWS = 10**9
+#: Smallest per-slot vehicle probability alpha of Stage I: below it the pricing
+#: recursions lose 1 − alpha to rounding (ZeroDivisionError / OverflowError at 1e-19).
+MIN_ALPHA = 1e-15
+#: Largest seed: numpy accepts any, but result files store seeds as 64-bit integers.
+MAX_SEED = 2**63 - 1
+
+
+def memory_budget() -> int:
+    """Bytes one computation may use: half of the physical memory, at most 64 GiB.
+
+    ``UAVHITCH_MEMORY_GB`` (a positive number) overrides it.
+    """
+    env = os.environ.get("UAVHITCH_MEMORY_GB")
+    if env:
+        try:
+            gb = float(env)
+        except ValueError:
+            gb = math.nan
+        if math.isfinite(gb) and gb > 0:
+            return int(gb * 2**30)
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        total = 8 * 2**30
+    return int(min(total // 2, 64 * 2**30))
+
+
+def max_points() -> int:
+    """Largest K + M (depots + packages) whose dense flight-time matrices fit in memory.
+
+    Layer 1 and the planners keep (K + M)² float64 passage and flight times, and their
+    working copies: about 32 bytes per pair.
+    """
+    return math.isqrt(memory_budget() // 32)
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:,.1f} GiB"
+
+
+def check_count(
+    name: str, value: Any, *, minimum: int = 0, maximum: int | None = None, why: str = ""
+) -> int:
+    """An integer in ``[minimum, maximum]``; else :class:`InvalidInputError` naming ``why``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidInputError(f"{name} must be an integer, got {value!r}")
+    n = int(value)
+    if n < minimum:
+        raise InvalidInputError(f"{name} must be >= {minimum:,}, got {n:,}")
+    if maximum is not None and n > maximum:
+        reason = f" ({why})" if why else ""
+        raise InvalidInputError(f"{name} must be <= {maximum:,}{reason}, got {n:,}")
+    return n
+
+
+def check_number(
+    name: str,
+    value: Any,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    exclusive_minimum: bool = False,
+    why: str = "",
+) -> float:
+    """A finite real number in range; else :class:`InvalidInputError` naming ``why``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise InvalidInputError(f"{name} must be a finite number, got {value!r}")
+    if minimum is not None and (x <= minimum if exclusive_minimum else x < minimum):
+        op = ">" if exclusive_minimum else ">="
+        raise InvalidInputError(f"{name} must be {op} {minimum:g}, got {value!r}")
+    if maximum is not None and x > maximum:
+        reason = f" ({why})" if why else ""
+        raise InvalidInputError(f"{name} must be <= {maximum:g}{reason}, got {value!r}")
+    return x
+
+
+def check_seed(value: Any, name: str = "seed") -> int:
+    """A seed: an integer in ``[0, 2**63 - 1]``."""
+    return check_count(
+        name, value, minimum=0, maximum=MAX_SEED, why="seeds are stored as 64-bit integers"
+    )
+
+
+def check_points(n_depots: int, n_packages: int) -> None:
+    """Refuse K + M points whose dense matrices would not fit in :func:`memory_budget`."""
+    limit = max_points()
+    n = n_depots + n_packages
+    if n > limit:
+        raise InvalidInputError(
+            f"{n_depots:,} depots + {n_packages:,} packages need about {_gib(32.0 * n * n)} "
+            f"for the dense flight-time matrices; the memory limit is "
+            f"{_gib(memory_budget())} (half of this machine's memory, or "
+            f"UAVHITCH_MEMORY_GB), so at most {limit:,} points"
+        )
