@@ -23,7 +23,12 @@ PACKAGE = SRC / "uavhitch"
 #: above everything and nothing may import from it.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "_version"),  # the exception tree; the version
-    ("_io", "types", "_verify_geometry"),  # atomic writes; literal types; geometry rules
+    (
+        "_io",
+        "_limits",
+        "types",
+        "_verify_geometry",
+    ),  # atomic writes; input limits; types; geometry rules
     ("plan", "pricing", "passage"),  # the plan file; Stage I's mathematics; Layer 1 times
     ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
     ("scenario", "geometry", "export"),  # a problem; a plan's map; GIS exports
