@@ -8,7 +8,7 @@ already handles the built-in families keeps working.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 __all__ = [
     "DataUnavailableError",
@@ -20,6 +20,7 @@ __all__ = [
     "PlanInvalidError",
     "SearchTimeoutError",
     "UavHitchError",
+    "UnservableError",
 ]
 
 
@@ -68,6 +69,27 @@ class InvalidScenarioError(InvalidInputError):
 
 class InfeasibleError(UavHitchError):
     """The problem has no solution under its constraints (e.g. budgets, capacity)."""
+
+
+class UnservableError(InfeasibleError):
+    """Layer 1 can allocate no package at all; ``reasons`` maps each package to why.
+
+    Raised by :func:`uavhitch.allocation.allocate` (also importable from there).
+
+    Parameters
+    ----------
+    message
+        The error message.
+    reasons
+        Caller's package index -> reason (as in ``Allocation.excluded_reasons``).
+    """
+
+    def __init__(self, message: str, reasons: Mapping[int, str]) -> None:
+        super().__init__(message)
+        self.reasons: dict[int, str] = {int(g): reasons[g] for g in sorted(reasons)}
+
+    def __reduce__(self) -> tuple[type, tuple[str, dict[int, str]]]:
+        return (type(self), (str(self), self.reasons))
 
 
 class NoPathError(UavHitchError, LookupError):

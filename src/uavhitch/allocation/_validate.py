@@ -7,42 +7,25 @@ Every problem found in one call is reported at once in a single
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uavhitch.errors import InfeasibleError, InvalidInputError
+from uavhitch.errors import InvalidInputError, UnservableError
 
 if TYPE_CHECKING:
     from uavhitch.passage import PassageTimes
 
+# ``UnservableError`` lives in :mod:`uavhitch.errors`; it is re-exported here and from
+# :mod:`uavhitch.allocation`, where it has always been importable.
 __all__ = ["REASON_NO_ROUND_TRIP", "Instance", "UnservableError", "validate_instance"]
 
 logger = logging.getLogger(__name__)
 
 
 REASON_NO_ROUND_TRIP = "unreachable: no finite round trip depot -> package -> depot from any depot"
-
-
-class UnservableError(InfeasibleError):
-    """No package at all can be allocated; ``reasons`` maps each package to why.
-
-    Parameters
-    ----------
-    message
-        The error message.
-    reasons
-        Caller's package index -> reason (as in ``Allocation.excluded_reasons``).
-    """
-
-    def __init__(self, message: str, reasons: Mapping[int, str]) -> None:
-        super().__init__(message)
-        self.reasons: dict[int, str] = {int(g): reasons[g] for g in sorted(reasons)}
-
-    def __reduce__(self) -> tuple[type, tuple[str, dict[int, str]]]:
-        return (type(self), (str(self), self.reasons))
 
 
 @dataclass(frozen=True, eq=False)

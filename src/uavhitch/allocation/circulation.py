@@ -1,4 +1,4 @@
-"""Problem P1 as a minimum-cost circulation (paper, Sec. IV, eqs. P1:1-P1:5).
+"""Problem P1 as a minimum-cost circulation (paper, Sec. IV, eqs. P1:1-P1:5; Algorithm 2, line 2).
 
 Every package ``g`` is split into an entry node (demand 1) and an exit node (supply 1):
 the arcs ``d -> g_in`` (cost ``w[d, g]``, capacity 1) and ``g_out -> d`` (cost

@@ -1,7 +1,9 @@
 """Algorithm 2 (TaskAllocation) of the paper, faithful and improved.
 
-``solve_mct_paper``: MCC (P1) -> components -> merge through the cheapest depot pairs ->
-Euler tour ``T`` -> the paper's split (fill each UAV to ``|T|/N``). Its makespan obeys
+``solve_mct_paper``: MCC (P1; Algorithm 2, line 2) -> components (line 3) -> merge
+through the cheapest depot pairs (lines 4–10) -> Euler tour ``T`` (line 11) -> the
+paper's split (line 12: fill each UAV to ``|T|/N``). Line 1's allocation graph ``G_A``
+is the matrix of passage times given to :func:`uavhitch.allocation.allocate`. Its makespan obeys
 ``<= |T|/N + gamma`` (Sec. IV-B).
 
 ``solve_mct``: the same tour ``T``, then (i) the optimal split of the cyclic tour into at

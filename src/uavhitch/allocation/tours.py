@@ -1,4 +1,4 @@
-"""Algorithm 2, lines 3-11: components of the circulation, merging, Euler tour.
+"""Algorithm 2, lines 3–11: components of the circulation, merging, Euler tour.
 
 The support of an integral circulation is a directed multigraph on the depots in which
 every package is one edge ``d -> d'`` (its subtask ``(d, g, d')``) and every empty move
@@ -94,7 +94,7 @@ def giant_tour(
         [t_dg[circ.source, pk] + t_gd[pk, circ.sink], np.repeat(dist[e_t, e_h], reps)]
     )
 
-    # components of the used depots (Algorithm 2, line 3)
+    # components of the used depots (Alg. 2, line 3)
     parent = list(range(k))
     used = np.zeros(k, dtype=bool)
     used[tail] = True
@@ -103,7 +103,7 @@ def giant_tour(
         ra, rb = _find(parent, a), _find(parent, b)
         if ra != rb:
             parent[max(ra, rb)] = min(ra, rb)
-    # merge through the cheapest depot pairs (lines 4-10): Kruskal on pair costs
+    # merge through the cheapest depot pairs (Alg. 2, lines 4–10): Kruskal on pair costs
     used_idx = np.flatnonzero(used)
     n_comp = len({_find(parent, int(d)) for d in used_idx})
     extra_t: list[int] = []
@@ -144,7 +144,7 @@ def giant_tour(
         package = np.concatenate([package, np.full(et.size, -1, dtype=np.int64)])
         cost = np.concatenate([cost, dist[et, eh]])
 
-    # Euler tour (line 11), Hierholzer, deterministic: edges leave in index order
+    # Euler tour (Alg. 2, line 11), Hierholzer, deterministic: edges leave in index order
     n_e = tail.size
     order_e = np.lexsort((np.arange(n_e), tail))
     adj: list[list[int]] = [[] for _ in range(k)]

@@ -25,10 +25,10 @@ from uavhitch.planning.planner import (
 )
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import (
-    _SLACK,
     PathLeg,
     PathResult,
     SearchCounters,
+    budget_limit,
     multimodal_search,
 )
 from uavhitch.planning.space import SearchSpace
@@ -151,7 +151,7 @@ def _straight_leg(
     if p == q:
         return None
     f = space.fly_point(p, q)
-    if not (0.0 + f <= budget + _SLACK * max(1.0, budget)) or not _beats_rides(space, f, p, q):
+    if not (0.0 + f <= budget_limit(budget)) or not _beats_rides(space, f, p, q):
         return None
     n_i = space.n_interchanges
     t1 = t0 + f
@@ -179,7 +179,7 @@ def _straight_round_trip(space: SearchSpace, d: int, g: int, t0: float) -> PathR
     back = float(backs[j])
     budget = space.flight_budget
     flight = (0.0 + out) + back
-    if not flight <= budget + _SLACK * max(1.0, budget):
+    if not flight <= budget_limit(budget):
         return None
     if not _beats_rides(space, out, d, g):
         return None
@@ -243,7 +243,7 @@ def plan_each(
     ``plan_one`` returns the request's path, or returns ``None`` / raises
     :class:`NoPathError` when none fits; the failure's reason is the exception's
     message, or :func:`budget_reason` for ``None``. Each placed path reserves its
-    occupancy in ``table`` (line 4 of Algorithm 1) before the next request is planned
+    occupancy in ``table`` (Algorithm 1, line 5) before the next request is planned
     and is never replanned; each outcome carries the wall-clock seconds spent on it.
     """
     out: list[Outcome] = []

@@ -3,7 +3,8 @@
 The delivery time is the straight-line distance over the UAV speed; a subtask fails
 when the flight exceeds the budget (per leg T̄/2 each way, or T̄ for the round trip,
 returning to the nearest depot; a reposition may fly T̄). Flying through intermediate
-points never helps (triangle inequality), so this equals the exact search with no rides.
+points never helps (triangle inequality), so this equals the exact search with no rides;
+the budget test is the search's own, :func:`~uavhitch.planning.search.budget_limit`.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from uavhitch.planning._subtask import (
     plan_each,
 )
 from uavhitch.planning.reservations import ReservationTable
-from uavhitch.planning.search import _SLACK, PathLeg, SearchCounters
+from uavhitch.planning.search import PathLeg, SearchCounters, budget_limit
 from uavhitch.planning.space import SearchSpace
 
 __all__ = ["direct_subtask", "plan_direct"]
@@ -37,23 +38,23 @@ def direct_subtask(space: SearchSpace, request: SubtaskRequest) -> SubtaskPath |
         if request.depot_to == request.depot_from:
             return make_path(request, (), request.depot_to, float("nan"), 0.0)
         f = space.fly_point(d, request.depot_to)
-        if f > b + _SLACK * b:
+        if f > budget_limit(b):
             return None
         leg = PathLeg("fly", n_i + d, n_i + request.depot_to, t0, t0 + f)
         return make_path(request, (leg,), request.depot_to, float("nan"), f)
     g = space.package_point(request.package)
     out = space.fly_point(d, g)
     if space.budget_mode == "per_leg":
-        half = b / 2.0
+        out_b, back_b = space.leg_budgets()
         back_to = request.depot_to
         back = space.fly_point(g, back_to)
-        if out > half + _SLACK * half or back > half + _SLACK * half:
+        if out > budget_limit(out_b) or back > budget_limit(back_b):
             return None
     else:
         backs = space.fly_points(g, np.arange(space.n_depots))
         back_to = int(np.argmin(backs))
         back = float(backs[back_to])
-        if out + back > b + _SLACK * b:
+        if out + back > budget_limit(b):
             return None
     t1 = t0 + out
     legs = (

@@ -34,7 +34,7 @@ import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.passage import PassageTimes
-from uavhitch.planning.search import _SLACK, SearchCounters, earliest_arrivals
+from uavhitch.planning.search import SearchCounters, budget_limit, earliest_arrivals
 from uavhitch.planning.space import SearchSpace
 
 __all__ = ["PassageTimes", "estimate_passage_times", "passage_times"]
@@ -156,7 +156,7 @@ def estimate_passage_times(
 
 
 def _limit(budget: float) -> float:
-    return budget + _SLACK * max(1.0, budget)
+    return budget_limit(budget)
 
 
 def _label_search(

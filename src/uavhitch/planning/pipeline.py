@@ -1,10 +1,10 @@
 """Algorithm 1 (UAV-Task-Allocation-Path-Planning), Layer 2: subtasks in rounds.
 
-Round ``k`` plans every UAV's ``k``-th subtask (lines 2–9 of Algorithm 1), each
+Round ``k`` plans every UAV's ``k``-th subtask (Algorithm 1, lines 2–10), each
 starting when and where that UAV's previous subtask ended. Inside a round the
 requests go to the planner in order of start time, then UAV index (the priority of
 CABPS); the planner commits each placed path's occupancy to the reservation table I_c
-(line 5), so later rounds see it.
+(Algorithm 1, line 5), so later rounds see it.
 
 Continuity (decisions where the paper is silent):
 

@@ -14,18 +14,29 @@ number of edge resources. It is a label-setting A* search:
   ``lb_to_target`` is a reverse Dijkstra on that resource alone (eligibility test);
 * the first label at the target to leave the queue is optimal.
 
-The multimodal, time-dependent version used by the planners lives in
-:mod:`uavhitch.planning.space`; it follows the same scheme on numpy arrays.
+:func:`multimodal_search` is the multimodal, time-dependent version the planners use
+(Algorithm 4's A* search, lines 3–18; :mod:`uavhitch.planning.cabps` maps each line
+to its code) on a :class:`~uavhitch.planning.space.SearchSpace`, with the same scheme
+on numpy arrays; :func:`earliest_arrivals` is its one-to-many form for Layer 1's
+passage-time estimate.
+
+Citations of the paper's pseudocode, here and in every module: "Algorithm N, line L"
+in docstrings, "Alg. N, line L" in comments. Lines are numbered as the paper prints
+them, every line counted, ``end`` lines included; so Algorithm 1's Layer 2 is lines
+2–10 and Algorithm 4's Step 2 lines 3–17, as the paper's text says.
 """
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import math
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
+from typing import NamedTuple
 
 import networkx as nx
 import numpy as np
@@ -38,13 +49,25 @@ __all__ = [
     "PathLeg",
     "PathResult",
     "SearchCounters",
+    "budget_limit",
     "constrained_shortest_path",
     "earliest_arrivals",
     "multimodal_search",
     "read_orlib_rcsp",
 ]
 
+#: Relative slack on every flight budget (absolute below 1 s), for rounding only.
 _SLACK = 1e-9
+
+
+def budget_limit(budget: float) -> float:
+    """The largest flight accepted within ``budget``: ``budget + 1e-9 max(1, budget)``.
+
+    The one rounding rule of every planner's budget test (direct, single hop, the
+    exact search): flight times are sums of distances over speeds, so a path exactly
+    at the budget must not fail by a rounding error of the last bits.
+    """
+    return budget + _SLACK * max(1.0, budget)
 
 
 def constrained_shortest_path(
@@ -210,7 +233,7 @@ def _label_setting(
         if n_res
         else np.zeros((n, 0))
     )
-    limit = budgets + _SLACK * np.maximum(1.0, budgets)
+    limit = budgets + _SLACK * np.maximum(1.0, budgets)  # budget_limit, per resource
     if not math.isfinite(h[source]) or (source_cons + lbs[source] > limit).any():
         return None
     out: list[list[tuple[int, float, np.ndarray]]] = [[] for _ in range(n)]
@@ -367,6 +390,9 @@ def multimodal_search(
     interchange first wait for a free slot in ``table`` (a ``hold``), then occupy the
     interchange during ``[board, board + W_i)``.
 
+    This is Algorithm 4, lines 1–18, made exact (the line-by-line map is in
+    :mod:`uavhitch.planning.cabps`).
+
     Exactness. Labels are ``(stage, rides, node, time, flight)``; they leave a
     priority queue in order of ``time + h`` where ``h`` is the static shortest time to
     the goal through the remaining stages (ignoring occupancy and budget), which is
@@ -407,7 +433,7 @@ def multimodal_search(
     Returns
     -------
     PathResult or None
-        ``None`` when no path fits the budget.
+        ``None`` when no path fits the budget (Algorithm 4, line 18).
     """
     res = _search(
         space,
@@ -463,25 +489,46 @@ def earliest_arrivals(
     return res  # type: ignore[return-value]
 
 
-def _search(
+# ----------------------------------------------------------------- labels and bounds
+
+#: How a label was reached: the start of the search, a flight, a ride.
+_START, _FLY, _RIDE = 0, 1, 2
+
+
+class _Label(NamedTuple):
+    """A partial path of the multimodal search: its last step and where it stands."""
+
+    time: float  #: arrival time at ``node``
+    flight: float  #: flight used since the start, over all stages
+    stage: int  #: stages completed (``len(stages)``: the goal is reached)
+    rides: int  #: rides taken in this stage (always 0 when rides are not limited)
+    node: int  #: interchange ``0..I-1`` or point ``I + p``
+    parent: int  #: index of the label this one extends (-1: the start)
+    kind: int  #: how ``node`` was reached: ``_START``, ``_FLY`` or ``_RIDE``
+    edge: int  #: the ride edge of a ``_RIDE`` (-1 otherwise)
+    board: float  #: boarding time of that ride (NaN otherwise)
+
+
+#: How a search stores its labels: plain tuples of ``_Label``'s fields, in order. A
+#: search may hold hundreds of thousands; the garbage collector stops tracking tuples
+#: of numbers but keeps tracking ``NamedTuple`` instances, and scanning them made the
+#: search about a tenth slower. Labels are read back with :data:`_as_label`.
+_StoredLabel = tuple[float, float, int, int, int, int, int, int, float]
+
+#: The ``_Label`` view of a stored label (``tuple.__new__``, no Python-level call).
+_as_label = functools.partial(tuple.__new__, _Label)
+
+
+def _check_query(
     space: SearchSpace,
     start: int,
     stages: Sequence[Sequence[int]],
     t0: float,
     budget: float,
-    table: ReservationTable | None,
-    *,
     max_rides: int | None,
-    forbidden: Mapping[int, Sequence[tuple[float, float]]] | None,
-    counters: SearchCounters | None,
-    collect: bool,
-    reverse: bool = False,
-) -> PathResult | dict[int, float] | None:
-    arrivals: dict[int, float] | None = {} if collect else None
-    n_i = space.n_interchanges
-    n_nodes = n_i + space.n_points
-    n_st = len(stages)
-    if n_st == 0:
+) -> list[np.ndarray]:
+    """The sorted, distinct target points of each stage; raises on a malformed query."""
+    if len(stages) == 0:
         raise InvalidInputError("at least one stage is needed")
     targets = [np.asarray(sorted(set(int(p) for p in st)), dtype=np.int64) for st in stages]
     if any(t.size == 0 for t in targets):
@@ -495,14 +542,24 @@ def _search(
         )
     if max_rides is not None and max_rides < 0:
         raise InvalidInputError(f"max_rides must be None or >= 0, got {max_rides!r}")
-    if table is None:
-        table = ReservationTable(n_i, space.capacity)
-    forbidden = forbidden or {}
-    wait = space.wait
-    uniform = space.uniform_wait
-    limit = budget + _SLACK * max(1.0, budget)
+    return targets
 
-    # rest[s][k]: lower bounds (time, flight) from target k of stage s to the goal
+
+def _goal_bounds(
+    space: SearchSpace, start: int, targets: Sequence[np.ndarray], *, reverse: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Static lower bounds on the time and the flight still needed to reach the goal.
+
+    Returns ``(to_goal_time, to_goal_flight)``, each of shape ``(S + 1, I + P)``: row
+    ``s`` bounds a label in stage ``s`` at each node, through the remaining stages
+    (ignoring occupancy and the budget); row ``S`` (goal reached) is 0. The time row is
+    the A* heuristic ``h``; the flight row prunes labels that cannot reach the goal
+    within the budget. Only interchanges and the points where stage ``s`` can start
+    (the start, or stage ``s - 1``'s targets) get finite values.
+    """
+    n_i = space.n_interchanges
+    n_st = len(targets)
+    # rest_*[s][k]: from target k of stage s through the later stages to the goal
     rest_t: list[np.ndarray] = [np.zeros(0)] * n_st
     rest_f: list[np.ndarray] = [np.zeros(0)] * n_st
     rest_t[-1] = np.zeros(targets[-1].size)
@@ -519,17 +576,15 @@ def _search(
             rf.append(best_f)
         rest_t[s] = np.asarray(rt)
         rest_f[s] = np.asarray(rf)
-    # h[s], hf[s]: (n_nodes,) lower bounds from any node in stage s to the goal
-    h = np.full((n_st + 1, n_nodes), math.inf)
-    hf = np.full((n_st + 1, n_nodes), math.inf)
-    h[n_st, :] = 0.0
-    hf[n_st, :] = 0.0
+    to_goal_t = np.full((n_st + 1, n_i + space.n_points), math.inf)
+    to_goal_f = np.full((n_st + 1, n_i + space.n_points), math.inf)
+    to_goal_t[n_st, :] = 0.0
+    to_goal_f[n_st, :] = 0.0
     for s in range(n_st):
         for k, p in enumerate(targets[s].tolist()):
             ht, hfl = space.lb_to_point(p, reverse=reverse)
-            np.minimum(h[s, :n_i], ht + rest_t[s][k], out=h[s, :n_i])
-            np.minimum(hf[s, :n_i], hfl + rest_f[s][k], out=hf[s, :n_i])
-        # stage start points: the previous stage's targets (and the start for stage 0)
+            np.minimum(to_goal_t[s, :n_i], ht + rest_t[s][k], out=to_goal_t[s, :n_i])
+            np.minimum(to_goal_f[s, :n_i], hfl + rest_f[s][k], out=to_goal_f[s, :n_i])
         starts = targets[s - 1].tolist() if s > 0 else [start]
         for p in starts:
             bt = bf = math.inf
@@ -537,18 +592,317 @@ def _search(
                 lt_, lf_ = space.lb_point_to_point(p, q, reverse=reverse) if p != q else (0.0, 0.0)
                 bt = min(bt, lt_ + rest_t[s][k])
                 bf = min(bf, lf_ + rest_f[s][k])
-            h[s, n_i + p] = bt
-            hf[s, n_i + p] = bf
-    if not hf[0, n_i + start] <= limit:
-        return {} if arrivals is not None else None
+            to_goal_t[s, n_i + p] = bt
+            to_goal_f[s, n_i + p] = bf
+    return to_goal_t, to_goal_f
 
-    n_r = 1 if max_rides is None else max_rides + 1
-    shape = (n_st + 1, n_r, n_nodes)
-    minf = np.full(shape, math.inf)  # least flight popped per state
-    qt = np.full(shape, math.inf)  # fastest label queued per state ...
-    qf = np.full(shape, math.inf)  # ... and its flight
-    lt = np.full(shape, math.inf)  # leanest label queued per state: its time ...
-    lf = np.full(shape, math.inf)  # ... and its flight
+
+# ------------------------------------------------------------------ the search itself
+
+
+class _MultimodalSearch:
+    """One label-setting A* search (Algorithm 4, lines 3–18; see :func:`multimodal_search`).
+
+    A *state* is ``(stage, rides, node)``. Per state the search keeps what its
+    dominance tests need, each an array of shape ``(S + 1, R, I + P)``:
+
+    ``popped_flight``
+        least flight of a label expanded there (labels at a state are expanded in
+        non-decreasing time, so a later one is dominated unless it uses less flight);
+    ``fastest_time``, ``fastest_flight``
+        the earliest label queued there, and its flight;
+    ``leanest_time``, ``leanest_flight``
+        the label with the least flight queued there, and its time.
+
+    A new label is not queued when one of these already has no later time and no
+    more flight: the two queued labels catch many dominated labels before they enter
+    the queue, the popped one catches the rest (exactly) as they leave it. The queue
+    holds ``(time + h, time, label index)``: ties go to the earlier time, then to the
+    older label, so the search is deterministic.
+    """
+
+    def __init__(
+        self,
+        space: SearchSpace,
+        start: int,
+        targets: list[np.ndarray],
+        t0: float,
+        limit: float,
+        table: ReservationTable,
+        *,
+        max_rides: int | None,
+        forbidden: Mapping[int, Sequence[tuple[float, float]]],
+        reverse: bool,
+    ) -> None:
+        self.space = space
+        self.targets = targets
+        self.table = table
+        self.forbidden = forbidden
+        self.reverse = reverse
+        self.limit = limit
+        self.max_rides = max_rides
+        self.track_rides = max_rides is not None
+        self.n_i = space.n_interchanges
+        self.n_stages = len(targets)
+        self.to_goal_t, self.to_goal_f = _goal_bounds(space, start, targets, reverse=reverse)
+        n_r = 1 if max_rides is None else max_rides + 1
+        shape = (self.n_stages + 1, n_r, self.n_i + space.n_points)
+        self.popped_flight = np.full(shape, math.inf)
+        self.fastest_time = np.full(shape, math.inf)
+        self.fastest_flight = np.full(shape, math.inf)
+        self.leanest_time = np.full(shape, math.inf)
+        self.leanest_flight = np.full(shape, math.inf)
+        self.all_interchanges = np.arange(self.n_i, dtype=np.int64)
+        self.edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
+        # Alg. 4, lines 1 and 3: an empty priority queue Q, then push the start d
+        node = self.n_i + start
+        self.labels: list[_StoredLabel] = [(t0, 0.0, 0, 0, node, -1, _START, -1, math.nan)]
+        self.heap: list[tuple[float, float, int]] = [(t0 + self.to_goal_t[0, node], t0, 0)]
+        self.pushed = 1
+        self.expanded = 0
+
+    def reachable(self, start: int) -> bool:
+        """Whether the static flight bound lets the start reach the goal at all."""
+        return bool(self.to_goal_f[0, self.n_i + start] <= self.limit)
+
+    # -------------------------------------------------------------- queueing
+
+    def push(
+        self,
+        stage: int,
+        rides: int,
+        nodes: np.ndarray,
+        times: np.ndarray,
+        flights: np.ndarray,
+        parent: int,
+        kind: int,
+        edges: np.ndarray | None,
+        board: float,
+    ) -> None:
+        """Queue the labels that reach ``nodes`` at ``times`` with ``flights`` (vectorised).
+
+        Alg. 4, line 10 (the flight limit, here with the static least flight still
+        needed to the goal) and line 14 (push into ``Q``), less the dominated labels.
+        """
+        popped = self.popped_flight[stage]
+        least = popped[: rides + 1, nodes].min(axis=0) if rides else popped[0, nodes]
+        fastest_t = self.fastest_time[stage, rides]
+        fastest_f = self.fastest_flight[stage, rides]
+        leanest_t = self.leanest_time[stage, rides]
+        leanest_f = self.leanest_flight[stage, rides]
+        ok = (flights + self.to_goal_f[stage, nodes] <= self.limit) & (flights < least)
+        ok &= ~((fastest_t[nodes] <= times) & (fastest_f[nodes] <= flights))
+        ok &= ~((leanest_t[nodes] <= times) & (leanest_f[nodes] <= flights))
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            return
+        nd, tt, ff = nodes[idx], times[idx], flights[idx]
+        faster = tt < fastest_t[nd]
+        fastest_t[nd[faster]] = tt[faster]
+        fastest_f[nd[faster]] = ff[faster]
+        leaner = ff < leanest_f[nd]
+        leanest_t[nd[leaner]] = tt[leaner]
+        leanest_f[nd[leaner]] = ff[leaner]
+        keys = (tt + self.to_goal_t[stage, nd]).tolist()
+        tt_l = tt.tolist()
+        n = idx.size
+        base = len(self.labels)
+        self.labels.extend(  # the fields of _Label, in order
+            zip(
+                tt_l,
+                ff.tolist(),
+                repeat(stage, n),
+                repeat(rides, n),
+                nd.tolist(),
+                repeat(parent, n),
+                repeat(kind, n),
+                repeat(-1, n) if edges is None else edges[idx].tolist(),
+                repeat(board, n),
+                strict=True,
+            )
+        )
+        heap, heappush = self.heap, heapq.heappush
+        for entry in zip(keys, tt_l, range(base, base + n), strict=True):
+            heappush(heap, entry)
+        self.pushed += n
+
+    # ------------------------------------------------------------- expanding
+
+    def expand(self, index: int, label: _Label) -> None:
+        """Queue every neighbour of a popped label (Alg. 4, lines 9–14)."""
+        t, f, s, r, u, _parent, kind, _edge, _board = label
+        n_i = self.n_i
+        may_ride = not self.track_rides or r < self.max_rides  # type: ignore[operator]
+        if u < n_i and may_ride:
+            self._rides(index, label)
+        # flights leave only from a stage start or a ride's end: flying on from a
+        # point reached by flight is never faster than flying straight (triangle)
+        if kind == _FLY and u < n_i:
+            return
+        space = self.space
+        row = space.fly_ii[u] if u < n_i else space.fly_pi[u - n_i]
+        if n_i and may_ride:  # to another interchange, to ride on from there
+            mask = self.all_interchanges != u
+            others = self.all_interchanges[mask]
+            self.push(s, r, others, t + row[mask], f + row[mask], index, _FLY, None, math.nan)
+        # to this stage's targets: the label moves on to the next stage
+        tg = self.targets[s]
+        frow = space.fly_pi[tg, u] if u < n_i else space.fly_points(u - n_i, tg)
+        self.push(s + 1, 0, n_i + tg, t + frow, f + frow, index, _FLY, None, math.nan)
+
+    def _rides(self, index: int, label: _Label) -> None:
+        """Board a vehicle at interchange ``label.node``: every route, every later stop.
+
+        Alg. 4, lines 11–12: a ride edge costs the response time ``W̄_u`` (or, on a
+        scheduled route, the timetable's wait) after the first boarding time that the
+        occupancy constraints ``I_c`` (the reservation table, and CBS's forbidden
+        intervals) allow; it uses no flight.
+        """
+        t, f, s, r, u = label.time, label.flight, label.stage, label.rides, label.node
+        space = self.space
+        rides = r + 1 if self.track_rides else 0
+        if self.reverse:  # the reversed static graph: rides into u, no occupancy, no path
+            sl = space.rides_into(u)
+            if sl.stop > sl.start:
+                dest = space.rev_to[sl]
+                times = t + space.rev_cost[sl]
+                self.push(
+                    s, rides, dest, times, np.full(dest.size, f), index, _RIDE, None, math.nan
+                )
+            return
+        sl = space.rides_from(u)
+        if sl.stop <= sl.start:
+            return
+        # one boarding time per distinct wait: W_u, or a timetable's wait (GTFS routes)
+        edge_ids = self.edge_ids
+        groups = (
+            ((float(space.wait[u]), sl),)
+            if space.uniform_wait[u]
+            else tuple(
+                (float(w), edge_ids[sl][space.ride_wait[sl] == w])
+                for w in np.unique(space.ride_wait[sl])
+            )
+        )
+        forbidden = self.forbidden.get(u, ())
+        for wait, sel in groups:
+            board = self.table.earliest_start(u, t, wait, forbidden=forbidden)
+            dest = space.ride_to[sel]
+            times = board + wait + space.ride_dt[sel]
+            self.push(
+                s, rides, dest, times, np.full(dest.size, f), index, _RIDE, edge_ids[sel], board
+            )
+
+    # ------------------------------------------------------------------- run
+
+    def run(self, arrivals: dict[int, float] | None, n_goal: int) -> int:
+        """Pop labels until the goal (Alg. 4, lines 4–8); return its label index or -1.
+
+        With ``arrivals``, record the first arrival at each of ``n_goal`` goal points
+        instead, and stop when all are in.
+        """
+        heap, labels = self.heap, self.labels
+        popped_flight = self.popped_flight
+        n_i, n_stages = self.n_i, self.n_stages
+        heappop = heapq.heappop
+        while heap:  # line 4
+            _, t, index = heappop(heap)  # line 5
+            label: _Label = _as_label(labels[index])
+            s, r, u = label.stage, label.rides, label.node
+            if s == n_stages:  # line 6: c == e, the goal
+                if arrivals is None:
+                    return index  # line 7
+                if u - n_i not in arrivals:
+                    arrivals[u - n_i] = t
+                    if len(arrivals) >= n_goal:
+                        break
+                continue
+            f = label.flight
+            if f >= (popped_flight[s, : r + 1, u].min() if r else popped_flight[s, 0, u]):
+                continue  # dominated by a label expanded here before
+            popped_flight[s, r, u] = f
+            self.expanded += 1
+            self.expand(index, label)
+        return -1  # line 18: no path
+
+    def path(self, goal: int) -> PathResult:
+        """The path that ends in label ``goal``, as legs (Alg. 4, line 7)."""
+        labels = self.labels
+        chain = []
+        index = goal
+        while index >= 0:
+            chain.append(index)
+            index = _as_label(labels[index]).parent
+        chain.reverse()
+        wait = self.space.ride_wait  # per ride edge: W_i, or a timetable's wait
+        legs: list[PathLeg] = []
+        stage_ends: list[tuple[int, float, float]] = []
+        occupancy: list[tuple[int, float, float]] = []
+        for prev_index, cur_index in itertools.pairwise(chain):
+            prev, cur = _as_label(labels[prev_index]), _as_label(labels[cur_index])
+            a, b = prev.node, cur.node
+            if cur.kind == _FLY:
+                legs.append(PathLeg("fly", a, b, prev.time, cur.time))
+            else:
+                tb = cur.board
+                if tb > prev.time:
+                    legs.append(PathLeg("hold", a, a, prev.time, tb))
+                dep = tb + float(wait[cur.edge])
+                route = int(self.space.ride_route[cur.edge])
+                legs.append(PathLeg("ride", a, b, tb, cur.time, route=route, board=tb, depart=dep))
+                if dep > tb:
+                    occupancy.append((a, tb, dep))
+            if cur.stage != prev.stage:
+                stage_ends.append((b - self.n_i, cur.time, cur.flight))
+        end = _as_label(labels[goal])
+        return PathResult(
+            arrival=end.time,
+            flight=end.flight,
+            legs=tuple(legs),
+            stage_ends=tuple(stage_ends),
+            occupancy=tuple(occupancy),
+        )
+
+    def count(self, counters: SearchCounters | None) -> None:
+        """Add this search's work to ``counters``."""
+        if counters is not None:
+            counters.searches += 1
+            counters.labels_pushed += self.pushed
+            counters.labels_expanded += self.expanded
+
+
+def _search(
+    space: SearchSpace,
+    start: int,
+    stages: Sequence[Sequence[int]],
+    t0: float,
+    budget: float,
+    table: ReservationTable | None,
+    *,
+    max_rides: int | None,
+    forbidden: Mapping[int, Sequence[tuple[float, float]]] | None,
+    counters: SearchCounters | None,
+    collect: bool,
+    reverse: bool = False,
+) -> PathResult | dict[int, float] | None:
+    """Run one search: the path (``collect=False``) or the earliest arrivals (``True``)."""
+    targets = _check_query(space, start, stages, t0, budget, max_rides)
+    if table is None:
+        table = ReservationTable(space.n_interchanges, space.capacity)
+    limit = budget_limit(budget)  # Alg. 4, line 1: the flight limit T̄
+    search = _MultimodalSearch(
+        space,
+        start,
+        targets,
+        t0,
+        limit,
+        table,
+        max_rides=max_rides,
+        forbidden=forbidden or {},
+        reverse=reverse,
+    )
+    arrivals: dict[int, float] | None = {} if collect else None
+    if not search.reachable(start):
+        return {} if arrivals is not None else None
     n_goal = targets[-1].size
     if arrivals is not None:
         # targets that no path can reach within the budget are not waited for
@@ -559,169 +913,10 @@ def _search(
         )
         if n_goal == 0:
             return arrivals
-    # a label: (time, flight, stage, rides, node, parent, kind, ride edge, board time);
-    # kind 0 stage start, 1 flight, 2 ride
-    labels: list[tuple[float, float, int, int, int, int, int, int, float]] = [
-        (t0, 0.0, 0, 0, n_i + start, -1, 0, -1, math.nan)
-    ]
-    heap: list[tuple[float, float, int]] = [(t0 + h[0, n_i + start], t0, 0)]
-    pushed = 1
-    expanded = 0
-    push = heapq.heappush
-    append = labels.append
-
-    def push_many(
-        s: int,
-        r: int,
-        nodes: np.ndarray,
-        ts: np.ndarray,
-        fs: np.ndarray,
-        par: int,
-        kind: int,
-        edges: np.ndarray | None,
-        tb: float,
-    ) -> None:
-        nonlocal pushed
-        best = minf[s, : r + 1, nodes].min(axis=1) if r else minf[s, 0, nodes]
-        ok = (fs + hf[s, nodes] <= limit) & (fs < best)
-        ok &= ~((qt[s, r, nodes] <= ts) & (qf[s, r, nodes] <= fs))
-        ok &= ~((lt[s, r, nodes] <= ts) & (lf[s, r, nodes] <= fs))
-        idx = np.flatnonzero(ok)
-        if idx.size == 0:
-            return
-        nd, tt, ff = nodes[idx], ts[idx], fs[idx]
-        faster = tt < qt[s, r, nd]
-        qt[s, r, nd[faster]] = tt[faster]
-        qf[s, r, nd[faster]] = ff[faster]
-        leaner = ff < lf[s, r, nd]
-        lt[s, r, nd[leaner]] = tt[leaner]
-        lf[s, r, nd[leaner]] = ff[leaner]
-        keys = (tt + h[s, nd]).tolist()
-        nd_l, tt_l, ff_l = nd.tolist(), tt.tolist(), ff.tolist()
-        ed_l = edges[idx].tolist() if edges is not None else [-1] * idx.size
-        base = len(labels)
-        for k in range(idx.size):
-            append((tt_l[k], ff_l[k], s, r, nd_l[k], par, kind, ed_l[k], tb))
-            push(heap, (keys[k], tt_l[k], base + k))
-        pushed += idx.size
-
-    all_inter = np.arange(n_i, dtype=np.int64)
-    edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
-    track = max_rides is not None
-    goal = -1
-    while heap:
-        _, t, lab = heapq.heappop(heap)
-        _t, f, s, r, u, _p, kind, _e, _b = labels[lab]
-        if s == n_st:
-            if arrivals is None:
-                goal = lab
-                break
-            if u - n_i not in arrivals:
-                arrivals[u - n_i] = t
-                if len(arrivals) >= n_goal:
-                    break
-            continue
-        if f >= (minf[s, : r + 1, u].min() if r else minf[s, 0, u]):
-            continue
-        minf[s, r, u] = f
-        expanded += 1
-        can_fly = kind != 1 or u >= n_i  # points are stage starts
-        may_ride = not track or r < max_rides  # type: ignore[operator]
-        # board a vehicle at interchange u (all routes, all later stops)
-        if u < n_i and may_ride:
-            if reverse:  # static graph: no occupancy, no path kept
-                sl = space.rides_into(u)
-                if sl.stop > sl.start:
-                    dest = space.rev_to[sl]
-                    ts = t + space.rev_cost[sl]
-                    push_many(
-                        s,
-                        r + 1 if track else 0,
-                        dest,
-                        ts,
-                        np.full(dest.size, f),
-                        lab,
-                        2,
-                        None,
-                        math.nan,
-                    )
-                sl = slice(0, 0)
-            else:
-                sl = space.rides_from(u)
-            if sl.stop > sl.start:
-                # one boarding time per distinct wait: W_i, or a timetable's wait
-                groups = (
-                    ((float(wait[u]), sl),)
-                    if uniform[u]
-                    else tuple(
-                        (float(w), edge_ids[sl][space.ride_wait[sl] == w])
-                        for w in np.unique(space.ride_wait[sl])
-                    )
-                )
-                for w, sel in groups:
-                    tb = table.earliest_start(u, t, w, forbidden=forbidden.get(u, ()))
-                    dest = space.ride_to[sel]
-                    ts = tb + w + space.ride_dt[sel]
-                    push_many(
-                        s,
-                        r + 1 if track else 0,
-                        dest,
-                        ts,
-                        np.full(dest.size, f),
-                        lab,
-                        2,
-                        edge_ids[sel],
-                        tb,
-                    )
-        if not can_fly:
-            continue
-        row = space.fly_ii[u] if u < n_i else space.fly_pi[u - n_i]
-        if n_i and may_ride:
-            mask = all_inter != u
-            push_many(s, r, all_inter[mask], t + row[mask], f + row[mask], lab, 1, None, math.nan)
-        # fly to this stage's targets: the label moves on to the next stage
-        tg = targets[s]
-        frow = space.fly_pi[tg, u] if u < n_i else space.fly_points(u - n_i, tg)
-        push_many(s + 1, 0, n_i + tg, t + frow, f + frow, lab, 1, None, math.nan)
-
-    if counters is not None:
-        counters.searches += 1
-        counters.labels_pushed += pushed
-        counters.labels_expanded += expanded
+    goal = search.run(arrivals, n_goal)
+    search.count(counters)
     if arrivals is not None:
         return arrivals
     if goal < 0:
-        return None
-    chain = []
-    lab = goal
-    while lab >= 0:
-        chain.append(lab)
-        lab = labels[lab][5]
-    chain.reverse()
-    legs: list[PathLeg] = []
-    stage_ends: list[tuple[int, float, float]] = []
-    occupancy: list[tuple[int, float, float]] = []
-    for prev, cur in itertools.pairwise(chain):
-        pt, _pf, ps, *_ = labels[prev]
-        a = labels[prev][4]
-        ct, cf, cs, _cr, b, _par, ckind, edge, tb = labels[cur]
-        if ckind == 1:
-            legs.append(PathLeg("fly", a, b, pt, ct))
-        else:
-            if tb > pt:
-                legs.append(PathLeg("hold", a, a, pt, tb))
-            dep = tb + float(space.ride_wait[edge])
-            route = int(space.ride_route[edge])
-            legs.append(PathLeg("ride", a, b, tb, ct, route=route, board=tb, depart=dep))
-            if dep > tb:
-                occupancy.append((a, tb, dep))
-        if cs != ps:
-            stage_ends.append((b - n_i, ct, cf))
-    glab = labels[goal]
-    return PathResult(
-        arrival=glab[0],
-        flight=glab[1],
-        legs=tuple(legs),
-        stage_ends=tuple(stage_ends),
-        occupancy=tuple(occupancy),
-    )
+        return None  # Alg. 4, line 18: the subtask fails
+    return search.path(goal)

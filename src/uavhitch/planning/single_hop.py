@@ -1,9 +1,9 @@
 """Single-hop hitch network: Algorithm 3 (Single-Hop Path Finding), Section V-B.
 
 Each leg d→e (d→g and g→d') may use at most one ride: fly d→i, ride the transit
-section r = (i, j), fly j→e, with ``t'_di + t'_je <= T̄/2`` (line 4 of Algorithm 3)
-and the least passage time ``t'_di + t_ij + t'_je`` (lines 5–7); flying straight d→e is
-kept as the zero-ride candidate. "Not exceeding the capacity of the interchange
+section r = (i, j), fly j→e, with ``t'_di + t'_je <= T̄/2`` (Algorithm 3, line 4)
+and the least passage time ``t'_di + t_ij + t'_je`` (Algorithm 3, lines 5–7); flying
+straight d→e is kept as the zero-ride candidate. "Not exceeding the capacity of the interchange
 point i" is taken as in the rest of the planner: a UAV arriving at a full interchange
 holds until a slot is free for its whole wait, and that hold counts in its passage time.
 
@@ -36,7 +36,7 @@ from uavhitch.planning._subtask import (
     search_subtask,
 )
 from uavhitch.planning.reservations import ReservationTable
-from uavhitch.planning.search import _SLACK, PathLeg, SearchCounters
+from uavhitch.planning.search import PathLeg, SearchCounters, budget_limit
 from uavhitch.planning.space import SearchSpace
 
 __all__ = ["plan_single_hop", "single_hop_leg", "single_hop_subtask"]
@@ -59,8 +59,8 @@ def single_hop_leg(
         fits ``budget``.
     """
     n_i = space.n_interchanges
-    limit = budget + _SLACK * max(1.0, budget)
-    t_min = math.inf  # line 1
+    limit = budget_limit(budget)
+    t_min = math.inf  # Alg. 3, line 1
     best: tuple[float, float, tuple[PathLeg, ...]] | None = None
     direct = space.fly_point(d, e)
     if direct <= limit:
@@ -68,11 +68,11 @@ def single_hop_leg(
         best = (t_min, direct, (PathLeg("fly", n_i + d, n_i + e, t0, t_min),))
     if space.ride_from.size == 0:
         return best
-    i, j = space.ride_from, space.ride_to  # line 3: r = (i, j) for r in P_r
+    i, j = space.ride_from, space.ride_to  # Alg. 3, lines 2–3: r = (i, j) for r in P_r
     f_di = space.fly_pi[d, i]
     f_je = space.fly_pi[e, j]
     flight = f_di + f_je
-    ok = np.flatnonzero(flight <= limit)  # line 4, flight part
+    ok = np.flatnonzero(flight <= limit)  # Alg. 3, line 4, flight part
     if ok.size == 0:
         return best
     bound = t0 + f_di[ok] + space.ride_wait[ok] + space.ride_dt[ok] + f_je[ok]
@@ -85,13 +85,13 @@ def single_hop_leg(
         u = int(i[r])
         arrive_u = t0 + float(f_di[r])
         w = float(space.ride_wait[r])  # W_i, or the timetable's wait of a scheduled route
-        if (u, w) not in boards:  # line 4, capacity part: hold until a slot is free
+        if (u, w) not in boards:  # Alg. 3, line 4, capacity: hold until a slot is free
             boards[(u, w)] = table.earliest_start(u, arrive_u, w)
         tb = boards[(u, w)]
         depart = tb + w
         at_j = depart + float(space.ride_dt[r])
         total = at_j + float(f_je[r])
-        if total < t_min:  # lines 5-7
+        if total < t_min:  # Alg. 3, lines 5–7
             t_min = total
             v = int(j[r])
             legs = [PathLeg("fly", n_i + d, u, t0, arrive_u)]
