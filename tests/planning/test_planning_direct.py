@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from _planning_synth import random_space
 from hypothesis import given, settings
@@ -39,13 +40,13 @@ def test_direct_equals_search_without_rides(seed, mode, size, package, repositio
     probe = random_space(seed, size=size, mode=mode, n_packages=6)
     d, back_to = 0, 1
     g = probe.package_point(package)
-    out = float(probe.fly_pp[d, g])
+    out = probe.fly_point(d, g)
     if reposition:
-        budget = float(probe.fly_pp[d, back_to]) - shortfall
+        budget = probe.fly_point(d, back_to) - shortfall
     elif mode == "per_leg":
-        budget = 2.0 * (max(out, float(probe.fly_pp[g, back_to])) - shortfall)
+        budget = 2.0 * (max(out, probe.fly_point(g, back_to)) - shortfall)
     else:
-        budget = out + float(probe.fly_pp[g, : probe.n_depots].min()) - shortfall
+        budget = out + float(probe.fly_points(g, np.arange(probe.n_depots)).min()) - shortfall
     budget = max(budget, 1e-12)
     space = random_space(seed, size=size, mode=mode, n_packages=6, budget=budget)
     request = SubtaskRequest(0, d, None if reposition else package, back_to, 100.0)
@@ -69,8 +70,8 @@ def test_direct_equals_search_without_rides(seed, mode, size, package, repositio
 def test_direct_fails_just_outside_the_slack(mode):
     probe = random_space(3, mode=mode)
     g = probe.package_point(0)
-    out, back = float(probe.fly_pp[0, g]), float(probe.fly_pp[g, : probe.n_depots].min())
-    need = 2.0 * max(out, float(probe.fly_pp[g, 1])) if mode == "per_leg" else out + back
+    out, back = probe.fly_point(0, g), float(probe.fly_points(g, np.arange(probe.n_depots)).min())
+    need = 2.0 * max(out, probe.fly_point(g, 1)) if mode == "per_leg" else out + back
     request = SubtaskRequest(0, 0, 0, 1, 0.0)
     for budget, ok in ((need, True), (need * (1 - 1e-6), False)):
         space = random_space(3, mode=mode, budget=budget)
