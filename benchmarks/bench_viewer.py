@@ -1,13 +1,13 @@
 """Exports and the HTML viewer at scale: file sizes, export times, page open and frame times.
 
 A large plan is made for real (``solve`` on the bundled city: by default 1,000 UAVs,
-2,800 packages, 20 depots, CABPS, about 10,000 legs) next to the default plan of the
+5,000 packages, 20 depots, CABPS: 9,930 legs) next to the default plan of the
 README (10 UAVs, 100 packages) as the baseline in the same process. For each: the plan
 file, every export (median of ``--runs``), the HTML page (size, time to write), and in
 Debian's Chromium (Playwright, headless) the time from navigation to a drawn page and
 the time to draw one frame (all UAVs moved and redrawn) over 60 time steps.
 
-    python benchmarks/bench_viewer.py [--uavs 1000 --packages 2800] [--runs 3]
+    python benchmarks/bench_viewer.py [--uavs 1000 --packages 5000] [--runs 3]
         [--plan big.json]   # reuse a plan file instead of planning
 
 Writes ``benchmarks/results/viewer.md``.
@@ -70,8 +70,27 @@ def median_time(fn, runs: int) -> float:
     return statistics.median(times)
 
 
-def browser_times(page_path: Path, runs: int) -> tuple[float, float, float] | None:
-    """(median open s, median frame ms, max frame ms) in headless Chromium, or None."""
+_PLAY = """() => new Promise(done => {
+  // play for 2 s (the page's own play button, x60) and time every animation frame
+  const raf = window.requestAnimationFrame.bind(window), gaps = [];
+  let last = null;
+  window.requestAnimationFrame = cb => raf(now => {
+    if (last !== null) gaps.push(now - last);
+    last = now;
+    cb(now);
+  });
+  document.getElementById('play').click();
+  setTimeout(() => {
+    document.getElementById('play').click();
+    gaps.sort((a, b) => a - b);
+    done(gaps[gaps.length >> 1]);
+  }, 2000);
+})"""
+
+
+def browser_times(page_path: Path, runs: int) -> tuple[float, float, float, float] | None:
+    """(median open s, median frame ms, max frame ms, median ms between animation
+    frames while playing) in headless Chromium, or None without a browser."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -79,7 +98,7 @@ def browser_times(page_path: Path, runs: int) -> tuple[float, float, float] | No
     chromium = shutil.which("chromium") or "/usr/bin/chromium"
     if not Path(chromium).exists():
         return None
-    opens, frames = [], []
+    opens, frames, gaps = [], [], []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium, args=_ARGS)
         for _ in range(runs):
@@ -101,9 +120,10 @@ def browser_times(page_path: Path, runs: int) -> tuple[float, float, float] | No
                 }"""
             )
             frames.extend(per_frame)
+            gaps.append(page.evaluate(_PLAY))
             page.close()
         browser.close()
-    return statistics.median(opens), statistics.median(frames), max(frames)
+    return statistics.median(opens), statistics.median(frames), max(frames), statistics.median(gaps)
 
 
 def measure(name: str, plan: Plan, folder: Path, runs: int) -> dict[str, object]:
@@ -121,14 +141,16 @@ def measure(name: str, plan: Plan, folder: Path, runs: int) -> dict[str, object]
     row["view_s"] = median_time(lambda: write_view(plan, html), runs)
     row["view_kb"] = html.stat().st_size / 1024
     times = browser_times(html, runs)
-    row["open_s"], row["frame_ms"], row["frame_max_ms"] = times if times else (None,) * 3
+    row["open_s"], row["frame_ms"], row["frame_max_ms"], row["play_ms"] = (
+        times if times else (None,) * 4
+    )
     return row
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--uavs", type=int, default=1000)
-    ap.add_argument("--packages", type=int, default=2800)
+    ap.add_argument("--packages", type=int, default=5000)
     ap.add_argument("--depots", type=int, default=20)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--plan", type=Path, help="use this plan file as the large plan")
@@ -151,17 +173,19 @@ def main() -> None:
         f"medians of {args.runs} runs; planning took {base_s:.1f} s (default) and "
         f"{big_s:.1f} s (large).",
         "",
-        "| plan | UAVs | legs | plan KB | view KB | write view s | open s | frame ms (med / max) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| plan | UAVs | legs | plan KB | view KB | write view s | open s | draw ms (med / max) "
+        "| playing: ms per frame |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         open_s = f"{r['open_s']:.2f}" if r["open_s"] is not None else "n/a"
         frame = (
             f"{r['frame_ms']:.1f} / {r['frame_max_ms']:.1f}" if r["frame_ms"] is not None else "n/a"
         )
+        play = f"{r['play_ms']:.1f}" if r["play_ms"] is not None else "n/a"
         lines.append(
             f"| {r['name']} | {r['uavs']:,} | {r['legs']:,} | {r['plan_kb']:,.0f} | "
-            f"{r['view_kb']:,.0f} | {r['view_s']:.2f} | {open_s} | {frame} |"
+            f"{r['view_kb']:,.0f} | {r['view_s']:.2f} | {open_s} | {frame} | {play} |"
         )
     lines += ["", "| plan | " + " | ".join(f"{f} s (KB)" for f in FORMATS) + " |"]
     lines.append("|---|" + "---:|" * len(FORMATS))

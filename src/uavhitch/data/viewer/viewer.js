@@ -77,12 +77,30 @@
     return {
       data: panel, box: box, canvas: canvas, counts: counts,
       ctx: canvas.getContext("2d"), staticCanvas: document.createElement("canvas"),
+      pkgCanvas: document.createElement("canvas"), pkgT: null, pkgK: 0,
+      deliveries: deliveryOrder(panel),
       positions: new Float64Array(panel.uavs.length * 2), states: new Int8Array(panel.uavs.length),
       cursor: new Int32Array(panel.uavs.length)
     };
   });
 
+  function deliveryOrder(panel) {
+    var out = [];
+    for (var i = 0; i < nNodes; i++) if (panel.pkg_status[i] === 0) out.push(i);
+    out.sort(function (a, b) { return panel.pkg_time[a] - panel.pkg_time[b]; });
+    return out;
+  }
   var dpr = window.devicePixelRatio || 1;
+  var SPRITE_R = 5.5;
+  var SPRITES = STATE_COLORS.map(function (colour) {
+    var cv = document.createElement("canvas"), size = Math.ceil(2 * SPRITE_R * dpr);
+    cv.width = size; cv.height = size;
+    var g = cv.getContext("2d");
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.fillStyle = colour; g.strokeStyle = "#ffffff"; g.lineWidth = 1;
+    g.beginPath(); g.arc(SPRITE_R, SPRITE_R, 4.5, 0, 2 * Math.PI); g.fill(); g.stroke();
+    return cv;
+  });
   var cssW = 100, cssH = 100;
   var hook = {
     ready: false, roadSegmentsDrawn: 0, routesDrawn: 0, frames: 0, panels: P.length,
@@ -103,6 +121,7 @@
     P.forEach(function (p) {
       p.canvas.width = Math.round(cssW * dpr); p.canvas.height = Math.round(cssH * dpr);
       p.staticCanvas.width = p.canvas.width; p.staticCanvas.height = p.canvas.height;
+      p.pkgCanvas.width = p.canvas.width; p.pkgCanvas.height = p.canvas.height;
     });
     drawStatic();
   }
@@ -141,7 +160,45 @@
         }
       }
     });
+    P.forEach(function (p) { p.pkgT = null; });
     hook.roadSegmentsDrawn = segments; hook.routesDrawn = routes;
+  }
+
+  // ------------------------------------------------------------------ package layer
+  // Every package is a small square: hollow until delivered, then filled; failed ones a
+  // red cross. The layer is redrawn whole only when time goes back or the view changes;
+  // while time runs forward only the newly delivered squares are painted over, so a
+  // frame costs the same with 10,000 packages as with 10.
+  function packageRect(g, i, filled) {
+    var x = sx(nodes.x[i]), y = sy(nodes.y[i]);
+    if (filled) { g.fillStyle = "#9575cd"; g.fillRect(x - 2.5, y - 2.5, 5, 5); }
+    else { g.strokeStyle = "#7e57c2"; g.lineWidth = 1.2; g.strokeRect(x - 2.5, y - 2.5, 5, 5); }
+  }
+  function packageLayer(p) {
+    var d = p.data, g = p.pkgCanvas.getContext("2d");
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    if (p.pkgT === null || t < p.pkgT) {
+      g.clearRect(0, 0, cssW, cssH);
+      var crosses = new Path2D(), pending = new Path2D();
+      for (var i = 0; i < nNodes; i++) {
+        if (nodes.k[i] !== NODE_PACKAGE) continue;
+        var x = sx(nodes.x[i]), y = sy(nodes.y[i]);
+        if (d.pkg_status[i] === 1) {
+          crosses.moveTo(x - 4, y - 4); crosses.lineTo(x + 4, y + 4);
+          crosses.moveTo(x + 4, y - 4); crosses.lineTo(x - 4, y + 4);
+        } else {
+          pending.rect(x - 2.5, y - 2.5, 5, 5);
+        }
+      }
+      g.strokeStyle = "#7e57c2"; g.lineWidth = 1.2; g.stroke(pending);
+      g.strokeStyle = "#c62828"; g.lineWidth = 2; g.stroke(crosses);
+      p.pkgK = 0;
+    }
+    var order = p.deliveries;
+    while (p.pkgK < order.length && d.pkg_time[order[p.pkgK]] <= t) {
+      packageRect(g, order[p.pkgK], true); p.pkgK++;
+    }
+    p.pkgT = t;
   }
 
   // ------------------------------------------------------------------ animation
@@ -191,21 +248,11 @@
         c.beginPath(); c.arc(sx(nodes.x[ni]), sy(nodes.y[ni]), 5 + 2 * count, 0, 2 * Math.PI); c.stroke();
       }
     }
-    // packages: hollow until delivered, then filled; failed ones are a red cross
-    for (var i = 0; i < nNodes; i++) {
-      if (nodes.k[i] !== NODE_PACKAGE) continue;
-      var x = sx(nodes.x[i]), y = sy(nodes.y[i]), st = d.pkg_status[i];
-      if (st === 1) {
-        c.strokeStyle = "#c62828"; c.lineWidth = 2; c.beginPath();
-        c.moveTo(x - 4, y - 4); c.lineTo(x + 4, y + 4); c.moveTo(x + 4, y - 4); c.lineTo(x - 4, y + 4);
-        c.stroke();
-      } else if (st === 0 && d.pkg_time[i] <= t) {
-        c.fillStyle = "#9575cd"; c.beginPath(); c.arc(x, y, 2.6, 0, 2 * Math.PI); c.fill();
-      } else {
-        c.strokeStyle = "#7e57c2"; c.lineWidth = 1.2;
-        c.beginPath(); c.arc(x, y, 2.8, 0, 2 * Math.PI); c.stroke();
-      }
-    }
+    // packages: a layer of their own, updated as deliveries happen (see packageLayer)
+    packageLayer(p);
+    c.setTransform(1, 0, 0, 1, 0, 0);
+    c.drawImage(p.pkgCanvas, 0, 0);
+    c.setTransform(dpr, 0, 0, dpr, 0, 0);
     // the selected UAV's whole track
     if (selected && selected.type === "uav" && selected.panel === P.indexOf(p)) {
       var tr = d.uavs[selected.index];
@@ -215,19 +262,19 @@
       }
       c.stroke();
     }
-    // UAVs, batched by state colour
+    // UAVs: one pre-drawn marker per state, copied (cheap even in software rendering)
     var counts = [0, 0, 0, 0, 0];
-    for (var u = 0; u < d.uavs.length; u++) { var s = position(p, u, t); if (s >= 0) counts[s]++; }
-    for (var sIdx = 0; sIdx < STATE_COLORS.length; sIdx++) {
-      c.fillStyle = STATE_COLORS[sIdx]; c.beginPath();
-      for (var v = 0; v < d.uavs.length; v++) {
-        if (d.uavs[v].t.length === 0 || p.states[v] !== sIdx) continue;
-        var px = sx(p.positions[2 * v]), py = sy(p.positions[2 * v + 1]);
-        c.moveTo(px + 4.5, py); c.arc(px, py, 4.5, 0, 2 * Math.PI);
-      }
-      c.fill();
-      c.strokeStyle = "#ffffff"; c.lineWidth = 1; c.stroke();
+    c.setTransform(1, 0, 0, 1, 0, 0);
+    var half = SPRITE_R * dpr;
+    for (var u = 0; u < d.uavs.length; u++) {
+      var s = position(p, u, t);
+      if (s < 0) continue;
+      counts[s]++;
+      var px = Math.round(sx(p.positions[2 * u]) * dpr - half);
+      var py = Math.round(sy(p.positions[2 * u + 1]) * dpr - half);
+      c.drawImage(SPRITES[s], px, py);
     }
+    c.setTransform(dpr, 0, 0, dpr, 0, 0);
     if (selected && selected.type === "uav" && selected.panel === P.indexOf(p)) {
       var su = selected.index;
       c.strokeStyle = "#000"; c.lineWidth = 2; c.beginPath();
