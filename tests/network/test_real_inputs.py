@@ -9,6 +9,8 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uavhitch.cli import main
 from uavhitch.errors import InvalidGraphError, InvalidInputError
@@ -233,6 +235,8 @@ def test_tolerant_of_boms_quotes_extra_columns_one_stop_trips_and_folders(tmp_pa
     for name, text in files.items():
         (folder / name).write_text(text, encoding="utf-8")
     assert read_gtfs(folder, date="any").patterns == result.patterns
+    nested = _zip({f"feed-2024/{name.upper()}": text for name, text in files.items()})
+    assert read_gtfs(nested, date="any").patterns == result.patterns  # a sub-folder, any case
     clipped = read_gtfs(folder, date="any", bbox=(-71.31, -29.915, -71.29, -29.89))
     assert clipped.patterns[0].stop_ids == ("A", "B")
     assert clipped.report.stops_outside_area == 2
@@ -276,3 +280,46 @@ def test_far_stops_are_skipped_counted_and_reported(capsys):
     # a feed in Nevada on a graph of Seoul: clipped away entirely, one clear error
     err = capsys.readouterr().err
     assert code == 2 and "no usable trip" in err and "outside the area" in err
+
+
+_SAMPLE_TABLES: dict[str, str] = {}
+
+
+def _sample_tables() -> dict[str, str]:
+    if not _SAMPLE_TABLES:
+        with zipfile.ZipFile(DATA / "gtfs" / "google_sample.zip") as archive:
+            for name in archive.namelist():
+                _SAMPLE_TABLES[name] = archive.read(name).decode("utf-8-sig")
+    return _SAMPLE_TABLES
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.data())
+def test_damaged_feeds_never_crash(data):
+    """Blanked cells, garbage values and cut lines: a feed or one InvalidInputError."""
+    tables = dict(_sample_tables())
+    for name in data.draw(st.lists(st.sampled_from(sorted(tables)), max_size=4)):
+        lines = tables[name].splitlines()
+        if len(lines) < 2:
+            continue
+        k = data.draw(st.integers(1, len(lines) - 1))
+        cells = lines[k].split(",")
+        j = data.draw(st.integers(0, len(cells) - 1))
+        cells[j] = data.draw(
+            st.sampled_from(["", "x", "-1", "99:99:99", '"', "1e400", "nan", " 7 ", "\ufeff"])
+        )
+        lines[k] = ",".join(cells)
+        if data.draw(st.booleans()):
+            lines.insert(k, data.draw(st.sampled_from(["", ",,,,", "garbage", '"open'])))
+        tables[name] = "\n".join(lines) + "\n"
+    feed = _zip(tables)
+    results = []
+    for options in ({"date": "any", "window": "any", "route_types": None}, {}):
+        try:
+            results.append(read_gtfs(feed, **options))
+        except InvalidInputError:
+            continue
+    for pattern in (p for r in results for p in r.patterns):
+        assert len(pattern.stop_ids) >= 2
+        assert np.all(np.isfinite(pattern.scheduled_s))
+        assert np.all(np.diff(pattern.scheduled_s) >= 0)

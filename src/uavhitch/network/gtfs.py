@@ -768,7 +768,7 @@ def _read(
         trip_id = row["trip_id"]
         try:
             position = int(float(row["stop_sequence"]))
-        except ValueError:
+        except (ValueError, OverflowError):
             bad_rows.add(trip_id)
             continue
         arrive = _seconds(row.get("arrival_time"))
@@ -826,7 +826,7 @@ def _read(
             continue
         inside = [k for k, r in enumerate(rows) if r[1] in stops]
         if len(inside) < 2:
-            skipped["outside the area"] += 1
+            skipped["outside the area (or stops without lat/lon)"] += 1
             continue
         rows = [rows[k] for k in inside]
         times = full[inside]
