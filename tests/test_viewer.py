@@ -101,3 +101,16 @@ def test_plan_view_path_is_checked_before_any_work(tmp_path: Path, capsys) -> No
     assert main(["plan", *SMALL, "--out", str(out), "--view", str(tmp_path / "x.png")]) == 2
     assert "unsupported page format" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_plan_without_geometry_is_still_drawn(plan: Plan) -> None:
+    from uavhitch.geometry import without_geometry
+
+    data = view_data(without_geometry(plan))
+    assert data["road"] is None and data["crs"] is None
+    # routes fall back to straight lines through their stops
+    assert [len(r["xy"]) for r in data["routes"]] == [
+        2 * len(route.stops) for route in plan.routes.values()
+    ]
+    assert len(data["panels"][0]["uavs"]) == len(plan.uavs)
+    assert "uavhitch-data" in render_view(without_geometry(plan))

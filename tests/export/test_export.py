@@ -282,3 +282,14 @@ def test_iso_times_are_from_the_start(plan: Plan) -> None:
     expected = dt.datetime(2025, 6, 1, tzinfo=dt.UTC) + dt.timedelta(seconds=leg["arrive"])
     assert abs((t - expected).total_seconds()) < 1e-3
     assert not math.isnan(leg["arrive"])
+
+
+def test_a_leg_naming_an_unknown_node_is_a_clear_error(plan: Plan, tmp_path: Path, capsys) -> None:
+    data = json.loads(plan.to_json())
+    data["uavs"][0]["subtasks"][0]["legs"][0]["to"] = "nowhere"
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    for command in (["export", str(path), "--format", "geojson"], ["view", str(path)]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert "'nowhere'" in err and "Traceback" not in err

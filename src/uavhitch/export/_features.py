@@ -87,6 +87,7 @@ def locate(plan: Plan, *, crs: str | None = None, need_lonlat: bool = True) -> L
     InvalidInputError
         No lon/lat in the plan and no usable CRS, or ``crs`` differs from the plan's.
     """
+    _check_references(plan)
     proj: UtmProjection | None = None
     if crs is not None:
         proj = parse_crs(crs)
@@ -125,6 +126,21 @@ def locate(plan: Plan, *, crs: str | None = None, need_lonlat: bool = True) -> L
             lon, lat = proj.inverse(r.x, r.y)
             road = dict(zip(r.ids, zip(lon.tolist(), lat.tolist(), strict=True), strict=True))
     return Located(node=node, road=road, road_xy=road_xy)
+
+
+def _check_references(plan: Plan) -> None:
+    """Every node a subtask or leg names is a node of the plan (else a clear error)."""
+    for u in plan.uavs:
+        for j, s in enumerate(u.subtasks):
+            names = [s.depot_from, s.depot_to] + ([s.package] if s.package is not None else [])
+            for leg in s.legs:
+                names += [leg.at] if isinstance(leg, HoldLeg) else [leg.from_, leg.to]
+            missing = [n for n in names if n not in plan.nodes]
+            if missing:
+                raise InvalidInputError(
+                    f"uav {u.id} subtask {j} names node {missing[0]!r}, which is not in the "
+                    "plan's nodes; check the file with uavhitch verify"
+                )
 
 
 def _ride_coords(leg: RideLeg, loc: Located) -> list[tuple[float, float]]:
