@@ -804,13 +804,13 @@ class _MultimodalSearch:
         popped_flight = self.popped_flight
         n_i, n_stages = self.n_i, self.n_stages
         heappop = heapq.heappop
-        while heap:  # line 4
-            _, t, index = heappop(heap)  # line 5
+        while heap:  # Alg. 4, line 4
+            _, t, index = heappop(heap)  # Alg. 4, line 5
             label: _Label = _as_label(labels[index])
             s, r, u = label.stage, label.rides, label.node
-            if s == n_stages:  # line 6: c == e, the goal
+            if s == n_stages:  # Alg. 4, line 6: c == e, the goal
                 if arrivals is None:
-                    return index  # line 7
+                    return index  # Alg. 4, line 7
                 if u - n_i not in arrivals:
                     arrivals[u - n_i] = t
                     if len(arrivals) >= n_goal:
@@ -822,7 +822,7 @@ class _MultimodalSearch:
             popped_flight[s, r, u] = f
             self.expanded += 1
             self.expand(index, label)
-        return -1  # line 18: no path
+        return -1  # Alg. 4, line 18: no path
 
     def path(self, goal: int) -> PathResult:
         """The path that ends in label ``goal``, as legs (Alg. 4, line 7)."""
