@@ -81,6 +81,9 @@ class PlanNode:
     road_node: str | None = None
     """Original id of the road node the point lies at or snapped to (the OSM node id
     where the road graph came from OpenStreetMap; see :attr:`PlanRoad.id_kind`)."""
+    release: float | None = None
+    """Packages only: when the package is ready at the depots (s); a subtask that
+    delivers it starts no earlier. ``None``: ready from t = 0."""
 
 
 @dataclass(frozen=True)
@@ -419,6 +422,7 @@ class Plan:
                 lon=lon,
                 lat=lat,
                 road_node=road_node,
+                release=nr.number("release") if "release" in nr.data else None,
             )
         routes: dict[str, PlanRoute] = {}
         for rid, rr in r.sub("routes").items():
@@ -598,6 +602,8 @@ def _node_to_dict(n: PlanNode) -> dict[str, Any]:
         d["lat"] = n.lat
     if n.road_node is not None:
         d["road_node"] = n.road_node
+    if n.release is not None:
+        d["release"] = n.release
     return d
 
 

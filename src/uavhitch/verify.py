@@ -56,6 +56,9 @@ must keep the capacity and the flight budget like any plan.
    their stops whose travel time (each edge's length at its speed) matches the
    timetable and the ride time.
 
+A package node may carry ``release`` (s, >= 0): the subtask that delivers it starts no
+earlier (packages released during the day, :mod:`uavhitch.online`).
+
 Beyond the format's page it also checks that UAV ids are unique and that a failure's
 ``uav``, when given, is one of the plan's UAVs.
 
@@ -390,6 +393,7 @@ class _Node:
     y: float | None
     wait: float | None
     payment: float | None = None
+    release: float | None = None
 
 
 @dataclass
@@ -632,7 +636,11 @@ class _Checker:
             if payment is not None and payment < 0:
                 self.add(f"{w}: payment must be >= 0, got {_fmt(payment)}")
                 payment = None
-            nodes[nid] = _Node(kind, x, y, wait, payment)
+            release = self.number(nd, "release", w, required=False)
+            if release is not None and (release < 0 or kind != "package"):
+                self.add(f"{w}: release must be >= 0 and only on a package, got {_fmt(release)}")
+                release = None
+            nodes[nid] = _Node(kind, x, y, wait, payment, release)
         return nodes
 
     def read_routes(self, nodes: Mapping[str, _Node]) -> dict[str, _Route]:
@@ -1011,6 +1019,14 @@ class _Checker:
                     "and start == end may have none"
                 )
             return
+        # a package is served no earlier than its release
+        node = nodes.get(sub.package) if sub.package is not None else None
+        release = node.release if node is not None else None
+        if release is not None and sub.start is not None and sub.start < release - self.abs:
+            self.add(
+                f"{sub.label}: starts at t = {_fmt(sub.start)} s, before {sub.package} is "
+                f"released at t = {_fmt(release)} s"
+            )
         # rule 3: chain
         pos, t = sub.depot_from, sub.start
         reached: int | None = None

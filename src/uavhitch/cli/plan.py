@@ -130,7 +130,103 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from uavhitch.cli._simulation import add_policy_options
 
     add_policy_options(out)
+    online = parser.add_argument_group("packages released during the day (rolling horizon)")
+    online.add_argument(
+        "--online",
+        action="store_true",
+        help="plan packages as they are released, every --step, around the current "
+        "commitments; compared with the plan that knows every release in advance",
+    )
+    online.add_argument(
+        "--arrivals",
+        metavar="poisson:RATE_PER_H",
+        help="release times: package k at the k-th arrival of a Poisson process",
+    )
+    online.add_argument(
+        "--horizon", default="8h", help="packages released later are reported (default 8h)"
+    )
+    online.add_argument("--step", default="5min", help="Δ between re-planning steps (5min)")
     parser.set_defaults(func=run)
+
+
+def _run_online(args: argparse.Namespace, scenario: Any) -> int:
+    """``plan --online``: rolling-horizon plan, its offline reference, verification."""
+    from uavhitch.online import (
+        parse_arrivals,
+        parse_duration,
+        plan_offline,
+        plan_online,
+        poisson_releases,
+    )
+    from uavhitch.plan import write_plan
+    from uavhitch.verify import verify_plan
+
+    rate = parse_arrivals(args.arrivals)
+    horizon, step = parse_duration(args.horizon), parse_duration(args.step)
+    releases = poisson_releases(scenario.n_packages, rate, seed=args.seed)
+    on = plan_online(scenario, releases, horizon=horizon, step=step, planner=args.planner)
+    off = plan_offline(scenario, releases, horizon=horizon, planner=args.planner)
+    violations = verify_plan(on.plan)
+    write_plan(on.plan, args.out)
+    summary: dict[str, Any] = {
+        "city": scenario.network.city,
+        "uavs": scenario.n_uavs,
+        "packages": scenario.n_packages,
+        "arrivals_per_h": rate,
+        "online": on.to_dict(),
+        "offline": off.to_dict(),
+        "plan_file": str(args.out),
+        "violations": violations,
+    }
+    sims: dict[str, Any] = {}
+    if args.simulate:
+        from uavhitch.cli._simulation import paired_report, run_policies
+        from uavhitch.simulate import alpha_by_interchange
+
+        sims = run_policies(
+            on.plan,
+            args,
+            runs=args.simulate,
+            seed=args.seed,
+            alpha=alpha_by_interchange(scenario),
+            pricing=scenario.pricing,
+        )
+        summary["simulation"] = next(iter(sims.values())).to_dict()
+        if len(sims) > 1:
+            summary["simulations"] = {k: r.to_dict() for k, r in sims.items()}
+            summary["paired"] = paired_report(sims)
+    if args.json:
+        print(json.dumps(summary, indent=1, allow_nan=False))
+    else:
+        from uavhitch.cli._simulation import print_results
+
+        o, f = summary["online"], summary["offline"]
+        print(
+            f"online      {scenario.n_uavs} UAVs, {scenario.n_packages} packages released at "
+            f"{rate:g}/h, horizon {horizon:.0f} s, step {step:.0f} s"
+        )
+        for label, r in (("online", o), ("offline", f)):
+            print(
+                f"  {label:<9} delivered {r['delivered']}, failed {r['failed']}"
+                f" ({r['released_after_horizon']} released after the horizon);"
+                f" release → delivery mean {r['mean_release_to_delivery_s']:,.0f} s,"
+                f" p95 {r['p95_release_to_delivery_s']:,.0f} s; makespan"
+                f" {r['makespan_s']:,.0f} s; utilisation {r['utilisation']:.0%}"
+            )
+        bound = o["lower_bound_mean_release_to_delivery_s"]
+        print(
+            f"  bound     mean release → delivery >= {bound:,.0f} s;"
+            f" steps {o['steps']}, slowest {o['step_compute_s_max'] * 1e3:.0f} ms"
+        )
+        print(f"verified    {'valid' if not violations else f'{len(violations)} violations'}")
+        print(f"plan        {args.out}")
+        if sims:
+            print_results(sims)
+    if any(r.invalid_runs for r in sims.values()) or violations:
+        for v in violations[:20]:
+            print(f"violation: {v}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -288,12 +384,24 @@ def run(args: argparse.Namespace) -> int:
         from uavhitch.cli._simulation import policies_of
 
         policies_of(args)  # unknown policies fail before any work
+    if args.online:
+        from uavhitch.online import parse_arrivals, parse_duration
+
+        if args.arrivals is None:
+            raise InvalidInputError("--online needs --arrivals poisson:RATE_PER_H")
+        parse_arrivals(args.arrivals)
+        parse_duration(args.horizon)
+        parse_duration(args.step)
+    elif args.arrivals is not None:
+        raise InvalidInputError("--arrivals needs --online")
     if args.planner not in PLANNERS:
         raise InvalidInputError(
             f"unknown planner {args.planner!r}; known: {', '.join(sorted(PLANNERS))}"
         )
     t0 = time.perf_counter()
     scenario = _scenario(args)
+    if args.online:
+        return _run_online(args, scenario)
     t1 = time.perf_counter()
     solution = solve(
         scenario, planner=args.planner, allocation=args.allocation, estimate=args.estimate

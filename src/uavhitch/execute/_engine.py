@@ -45,6 +45,8 @@ class Job:
     depot_to: str
     legs: list[Leg] | None = None
     duration: float | None = None
+    release: float | None = None
+    """The package's release time: the subtask starts no earlier."""
 
 
 @dataclass
@@ -143,7 +145,17 @@ class Engine:
         self.moves = 0
         self.uavs: list[UavState] = []
         for k, u in enumerate(plan.uavs):
-            agenda = [Job(s.depot_from, s.package, s.depot_to, list(s.legs)) for s in u.subtasks]
+            agenda = [
+                Job(
+                    s.depot_from,
+                    s.package,
+                    s.depot_to,
+                    list(s.legs),
+                    s.end - s.start,
+                    None if s.package is None else plan.nodes[s.package].release,
+                )
+                for s in u.subtasks
+            ]
             depot = u.subtasks[0].depot_from if u.subtasks else ""
             start = u.subtasks[0].start if u.subtasks else 0.0
             self.uavs.append(UavState(k, u.id, agenda, depot, start))
@@ -202,6 +214,10 @@ class Engine:
         u = self.uavs[n]
         while True:
             if u.cur is None:
+                release = u.agenda[0].release if u.agenda else None
+                if release is not None and t < release:
+                    self.push(release, _READY, n)  # wait at the depot for the package
+                    return
                 job = self.policy.next_job(self, n, t)
                 if job is None:
                     u.idle = True

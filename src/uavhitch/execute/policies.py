@@ -169,7 +169,7 @@ class Replan(OpenLoop):
         block: list[Job] = []
 
         def flush() -> None:
-            out.extend(sorted(block, key=lambda j: -self._trip(j)))
+            out.extend(sorted(block, key=lambda j: (j.release or 0.0, -self._trip(j))))
             block.clear()
 
         for job in agenda:
@@ -217,7 +217,7 @@ class Replan(OpenLoop):
             return None
         engine.replans += 1
         legs = ix.plan_legs(path.legs)
-        return Job(u.depot, job.package, ix.point_id(path.depot_to), legs)
+        return Job(u.depot, job.package, ix.point_id(path.depot_to), legs, release=job.release)
 
     def _reservations(self, engine: Engine, me: int, t: float) -> ReservationTable:
         """Current occupancy and the other UAVs' remaining rides of their subtask."""
@@ -327,7 +327,9 @@ class Replan(OpenLoop):
             ub = uavs[b]
             r, before_b = chain(ub)
             dep = [*before_b, _last(r, ub, ix)][j]
-            ub.agenda.insert(j, Job(ix.depots[dep], job.package, ix.depots[dep], None))
+            ub.agenda.insert(
+                j, Job(ix.depots[dep], job.package, ix.depots[dep], None, release=job.release)
+            )
             finish[a], finish[b] = fa, fb
             engine.moves += 1
             if ub.idle:

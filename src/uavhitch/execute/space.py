@@ -107,6 +107,8 @@ def space_from_plan(plan: Plan) -> PlanIndex:
                 tuple(stops),
                 np.asarray(r.times, dtype=float) - t0,
                 wait=None if r.wait is None else np.asarray(r.wait, dtype=float),
+                departures=None if r.departures is None else np.asarray(r.departures),
+                window_s=r.window,
             )
         )
 
