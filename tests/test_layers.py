@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("scenario", "geometry", "export"),  # a problem; a plan's map; GIS exports
     ("allocation", "planning", "viewer"),  # Layer 1; Layer 2; the HTML viewer
     ("solver", "plotting"),  # solve(): Stage I → Layer 1 → Layer 2; figures
-    ("execute",),  # closed-loop execution of a plan (its replan policy calls Layer 1/2)
+    ("execute", "online"),  # closed-loop execution (replan calls Layer 1/2); rolling horizon
     ("simulate",),  # stochastic replay of a plan, on the executor
     ("experiments",),  # the paper's experiments (call solve)
     ("cli",),  # the command line
