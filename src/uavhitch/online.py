@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from uavhitch.errors import InvalidInputError, NoPathError
+from uavhitch.passage import PassageTimes
 from uavhitch.plan import Plan
 from uavhitch.planning._subtask import SubtaskPath, SubtaskRequest, search_subtask
 from uavhitch.planning.reservations import ReservationTable
@@ -217,8 +218,8 @@ def _plan(
 
     def place(g: int, now: float) -> None:
         p = k + g
-        reach = times[:k, p]
-        back = times[p, :k]
+        reach = times.dg[:, g]
+        back = times.gd[g, :]
         if not (np.isfinite(reach).any() and np.isfinite(back).any()):
             failed.append(
                 (g, -1, "unreachable: no depot-package-depot way within the flight budget")
@@ -288,7 +289,7 @@ def _plan(
 def _result(
     plan: Plan,
     rel: np.ndarray,
-    times: np.ndarray,
+    times: PassageTimes,
     k: int,
     horizon: float,
     step: float,
@@ -305,7 +306,7 @@ def _result(
         g = int(s.package[1:])
         reach = next(leg.finish for leg in s.legs if getattr(leg, "to", None) == s.package)
         delays.append(reach - rel[g])
-        bounds.append(float(np.min(times[:k, k + g])))
+        bounds.append(float(np.min(times.dg[:, g])))
     makespan = plan.makespan
     return OnlineResult(
         plan=plan,
