@@ -160,5 +160,7 @@ def test_feed_options_with_a_scenario_file_are_refused(tmp_path, capsys):
     assert main(["plan", "--scenario", str(scenario), "--gtfs", str(FEED)]) == 2
     err = capsys.readouterr().err
     assert "cannot be combined with --scenario" in err and "[network]" in err
+    assert main(["plan", "--scenario", str(scenario), "--bus-wait", "stage1"]) == 2
+    assert "--bus-wait cannot be combined" in capsys.readouterr().err
     assert main(["network", "--gtfs", str(FEED), "--gtfs-date", "1999-01-01"]) == 2
     assert "the calendar covers 20" in capsys.readouterr().err

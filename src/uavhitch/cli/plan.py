@@ -232,15 +232,26 @@ def _run_online(args: argparse.Namespace, scenario: Any) -> int:
 def _check_args(args: argparse.Namespace) -> None:
     """Every number in range, every size within the limits of :mod:`uavhitch._limits`."""
     if args.scenario is not None:
+        defaults = {
+            "gtfs": None,
+            "gtfs_date": None,
+            "gtfs_window": None,
+            "gtfs_route_types": "bus,trolleybus",
+            "max_bus_snap_m": 500.0,
+            "no_bus": False,
+            "bus_times": "road",
+            "bus_wait": "timetable",
+        }
         given = [
             f"--{name.replace('_', '-')}"
-            for name in ("gtfs", "gtfs_date", "gtfs_window")
-            if getattr(args, name) is not None
+            for name, default in defaults.items()
+            if getattr(args, name) != default
         ]
         if given:
             raise InvalidInputError(
-                f"{', '.join(given)} cannot be combined with --scenario; put gtfs = ... "
-                "(gtfs_date, gtfs_window) in the scenario file's [network] table"
+                f"{', '.join(given)} cannot be combined with --scenario; set them in the "
+                "scenario file's [network] table (gtfs, gtfs_date, gtfs_window, "
+                "gtfs_route_types, max_bus_snap_m, bus, bus_times, bus_wait)"
             )
     from uavhitch import _limits as lim
 
