@@ -26,3 +26,18 @@ def test_every_summary_is_text_and_to_dict_is_a_dict() -> None:
                         bad.append(f"{rel}: {node.name}.{item.name}() -> {got}")
     assert seen >= 10
     assert bad == []
+
+
+def test_lazy_names_are_the_ones_type_checkers_see() -> None:
+    """``uavhitch._LAZY`` and the ``if TYPE_CHECKING`` imports name the same things."""
+    import uavhitch
+
+    tree = ast.parse((PACKAGE / "__init__.py").read_text(encoding="utf-8"))
+    seen: dict[str, str] = {}
+    for node in tree.body:
+        if isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom) and imp.module
+                seen |= {alias.name: imp.module for alias in imp.names}
+    assert seen == uavhitch._LAZY
+    assert set(uavhitch.__all__) >= set(seen)

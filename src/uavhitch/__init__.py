@@ -9,7 +9,8 @@ execution simulation and the paper's experiments.
 ``import uavhitch as uh`` gives the user's API: build a network and a scenario
 (:func:`build_network`, :func:`make_scenario`, :func:`load_scenario`), plan it
 (:func:`solve` → :class:`Solution`), check, save and replay the plan
-(:func:`check_plan`, :func:`write_plan`, :func:`read_plan`, :func:`simulate_plan`).
+(:func:`check_plan`, :func:`write_plan`, :func:`read_plan`, :func:`plot_plan`), and
+execute it with random vehicles (:func:`simulate_plan`, :func:`execute_plan`).
 Every name is also in its own module (``uavhitch.solver``, ``uavhitch.scenario``, ...);
 they load on first use, so ``import uavhitch`` stays cheap.
 
@@ -44,8 +45,10 @@ from uavhitch.errors import (
 
 if TYPE_CHECKING:  # the same names as _LAZY, for type checkers and IDEs
     from uavhitch.allocation import Allocation, allocate
+    from uavhitch.execute import execute_plan
     from uavhitch.plan import Plan, read_plan, write_plan
     from uavhitch.planning import PLANNERS, PlannerOptions, PlannerSpec
+    from uavhitch.plotting.plan import plot_plan
     from uavhitch.pricing import PricingParams
     from uavhitch.scenario import (
         Scenario,
@@ -63,6 +66,8 @@ if TYPE_CHECKING:  # the same names as _LAZY, for type checkers and IDEs
 _LAZY: dict[str, str] = {
     "Allocation": "uavhitch.allocation",
     "allocate": "uavhitch.allocation",
+    "execute_plan": "uavhitch.execute",
+    "plot_plan": "uavhitch.plotting.plan",
     "Plan": "uavhitch.plan",
     "read_plan": "uavhitch.plan",
     "write_plan": "uavhitch.plan",
@@ -116,8 +121,10 @@ __all__ = [
     "alpha_by_interchange",
     "build_network",
     "check_plan",
+    "execute_plan",
     "load_scenario",
     "make_scenario",
+    "plot_plan",
     "read_plan",
     "save_scenario",
     "simulate_plan",

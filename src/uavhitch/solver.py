@@ -40,8 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from uavhitch.allocation import Allocation, UnservableError, allocate
-from uavhitch.allocation import AllocationMethod as _AllocationMethod
+from uavhitch.allocation import Allocation, AllocationMethod, UnservableError, allocate
 from uavhitch.errors import InvalidInputError
 from uavhitch.geometry import add_geometry
 from uavhitch.passage import PassageTimes
@@ -286,7 +285,7 @@ def solve(
     scenario: Scenario,
     *,
     planner: str | PlannerSpec | Planner = "cabps",
-    allocation: str | _AllocationMethod = "mct",
+    allocation: str | AllocationMethod = "mct",
     estimate: Estimate = "multimodal",
     options: PlannerOptions | None = None,
     with_payment: bool = True,
@@ -400,7 +399,7 @@ def _allocate(
     times: PassageTimes,
     space: SearchSpace,
     *,
-    method: str | _AllocationMethod,
+    method: str | AllocationMethod,
     seed: int,
     time_limit: float | None,
 ) -> tuple[Allocation | None, Sequence[Sequence[tuple[int, int | None, int]]], Mapping[int, str]]:
