@@ -26,6 +26,7 @@ import numpy as np
 from uavhitch.errors import InvalidInputError
 
 __all__ = [
+    "MAX_CBS_UAVS",
     "MAX_FLIGHT_BUDGET",
     "MAX_MC_DRAWS",
     "MAX_ROUTES",
@@ -33,14 +34,17 @@ __all__ = [
     "MAX_SEED",
     "MAX_SPEED",
     "MAX_TIME",
+    "MAX_TRANSIT_WORK",
     "MAX_UAVS",
     "MIN_ALPHA",
     "check_count",
     "check_number",
     "check_points",
+    "check_run_time",
     "check_seed",
     "max_points",
     "memory_budget",
+    "time_limits_off",
 ]
 
 #: Largest UAV speed (m/s): well past any multirotor or fixed-wing delivery UAV.
@@ -67,6 +71,47 @@ MAX_MC_DRAWS = 10**9
 MIN_ALPHA = 1e-15
 #: Largest seed: numpy accepts any, but result files store seeds as 64-bit integers.
 MAX_SEED = 2**63 - 1
+
+
+#: CBS, the optimal baseline, plans each round jointly and its conflict tree grows
+#: exponentially with the UAVs of a round: 30 UAVs finish every round on the bundled
+#: city, 100 UAVs × 2,000 packages took 3 min 16 s and passed the limit in 1,663
+#: rounds (delivering 319). Refused above this fleet (``UAVHITCH_NO_TIME_LIMITS=1``
+#: lifts it).
+MAX_CBS_UAVS = 50
+#: Layer 1's passage-time estimate searches the multimodal network from every depot
+#: and package: its work grows with interchanges × routes × (K + M). 1,226 × 1,000 ×
+#: 505 = 6.2e8 took 3 min 41 s; refused above 2e8 (about a minute here;
+#: ``UAVHITCH_NO_TIME_LIMITS=1`` lifts it).
+MAX_TRANSIT_WORK = 2e8
+
+
+def time_limits_off() -> bool:
+    """Whether ``UAVHITCH_NO_TIME_LIMITS`` lifts the run-time limits (CBS, dense transit)."""
+    return os.environ.get("UAVHITCH_NO_TIME_LIMITS", "") not in ("", "0")
+
+
+def check_run_time(
+    *, planner: str, n_uavs: int, n_interchanges: int, n_routes: int, n_points: int
+) -> None:
+    """Refuse a planning run that would take many minutes, with a hint (fail fast)."""
+    if time_limits_off():
+        return
+    if planner == "cbs" and n_uavs > MAX_CBS_UAVS:
+        raise InvalidInputError(
+            f"--planner cbs with {n_uavs:,} UAVs: CBS plans each round jointly and stops "
+            f"being usable above {MAX_CBS_UAVS} UAVs (100 UAVs: 3 min and most rounds past "
+            "its limit); use --planner cabps (within about 1 % of CBS's optimum), or set "
+            "UAVHITCH_NO_TIME_LIMITS=1 to try anyway"
+        )
+    work = float(n_interchanges) * float(n_routes) * float(n_points)
+    if work > MAX_TRANSIT_WORK:
+        raise InvalidInputError(
+            f"{n_interchanges:,} interchanges × {n_routes:,} routes × {n_points:,} depots and "
+            f"packages = {work:.2g} > {MAX_TRANSIT_WORK:.0e}: Layer 1's passage-time "
+            "estimate would take minutes (6.2e8 took 3 min 41 s); use fewer interchanges "
+            "or routes, or set UAVHITCH_NO_TIME_LIMITS=1 to run anyway"
+        )
 
 
 def memory_budget() -> int:

@@ -96,7 +96,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     fleet.add_argument("--seed", type=int, default=d["seed"])
     algo = parser.add_argument_group("algorithms")
-    algo.add_argument("--planner", default=d["planner"], help="direct | single_hop | cabps | cbs")
+    algo.add_argument(
+        "--planner",
+        default=d["planner"],
+        help="direct | single_hop | cabps | cbs (cbs, the optimal baseline, is refused above "
+        "50 UAVs: its joint rounds stop finishing; see the README's Limits)",
+    )
     algo.add_argument(
         "--allocation", default=d["allocation"], help="Layer 1 method: mct, mct_paper, routing"
     )
@@ -411,6 +416,15 @@ def run(args: argparse.Namespace) -> int:
         )
     t0 = time.perf_counter()
     scenario = _scenario(args)
+    from uavhitch._limits import check_run_time
+
+    check_run_time(
+        planner=args.planner,
+        n_uavs=scenario.n_uavs,
+        n_interchanges=len(scenario.network.interchange_nodes),
+        n_routes=len(scenario.network.routes),
+        n_points=scenario.n_depots + scenario.n_packages,
+    )
     if args.online:
         return _run_online(args, scenario)
     t1 = time.perf_counter()

@@ -80,6 +80,27 @@ def sniff_graph_file(path: str | Path) -> str | None:
     return None
 
 
+def _duplicate_node_ids(path: Path) -> tuple[list[str], int]:
+    """Node ids that a GraphML file defines more than once (first few, and the count)."""
+    seen: set[str] = set()
+    first: list[str] = []
+    count = 0
+    with _open_maybe_compressed(path) as handle:
+        for _, element in ET.iterparse(handle, events=("end",)):
+            tag = element.tag.rsplit("}", 1)[-1]
+            if tag == "node":
+                nid = element.get("id")
+                if nid is not None:
+                    if nid in seen:
+                        count += 1
+                        if len(first) < 3:
+                            first.append(nid)
+                    else:
+                        seen.add(nid)
+                element.clear()
+    return first, count
+
+
 def read_graphml(path: str | Path) -> nx.MultiDiGraph:
     """Read a GraphML road graph; numeric attributes stored as text become floats.
 
@@ -89,7 +110,8 @@ def read_graphml(path: str | Path) -> nx.MultiDiGraph:
     Raises
     ------
     InvalidGraphError
-        If the file is not readable GraphML.
+        If the file is not readable GraphML, or defines a node id more than once
+        (the message names the first ones and the count).
     """
     path = Path(path)
     if not path.is_file():
@@ -100,6 +122,15 @@ def read_graphml(path: str | Path) -> nx.MultiDiGraph:
                 f"{path}: is an OSM XML file, not GraphML; read it as OSM (--osm, or osm = ... "
                 "in a scenario file)"
             ]
+        )
+    try:
+        duplicates, n_dup = _duplicate_node_ids(path)
+    except (ET.ParseError, OSError, EOFError, ValueError) as exc:
+        raise InvalidGraphError([f"{path}: not a readable GraphML file ({exc})"]) from exc
+    if duplicates:
+        shown = ", ".join(repr(d) for d in duplicates[:3]) + (", ..." if n_dup > 3 else "")
+        raise InvalidGraphError(
+            [f"{path}: {n_dup} duplicate node id(s) (networkx would merge them silently): {shown}"]
         )
     try:
         with _open_maybe_compressed(path) as handle:

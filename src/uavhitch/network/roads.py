@@ -112,11 +112,54 @@ def _examples(items: list[Any]) -> str:
     return shown + (", ..." if len(items) > _MAX_EXAMPLES else "")
 
 
+#: Largest projected coordinate (m): 10^8 m is 2.5 times the Earth's circumference,
+#: beyond any projected CRS; larger values are corrupt or scaled data.
+MAX_COORDINATE = 1e8
+#: An edge whose length differs from the straight line between its nodes by this
+#: factor (either way) is inconsistent with the coordinates by orders of magnitude.
+LENGTH_RATIO = 1000.0
+
+
+def _geometry_problems(
+    xy: dict[Hashable, tuple[float, float]], edges: list[tuple[Any, float, float]]
+) -> list[str]:
+    """Absurd coordinates, all nodes at one point, lengths that contradict the geometry."""
+    problems: list[str] = []
+    far = [n for n, (x, y) in xy.items() if abs(x) > MAX_COORDINATE or abs(y) > MAX_COORDINATE]
+    if far:
+        problems.append(
+            f"{len(far)} node(s) have absurd coordinates (|x| or |y| > {MAX_COORDINATE:g} m, "
+            f"beyond any projected CRS): {_examples(far)}"
+        )
+        return problems  # distances between them mean nothing
+    if len(xy) > 1 and len(set(xy.values())) == 1:
+        x, y = next(iter(xy.values()))
+        problems.append(
+            f"all {len(xy)} nodes lie at one point ({x:g}, {y:g}): the coordinates carry no "
+            "geometry (UAV flight distances would all be 0)"
+        )
+        return problems
+    # a loop (u == v) has no straight line; nodes closer than 10 m may carry a curvy road
+    long = [e for e, length, d in edges if e[0] != e[1] and length > LENGTH_RATIO * max(d, 10.0)]
+    short = [e for e, length, d in edges if d > 1.0 and length * LENGTH_RATIO < d]
+    for bad, what in ((long, "longer"), (short, "shorter")):
+        if bad:
+            problems.append(
+                f"{len(bad)} edge(s) have a length more than {LENGTH_RATIO:g} times {what} than "
+                f"the straight-line distance between their nodes (coordinates and lengths "
+                f"disagree by orders of magnitude): {_examples(bad)}"
+            )
+    return problems
+
+
 def validate_road_graph(graph: object) -> None:
     """Check the road-graph contract and report every problem in one error.
 
     Checks: the type (MultiDiGraph or DiGraph); at least one edge; every node has
-    finite numeric ``x`` and ``y``; the coordinates are projected metres, not lon/lat
+    finite numeric ``x`` and ``y`` within ±10^8 m (:data:`MAX_COORDINATE`), not all at
+    one point; no edge's ``length`` differs from the straight line between its nodes by
+    more than :data:`LENGTH_RATIO` (1000) either way; the coordinates are projected
+    metres, not lon/lat
     degrees (a ``crs`` of EPSG:4326, or degree-sized coordinates whose edge lengths are
     >1000 times the coordinate distances); every edge has a finite ``length`` > 0 and a
     finite ``travel_time`` > 0, or a finite ``speed_kph`` > 0, or a known ``highway``
@@ -176,6 +219,7 @@ def validate_road_graph(graph: object) -> None:
     bad_time: list[Any] = []
     bad_speed: list[Any] = []
     ratios: list[float] = []
+    ratios_by_edge: list[tuple[Any, float, float]] = []  # (edge, length, distance)
     for edge in edges:
         u, v, data = edge[0], edge[1], edge[-1]
         label = (u, v)
@@ -186,6 +230,7 @@ def validate_road_graph(graph: object) -> None:
             bad_length.append((label, data.get("length")))
         elif u in xy and v in xy:
             distance = math.dist(xy[u], xy[v])
+            ratios_by_edge.append((label, length, distance))
             if distance > 0:
                 ratios.append(length / distance)
         if "travel_time" in data:
@@ -220,6 +265,8 @@ def validate_road_graph(graph: object) -> None:
             f"{len(bad_speed)} edge(s) have a speed_kph that is not a positive finite number "
             f"(edge, value): {_examples(bad_speed)}"
         )
+
+    problems += _geometry_problems(xy, ratios_by_edge)
 
     crs = str(graph.graph.get("crs", "")).strip().lower()
     if crs in {"epsg:4326", "wgs84", "+proj=longlat", "+proj=latlong"} or "longlat" in crs:

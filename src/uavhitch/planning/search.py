@@ -149,6 +149,12 @@ def constrained_shortest_path(
         cons.append([_number(data, r, (u, v)) for r in resources])
     vcons = np.zeros((n, n_res))
     if node_resources is not None:
+        for r in node_resources:
+            if not any(r in G.nodes[v] for v in nodes):
+                raise InvalidInputError(
+                    f"no node has attribute {r!r} named in node_resources (misspelt?); "
+                    "nodes without it count 0, but an attribute on no node is an error"
+                )
         for k, v in enumerate(nodes):
             vcons[k] = [_number(G.nodes[v], r, v, default=0.0) for r in node_resources]
     cost_arr = np.asarray(costs, dtype=float)
@@ -180,9 +186,14 @@ def _number(data: dict, key: str, where: object, default: float | None = None) -
         if default is not None:
             return default
         raise InvalidInputError(f"edge {where!r} has no attribute {key!r}")
+    raw = data[key]
+    if isinstance(raw, bool | str | bytes) or not isinstance(raw, int | float | np.number):
+        raise InvalidInputError(
+            f"{where!r}: attribute {key!r} is not a number (got {type(raw).__name__} {raw!r})"
+        )
     try:
-        value = float(data[key])
-    except (TypeError, ValueError):
+        value = float(raw)
+    except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{where!r}: attribute {key!r} is not a number") from None
     if not math.isfinite(value) or value < 0:
         raise InvalidInputError(
