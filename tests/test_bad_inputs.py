@@ -221,6 +221,18 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "cannot be combined with --scenario",
     ),
     ("plan-policy-unknown", ["plan", "--simulate", "2", "--policy", "psychic"], 2, "psychic"),
+    (
+        "audit-plan-cbs-100-uavs",
+        ["plan", "--planner", "cbs", "--uavs", "100", "--packages", "200"],
+        2,
+        "use --planner cabps",
+    ),
+    (
+        "audit-plan-dense-transit",
+        ["plan", "--interchanges", "1000", "--routes", "1000", "--packages", "500"],
+        2,
+        "Layer 1's passage-time estimate would take minutes",
+    ),
     # plan: input files
     (
         "plan-graphml-missing",
@@ -426,6 +438,38 @@ CLI: list[tuple[str, list[str], int, str]] = [
         1,
         "'speedup' is not a metric",
     ),
+    # simulate, export, view
+    ("simulate-runs-0", ["simulate", "plan.json", "--runs", "0"], 2, "--runs must be >= 1"),
+    (
+        "simulate-runs-1e12",
+        ["simulate", "plan.json", "--runs", "1000000000000"],
+        2,
+        "--runs must be <= 10,000",
+    ),
+    ("simulate-seed-negative", ["simulate", "plan.json", "--seed", "-1"], 2, "--seed must be >= 0"),
+    ("simulate-plan-missing", ["simulate", "missing.json"], 2, "no such file"),
+    (
+        "simulate-executed-out-is-plan",
+        ["simulate", "plan.json", "--executed-out", "plan.json"],
+        2,
+        "is also an input",
+    ),
+    ("simulate-plan-garbage", ["simulate", "binary.json"], 2, "not UTF-8"),
+    (
+        "export-out-is-plan",
+        ["export", "plan.json", "--format", "geojson", "--out", "plan.json"],
+        2,
+        "is also an input",
+    ),
+    (
+        "export-plan-garbage",
+        ["export", "deep.json", "--format", "geojson", "--out", "x.geojson"],
+        2,
+        "nested too deeply",
+    ),
+    ("view-out-suffix", ["view", "plan.json", "--out", "page.txt"], 2, "unsupported page format"),
+    ("view-out-is-dir", ["view", "plan.json", "--out", "dir"], 2, "is a directory"),
+    ("view-plan-not-json", ["view", "notjson.json"], 2, "not valid JSON"),
     # reproduce and the top level
     ("reproduce-unknown-experiment", ["reproduce", "fig99"], 2, "fig99"),
     (

@@ -53,15 +53,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, verify every executed run, report."""
+    from uavhitch import _limits as lim
     from uavhitch.execute.waits import alpha_from_wait
     from uavhitch.plan import read_plan
     from uavhitch.pricing import PricingParams
     from uavhitch.verify import verify_plan
 
-    if args.runs < 1:
-        raise InvalidInputError(f"--runs {args.runs} is out of range (>= 1)")
-    if args.seed < 0:
-        raise InvalidInputError(f"--seed {args.seed} is out of range (>= 0)")
+    lim.check_count(
+        "--runs",
+        args.runs,
+        minimum=1,
+        maximum=lim.MAX_RUNS,
+        why="about 23 ms per run for 100 packages here: 10,000 runs take 4 minutes",
+    )
+    lim.check_seed(args.seed, "--seed")
     if not args.plan.is_file():
         what = "is a directory, not a file" if args.plan.is_dir() else "no such file"
         raise InvalidInputError(f"{args.plan}: {what}")
