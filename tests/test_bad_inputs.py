@@ -439,7 +439,7 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "'speedup' is not a metric",
     ),
     # simulate, export, view
-    ("simulate-runs-0", ["simulate", "plan.json", "--runs", "0"], 2, "--runs must be >= 1"),
+    ("cli-simulate-runs-0", ["simulate", "plan.json", "--runs", "0"], 2, "--runs must be >= 1"),
     (
         "simulate-runs-1e12",
         ["simulate", "plan.json", "--runs", "1000000000000"],
