@@ -69,7 +69,7 @@ def test_plan_simulate_with_a_policy(tmp_path: Path, capsys: pytest.CaptureFixtu
     ("extra", "message"),
     [
         (["--policy", "fastest"], "--policy 'fastest' is not a policy"),
-        (["--runs", "0"], "--runs 0"),
+        (["--runs", "0"], "--runs must be >= 1, got 0"),
         (["--replan-interval", "-5", "--policy", "replan"], "interval"),
     ],
 )
