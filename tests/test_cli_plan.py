@@ -156,3 +156,45 @@ def test_round_trip_layer1_uses_half_battery_legs_where_they_fit() -> None:
     times = result.times.dense()
     assert np.array_equal(times, np.where(np.isfinite(half), half, whole))
     assert (times >= whole).all()  # never more optimistic than the whole-battery bound
+
+
+def test_progress_bar_only_on_a_terminal_and_peak_memory_in_json(tmp_path, capsys) -> None:
+    import io
+
+    from uavhitch.cli import main
+    from uavhitch.cli._progress import ProgressBar
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    tty, pipe = Tty(), io.StringIO()
+    for stream in (tty, pipe):
+        bar = ProgressBar(stream)
+        bar("planning", 5, 10)
+        bar("planning", 10, 10)
+        bar.close()
+    assert "planning" in tty.getvalue() and "100% 10/10" in tty.getvalue()
+    assert tty.getvalue().endswith("\n")
+    assert pipe.getvalue() == ""  # not a terminal: nothing drawn
+    argv = ["plan", "--packages", "20", "--uavs", "3", "--progress", "--json"]
+    assert main([*argv, "--out", str(tmp_path / "p.json")]) == 0
+    out = capsys.readouterr()
+    assert out.err == ""  # stderr is not a terminal under pytest
+    summary = json.loads(out.out)
+    assert summary["peak_rss_mb"] > 10
+
+
+def test_solve_reports_progress_of_both_long_stages() -> None:
+    from uavhitch.scenario import build_network, make_scenario
+    from uavhitch.solver import solve
+
+    net = build_network("coquimbo", n_interchanges=10, n_routes=5, seed=0)
+    scenario = make_scenario(net, n_depots=2, n_packages=12, n_uavs=3, seed=0)
+    calls: list[tuple[str, int, int]] = []
+    solution = solve(scenario, progress=lambda *a: calls.append(a))
+    est = [c for c in calls if c[0] == "estimate"]
+    pla = [c for c in calls if c[0] == "planning"]
+    assert est == [("estimate", 1, 2), ("estimate", 2, 2)]
+    assert pla and pla[-1][1] == pla[-1][2] == sum(len(t) for t in solution.allocation.tours)
+    assert [c[1] for c in pla] == sorted(c[1] for c in pla)

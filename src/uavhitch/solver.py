@@ -34,7 +34,7 @@ from __future__ import annotations
 import enum
 import logging
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -260,7 +260,12 @@ def _fmt(value: Any, unit: str = "", digits: int = 1) -> str:
     return f"{value:,.{digits}f}{unit}"
 
 
-def passage_times(space: SearchSpace, *, max_rides: int | None = None) -> PassageTimes:
+def passage_times(
+    space: SearchSpace,
+    *,
+    max_rides: int | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> PassageTimes:
     """Layer 1's passage times for ``space`` (the rule :func:`solve` uses), in blocks.
 
     :func:`uavhitch.planning.passage_times` with rides limited to ``max_rides`` per
@@ -274,9 +279,12 @@ def passage_times(space: SearchSpace, *, max_rides: int | None = None) -> Passag
     label search per depot (:func:`uavhitch.planning.estimate.passage_times_for`).
     """
     if space.budget_mode != "round_trip":
-        return planning_passage_times(space, max_rides=max_rides)
+        return planning_passage_times(space, max_rides=max_rides, progress=progress)
     whole, half = passage_times_for(
-        space, [space.flight_budget, space.flight_budget / 2.0], max_rides=max_rides
+        space,
+        [space.flight_budget, space.flight_budget / 2.0],
+        max_rides=max_rides,
+        progress=progress,
     )
     return half.where_finite(whole)
 
@@ -290,6 +298,7 @@ def solve(
     options: PlannerOptions | None = None,
     with_payment: bool = True,
     allocation_time_limit: float | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> Solution:
     """Plan a scenario end to end: Stage I → Layer 1 → Layer 2 (the paper's Algorithm 1).
 
@@ -319,6 +328,9 @@ def solve(
         Price the expected payment per hitch (Stage I) into the plan's metrics.
     allocation_time_limit
         Seconds for time-limited allocation methods (``"routing"``).
+    progress
+        Called as ``progress(stage, done, total)`` during the long stages
+        (``"estimate"``: depots done; ``"planning"``: subtasks done), e.g. to draw a bar.
 
     Returns
     -------
@@ -349,7 +361,9 @@ def solve(
     payment = _payment(scenario) if with_payment else None
     t1 = time.perf_counter()
     space = SearchSpace.from_scenario(scenario)
-    times = passage_times(space, max_rides=spec.max_rides if estimate == "planner" else None)
+    times = passage_times(
+        space, max_rides=spec.max_rides if estimate == "planner" else None, progress=progress
+    )
     t2 = time.perf_counter()
     alloc, tours, unserved = _allocate(
         times,
@@ -360,7 +374,13 @@ def solve(
     )
     t3 = time.perf_counter()
     result = plan_tours(
-        space, tours, planner=spec, options=options, payment=payment, unallocated=unserved
+        space,
+        tours,
+        planner=spec,
+        options=options,
+        payment=payment,
+        unallocated=unserved,
+        progress=progress,
     )
     t4 = time.perf_counter()
     logger.info(

@@ -117,6 +117,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
     out.add_argument("--json", action="store_true", help="print the summary as JSON")
     out.add_argument(
+        "--progress",
+        action="store_true",
+        help="draw a progress bar on stderr during the long stages (only on a terminal)",
+    )
+    out.add_argument(
         "--view",
         nargs="?",
         const="",
@@ -428,9 +433,20 @@ def run(args: argparse.Namespace) -> int:
     if args.online:
         return _run_online(args, scenario)
     t1 = time.perf_counter()
-    solution = solve(
-        scenario, planner=args.planner, allocation=args.allocation, estimate=args.estimate
-    )
+    from uavhitch.cli._progress import ProgressBar, peak_rss_mb
+
+    bar = ProgressBar() if args.progress else None
+    try:
+        solution = solve(
+            scenario,
+            planner=args.planner,
+            allocation=args.allocation,
+            estimate=args.estimate,
+            progress=bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     violations = verify_plan(solution.plan)
     write_plan(solution.plan, args.out)
     summary = solution.to_dict()
@@ -443,6 +459,7 @@ def run(args: argparse.Namespace) -> int:
     }
     summary["plan_file"] = str(args.out)
     summary["violations"] = violations
+    summary["peak_rss_mb"] = round(peak_rss_mb(), 1)
     if args.plot is not None:
         from uavhitch.plotting.plan import plot_plan
 
@@ -487,6 +504,7 @@ def run(args: argparse.Namespace) -> int:
         n_bad = len(violations)
         print(solution.summary())
         print(f"verified    {'valid' if n_bad == 0 else f'{n_bad} violations'}")
+        print(f"memory      peak RSS {summary['peak_rss_mb']:,.1f} MB")
         print(f"plan        {args.out}")
         if view is not None:
             print(f"view        {view}")

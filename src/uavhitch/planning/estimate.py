@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -61,6 +61,7 @@ def passage_times(
     leg_budget: float | None = None,
     max_rides: int | None = None,
     counters: SearchCounters | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> PassageTimes:
     """Layer 1's passage times in blocks (depots first, then packages).
 
@@ -77,6 +78,8 @@ def passage_times(
         Rides per leg (``None``: unlimited, as CABPS; 1: single hop; 0: direct).
     counters
         Accumulates search work (one search per depot and direction).
+    progress
+        Called as ``progress("estimate", depots done, K)`` after each depot.
 
     Returns
     -------
@@ -84,7 +87,9 @@ def passage_times(
         ``inf`` where unreachable.
     """
     leg = _default_leg(space) if leg_budget is None else _check_leg(leg_budget)
-    return passage_times_for(space, [leg], max_rides=max_rides, counters=counters)[0]
+    return passage_times_for(
+        space, [leg], max_rides=max_rides, counters=counters, progress=progress
+    )[0]
 
 
 def passage_times_for(
@@ -93,12 +98,13 @@ def passage_times_for(
     *,
     max_rides: int | None = None,
     counters: SearchCounters | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> list[PassageTimes]:
     """:func:`passage_times` for several leg budgets at once (one label search per depot).
 
     The Pareto labels of a search with budget ``B`` restricted to flight ``<= b`` are
     exactly those of the search with budget ``b <= B``, so the largest budget serves
-    every smaller one.
+    every smaller one. ``progress("estimate", depots done, K)`` is called per depot.
     """
     legs = [_check_leg(b) for b in leg_budgets]
     if not legs:
@@ -129,6 +135,8 @@ def passage_times_for(
         for j in range(len(legs)):
             dg[j, d, :] = fwd[j]
             gd[j, :, d] = back[j]
+        if progress is not None:
+            progress("estimate", d + 1, k)
     return [PassageTimes(dd[j], dg[j], gd[j]) for j in range(len(legs))]
 
 

@@ -64,6 +64,9 @@ logger = logging.getLogger(__name__)
 
 Tour = Sequence[tuple[int, int | None, int]]
 
+Progress = Callable[[str, int, int], None]
+"""A progress callback: ``progress(stage, done, total)``."""
+
 
 @dataclass(frozen=True)
 class SubtaskTiming:
@@ -132,6 +135,7 @@ def plan_tours(
     options: PlannerOptions | None = None,
     payment: np.ndarray | None = None,
     unallocated: Mapping[int, str] | None = None,
+    progress: Progress | None = None,
 ) -> PlanningResult:
     """Plan every UAV's subtasks in rounds (Algorithm 1, lines 2–10).
 
@@ -157,6 +161,9 @@ def plan_tours(
     unallocated
         Failure reasons of packages (package index ``0..M-1``) that no tour contains;
         others not in any tour fail with "not allocated to any UAV".
+    progress
+        Called as ``progress("planning", done, total)`` after each round with the
+        subtasks planned so far (the CLI's ``--progress`` bar).
 
     Returns
     -------
@@ -216,6 +223,8 @@ def plan_tours(
     timings: list[SubtaskTiming] = []
     skipped: list[str] = []
     n_rounds = max((len(r) for r in parsed), default=0)
+    n_subtasks = sum(len(rows) for rows in parsed)
+    processed = 0
     for rnd in range(n_rounds):
         requests = []
         for n, rows in enumerate(parsed):
@@ -248,6 +257,9 @@ def plan_tours(
             done[req.uav].append(out)
             at_time[req.uav] = out.end
             at_depot[req.uav] = out.depot_to
+        if progress is not None:
+            processed += sum(1 for rows in parsed if rnd < len(rows))
+            progress("planning", processed, n_subtasks)
     runtime = time.perf_counter() - t_start
     for g in range(m):
         if g not in seen:
