@@ -39,7 +39,7 @@ class ProgressBar:
             return
         self._last = now
         frac = min(1.0, done / total)
-        fill = int(round(frac * self.width))
+        fill = round(frac * self.width)
         bar = "#" * fill + "." * (self.width - fill)
         self.stream.write(f"\r{stage:<9} [{bar}] {100 * frac:3.0f}% {done:,}/{total:,}\x1b[K")
         self.stream.flush()
