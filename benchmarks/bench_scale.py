@@ -18,6 +18,7 @@ distort much. Writes a Markdown table and a log-log plot (``scale.png``) next to
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -140,7 +141,7 @@ def main() -> int:
         )
     if len(rows) >= 2:
         lines += ["", "Growth per ×10 in M (the issue's bound: M log M gives ≤ 13):", ""]
-        for (m0, *_, w0, _w, _r), (m1, *_, w1, _w1, _r1) in zip(rows, rows[1:], strict=False):
+        for (m0, *_, w0, _w, _r), (m1, *_, w1, _w1, _r1) in itertools.pairwise(rows):
             lines.append(f"- {m0:,} → {m1:,}: × {w1 / w0:.1f} wall")
     lines += [
         "",
