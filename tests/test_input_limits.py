@@ -17,7 +17,7 @@ from uavhitch.cli import main
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["plan", "--packages", "2000000"], "GiB for the dense flight-time matrices"),
+        (["plan", "--packages", "2000000"], "GiB on the plan path"),
         (["plan", "--uavs", "1000000000000"], "--uavs must be <= 100,000"),
         (["plan", "--plot", "plan.txt"], "unsupported figure format '.txt'"),
         (["network", "--plot", "."], "is a directory"),

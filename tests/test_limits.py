@@ -14,7 +14,7 @@ from uavhitch.errors import InvalidInputError
 def test_memory_budget_follows_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("UAVHITCH_MEMORY_GB", "2")
     assert lim.memory_budget() == 2 * 2**30
-    assert lim.max_points() == math.isqrt(2 * 2**30 // 32)
+    assert lim.max_points() == 2 * 2**30 // lim.BYTES_PER_POINT  # no (K + M)^2 matrix
     with pytest.raises(InvalidInputError, match=r"memory limit is 2\.0 GiB"):
         lim.check_points(5, lim.max_points())
     lim.check_points(5, lim.max_points() - 5)  # exactly at the limit is fine

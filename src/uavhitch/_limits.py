@@ -26,6 +26,7 @@ import numpy as np
 from uavhitch.errors import InvalidInputError
 
 __all__ = [
+    "BYTES_PER_POINT",
     "MAX_CBS_UAVS",
     "MAX_FLIGHT_BUDGET",
     "MAX_MC_DRAWS",
@@ -134,13 +135,16 @@ def memory_budget() -> int:
     return int(min(total // 2, 64 * 2**30))
 
 
-def max_points() -> int:
-    """Largest K + M (depots + packages) whose dense flight-time matrices fit in memory.
+#: Bytes per depot or package on the plan path, generously: its row of flights to the
+#: interchanges (8 bytes each, for up to about a thousand), its Layer 1 blocks and
+#: allocation tables (a few float64 per depot), its plan objects and JSON (a few KiB).
+#: No (K + M)² array is kept anywhere (issue 12; tests/test_solver_scale.py).
+BYTES_PER_POINT = 16 * 2**10
 
-    Layer 1 and the planners keep (K + M)² float64 passage and flight times, and their
-    working copies: about 32 bytes per pair.
-    """
-    return math.isqrt(memory_budget() // 32)
+
+def max_points() -> int:
+    """Largest K + M (depots + packages) that the plan path holds in :func:`memory_budget`."""
+    return memory_budget() // BYTES_PER_POINT
 
 
 def _gib(n_bytes: float) -> str:
@@ -202,8 +206,8 @@ def check_points(n_depots: int, n_packages: int) -> None:
     n = n_depots + n_packages
     if n > limit:
         raise InvalidInputError(
-            f"{n_depots:,} depots + {n_packages:,} packages need about {_gib(32.0 * n * n)} "
-            f"for the dense flight-time matrices; the memory limit is "
+            f"{n_depots:,} depots + {n_packages:,} packages need about "
+            f"{_gib(float(BYTES_PER_POINT) * n)} on the plan path; the memory limit is "
             f"{_gib(memory_budget())} (half of this machine's memory, or "
             f"UAVHITCH_MEMORY_GB), so at most {limit:,} points"
         )

@@ -30,7 +30,7 @@ from uavhitch.network import (
 )
 from uavhitch.network.gtfs import DEFAULT_ROUTE_TYPES, parse_route_types, read_gtfs
 from uavhitch.pricing import PricingParams, waiting_time_seconds
-from uavhitch.scenario.data import _MAX_PACKAGES, Scenario, UavParams, _integer
+from uavhitch.scenario.data import Scenario, UavParams, _integer
 from uavhitch.types import BusTimes, BusWait
 
 __all__ = ["build_network", "load_packages_csv", "make_scenario", "snap_to_nodes"]
@@ -332,10 +332,6 @@ def make_scenario(
         depots = tuple(depot_nodes)
     if package_nodes is None:
         m = _integer("n_packages", n_packages, minimum=1)
-        if m > _MAX_PACKAGES:
-            raise InvalidScenarioError(
-                f"n_packages: at most {_MAX_PACKAGES:,} packages are supported, got {m:,}"
-            )
         depot_set = set(depots)
         free = [i for i, n in enumerate(nodes) if n not in depot_set]
         replace = m > len(free)

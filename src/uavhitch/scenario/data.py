@@ -41,9 +41,6 @@ def _integer(field: str, value: object, *, minimum: int) -> int:
 #: Largest fleet a scenario accepts (per-UAV state is kept in memory).
 _MAX_UAVS = 100_000
 
-#: Most packages a generated scenario draws (a city-day is about 100,000).
-_MAX_PACKAGES = 1_000_000
-
 
 def _fleet_size(value: object) -> int:
     n = _integer("fleet.n_uavs", value, minimum=1)
