@@ -557,11 +557,17 @@ def _check_query(
 
 
 def _goal_bounds(
-    space: SearchSpace, start: int, targets: Sequence[np.ndarray], *, reverse: bool
+    space: SearchSpace,
+    start: int,
+    targets: Sequence[np.ndarray],
+    points: np.ndarray,
+    *,
+    reverse: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Static lower bounds on the time and the flight still needed to reach the goal.
 
-    Returns ``(to_goal_time, to_goal_flight)``, each of shape ``(S + 1, I + P)``: row
+    Returns ``(to_goal_time, to_goal_flight)``, each of shape ``(S + 1, I + P)`` with
+    ``P`` the search's own points (``points``, sorted: the start and the targets): row
     ``s`` bounds a label in stage ``s`` at each node, through the remaining stages
     (ignoring occupancy and the budget); row ``S`` (goal reached) is 0. The time row is
     the A* heuristic ``h``; the flight row prunes labels that cannot reach the goal
@@ -587,8 +593,8 @@ def _goal_bounds(
             rf.append(best_f)
         rest_t[s] = np.asarray(rt)
         rest_f[s] = np.asarray(rf)
-    to_goal_t = np.full((n_st + 1, n_i + space.n_points), math.inf)
-    to_goal_f = np.full((n_st + 1, n_i + space.n_points), math.inf)
+    to_goal_t = np.full((n_st + 1, n_i + points.size), math.inf)
+    to_goal_f = np.full((n_st + 1, n_i + points.size), math.inf)
     to_goal_t[n_st, :] = 0.0
     to_goal_f[n_st, :] = 0.0
     for s in range(n_st):
@@ -603,8 +609,9 @@ def _goal_bounds(
                 lt_, lf_ = space.lb_point_to_point(p, q, reverse=reverse) if p != q else (0.0, 0.0)
                 bt = min(bt, lt_ + rest_t[s][k])
                 bf = min(bf, lf_ + rest_f[s][k])
-            to_goal_t[s, n_i + p] = bt
-            to_goal_f[s, n_i + p] = bf
+            node = n_i + int(np.searchsorted(points, p))
+            to_goal_t[s, node] = bt
+            to_goal_f[s, node] = bf
     return to_goal_t, to_goal_f
 
 
@@ -614,8 +621,11 @@ def _goal_bounds(
 class _MultimodalSearch:
     """One label-setting A* search (Algorithm 4, lines 3–18; see :func:`multimodal_search`).
 
-    A *state* is ``(stage, rides, node)``. Per state the search keeps what its
-    dominance tests need, each an array of shape ``(S + 1, R, I + P)``:
+    A *state* is ``(stage, rides, node)``. The nodes are the interchanges ``0..I-1``
+    and then only the ``P`` points this search can visit (its start and its targets,
+    sorted; ``I + j`` is ``points[j]``), so that a search's arrays do not grow with the
+    number of packages. Per state the search keeps what its dominance tests need, each
+    an array of shape ``(S + 1, R, I + P)``:
 
     ``popped_flight``
         least flight of a label expanded there (labels at a state are expanded in
@@ -655,9 +665,14 @@ class _MultimodalSearch:
         self.track_rides = max_rides is not None
         self.n_i = space.n_interchanges
         self.n_stages = len(targets)
-        self.to_goal_t, self.to_goal_f = _goal_bounds(space, start, targets, reverse=reverse)
+        self.points = np.unique(np.concatenate([np.asarray([start], dtype=np.int64), *targets]))
+        self.points_l: list[int] = self.points.tolist()
+        self.target_nodes = [self.n_i + np.searchsorted(self.points, t) for t in targets]
+        self.to_goal_t, self.to_goal_f = _goal_bounds(
+            space, start, targets, self.points, reverse=reverse
+        )
         n_r = 1 if max_rides is None else max_rides + 1
-        shape = (self.n_stages + 1, n_r, self.n_i + space.n_points)
+        shape = (self.n_stages + 1, n_r, self.n_i + self.points.size)
         self.popped_flight = np.full(shape, math.inf)
         self.fastest_time = np.full(shape, math.inf)
         self.fastest_flight = np.full(shape, math.inf)
@@ -666,7 +681,7 @@ class _MultimodalSearch:
         self.all_interchanges = np.arange(self.n_i, dtype=np.int64)
         self.edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
         # Alg. 4, lines 1 and 3: an empty priority queue Q, then push the start d
-        node = self.n_i + start
+        node = self.start_node = self.n_i + int(np.searchsorted(self.points, start))
         self.labels: list[_StoredLabel] = [(t0, 0.0, 0, 0, node, -1, _START, -1, math.nan)]
         self.heap: list[tuple[float, float, int]] = [(t0 + self.to_goal_t[0, node], t0, 0)]
         self.pushed = 1
@@ -674,7 +689,7 @@ class _MultimodalSearch:
 
     def reachable(self, start: int) -> bool:
         """Whether the static flight bound lets the start reach the goal at all."""
-        return bool(self.to_goal_f[0, self.n_i + start] <= self.limit)
+        return bool(self.to_goal_f[0, self.start_node] <= self.limit)
 
     # -------------------------------------------------------------- queueing
 
@@ -751,15 +766,15 @@ class _MultimodalSearch:
         if kind == _FLY and u < n_i:
             return
         space = self.space
-        row = space.fly_ii[u] if u < n_i else space.fly_pi[u - n_i]
+        row = space.fly_ii[u] if u < n_i else space.fly_pi[self.points_l[u - n_i]]
         if n_i and may_ride:  # to another interchange, to ride on from there
             mask = self.all_interchanges != u
             others = self.all_interchanges[mask]
             self.push(s, r, others, t + row[mask], f + row[mask], index, _FLY, None, math.nan)
         # to this stage's targets: the label moves on to the next stage
         tg = self.targets[s]
-        frow = space.fly_pi[tg, u] if u < n_i else space.fly_points(u - n_i, tg)
-        self.push(s + 1, 0, n_i + tg, t + frow, f + frow, index, _FLY, None, math.nan)
+        frow = space.fly_pi[tg, u] if u < n_i else space.fly_points(self.points_l[u - n_i], tg)
+        self.push(s + 1, 0, self.target_nodes[s], t + frow, f + frow, index, _FLY, None, math.nan)
 
     def _rides(self, index: int, label: _Label) -> None:
         """Board a vehicle at interchange ``label.node``: every route, every later stop.
@@ -822,8 +837,9 @@ class _MultimodalSearch:
             if s == n_stages:  # Alg. 4, line 6: c == e, the goal
                 if arrivals is None:
                     return index  # Alg. 4, line 7
-                if u - n_i not in arrivals:
-                    arrivals[u - n_i] = t
+                q = self.points_l[u - n_i]
+                if q not in arrivals:
+                    arrivals[q] = t
                     if len(arrivals) >= n_goal:
                         break
                 continue
@@ -850,7 +866,7 @@ class _MultimodalSearch:
         occupancy: list[tuple[int, float, float]] = []
         for prev_index, cur_index in itertools.pairwise(chain):
             prev, cur = _as_label(labels[prev_index]), _as_label(labels[cur_index])
-            a, b = prev.node, cur.node
+            a, b = self.node_id(prev.node), self.node_id(cur.node)
             if cur.kind == _FLY:
                 legs.append(PathLeg("fly", a, b, prev.time, cur.time))
             else:
@@ -872,6 +888,10 @@ class _MultimodalSearch:
             stage_ends=tuple(stage_ends),
             occupancy=tuple(occupancy),
         )
+
+    def node_id(self, node: int) -> int:
+        """A node of this search as :class:`PathLeg` numbers it (interchange, or I + point)."""
+        return node if node < self.n_i else self.n_i + self.points_l[node - self.n_i]
 
     def count(self, counters: SearchCounters | None) -> None:
         """Add this search's work to ``counters``."""
