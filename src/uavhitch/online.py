@@ -37,7 +37,7 @@ import numpy as np
 from uavhitch.errors import InvalidInputError, NoPathError
 from uavhitch.passage import PassageTimes
 from uavhitch.plan import Plan
-from uavhitch.planning._subtask import SubtaskPath, SubtaskRequest, search_subtask
+from uavhitch.planning import SubtaskPath, SubtaskRequest, search_subtask
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import SearchCounters
 from uavhitch.planning.space import SearchSpace

@@ -45,7 +45,7 @@ from uavhitch.execute._engine import Engine, Job, ride_ranks
 from uavhitch.execute.space import PlanIndex
 from uavhitch.passage import PassageTimes
 from uavhitch.plan import Failure, RideLeg
-from uavhitch.planning._subtask import SubtaskRequest, search_subtask
+from uavhitch.planning import SubtaskRequest, search_subtask
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import SearchCounters
 
