@@ -188,23 +188,7 @@ def _run_online(args: argparse.Namespace, scenario: Any) -> int:
         "plan_file": str(args.out),
         "violations": violations,
     }
-    sims: dict[str, Any] = {}
-    if args.simulate:
-        from uavhitch.cli._simulation import paired_report, run_policies
-        from uavhitch.simulate import alpha_by_interchange
-
-        sims = run_policies(
-            on.plan,
-            args,
-            runs=args.simulate,
-            seed=args.seed,
-            alpha=alpha_by_interchange(scenario),
-            pricing=scenario.pricing,
-        )
-        summary["simulation"] = next(iter(sims.values())).to_dict()
-        if len(sims) > 1:
-            summary["simulations"] = {k: r.to_dict() for k, r in sims.items()}
-            summary["paired"] = paired_report(sims)
+    sims = _simulate_into(summary, on.plan, scenario, args)
     if args.json:
         print(json.dumps(summary, indent=1, allow_nan=False))
     else:
@@ -470,25 +454,9 @@ def run(args: argparse.Namespace) -> int:
             title=f"{scenario.network.city}: {solution.plan.planner}",
         )
         summary["plot_file"] = str(args.plot)
-    sims: dict[str, Any] = {}
-    if args.simulate:
-        from uavhitch.cli._simulation import paired_report, run_policies
-        from uavhitch.simulate import alpha_by_interchange
-
-        sims = run_policies(
-            solution.plan,
-            args,
-            runs=args.simulate,
-            seed=args.seed,
-            alpha=alpha_by_interchange(scenario),
-            pricing=scenario.pricing,
-        )
-        summary["simulation"] = next(iter(sims.values())).to_dict()
-        if len(sims) > 1:
-            summary["simulations"] = {k: r.to_dict() for k, r in sims.items()}
-            summary["paired"] = paired_report(sims)
-        if args.executed_out is not None:
-            summary["executed_file"] = str(args.executed_out)
+    sims = _simulate_into(summary, solution.plan, scenario, args)
+    if args.simulate and args.executed_out is not None:
+        summary["executed_file"] = str(args.executed_out)
     view = _view_path(args)
     if view is not None:
         from uavhitch.viewer import write_view
@@ -519,3 +487,27 @@ def run(args: argparse.Namespace) -> int:
             print(f"violation: {v}", file=sys.stderr)
         return 1
     return 0
+
+
+def _simulate_into(
+    summary: dict[str, Any], plan: Any, scenario: Any, args: argparse.Namespace
+) -> dict[str, Any]:
+    """Run ``--simulate`` under every ``--policy`` and add the report to ``summary``."""
+    if not args.simulate:
+        return {}
+    from uavhitch.cli._simulation import paired_report, run_policies
+    from uavhitch.simulate import alpha_by_interchange
+
+    sims = run_policies(
+        plan,
+        args,
+        runs=args.simulate,
+        seed=args.seed,
+        alpha=alpha_by_interchange(scenario),
+        pricing=scenario.pricing,
+    )
+    summary["simulation"] = next(iter(sims.values())).to_dict()
+    if len(sims) > 1:
+        summary["simulations"] = {k: r.to_dict() for k, r in sims.items()}
+        summary["paired"] = paired_report(sims)
+    return sims
