@@ -20,7 +20,8 @@ from uavhitch.verify import verify_plan
 
 
 def _scenario(**network_options):
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network(
             "coquimbo", n_interchanges=25, n_routes=12, seed=1, **network_options

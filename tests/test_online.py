@@ -24,7 +24,8 @@ from uavhitch.verify import verify_plan
 
 @pytest.fixture(scope="module")
 def scenario():
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network("coquimbo", n_interchanges=30, n_routes=20, seed=3)
     except DataUnavailableError as exc:  # pragma: no cover

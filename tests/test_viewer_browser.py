@@ -55,7 +55,8 @@ def browser():
 
 @pytest.fixture(scope="module")
 def scenario():
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     net = scen.build_network("coquimbo", n_interchanges=25, n_routes=12, seed=1)
     return scen.make_scenario(
         net,

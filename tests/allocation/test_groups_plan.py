@@ -20,7 +20,8 @@ BUDGET = 200.0  # s of flight per leg at 15 m/s: 3 km
 
 @pytest.fixture(scope="module")
 def setting():
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network("coquimbo", n_interchanges=20, n_routes=4, seed=1)
     except DataUnavailableError as exc:  # pragma: no cover
@@ -105,7 +106,8 @@ def test_nothing_allocatable_gives_an_all_failed_plan() -> None:
     # depot A at the first stop of road route r2 (16 -> 14), depot B at the last stop of
     # r5 (14 -> 12), the package near stop 14: A -> ride r2 -> package -> ride r5 -> B is
     # the only way, so the package can only be served one way between the two groups
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network("coquimbo", n_interchanges=20, n_routes=6, seed=2, bus=False)
     except DataUnavailableError as exc:  # pragma: no cover

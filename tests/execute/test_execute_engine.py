@@ -42,7 +42,8 @@ PRICING = PricingParams(slot_seconds=30.0)
 
 @pytest.fixture(scope="module")
 def network():
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         return scen.build_network("coquimbo", n_interchanges=30, n_routes=20, seed=3)
     except DataUnavailableError as exc:  # pragma: no cover

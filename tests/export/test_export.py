@@ -24,7 +24,8 @@ START = "2025-03-01T08:00:00-03:00"
 
 @pytest.fixture(scope="module")
 def scenario():
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     net = scen.build_network("coquimbo", n_interchanges=25, n_routes=12, seed=1)
     return scen.make_scenario(
         net,

@@ -154,7 +154,8 @@ def test_many_parcels_at_one_address_and_at_interchanges() -> None:
 
 def test_bundled_city_equals_former_implementation() -> None:
     """On the bundled city (default network) the numbers are the former ones, bit for bit."""
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network("coquimbo", n_interchanges=60, n_routes=60, seed=0)
     except DataUnavailableError as exc:  # pragma: no cover

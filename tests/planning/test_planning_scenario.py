@@ -16,7 +16,8 @@ from uavhitch.verify import verify_plan
 
 @pytest.fixture(scope="module")
 def scenario():
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network("coquimbo", n_interchanges=20, n_routes=10, seed=1)
     except DataUnavailableError as exc:  # pragma: no cover
@@ -53,7 +54,8 @@ def test_solve_is_valid_and_deterministic(scenario, name) -> None:
 
 
 def test_unreachable_packages_fail_with_the_reason() -> None:
-    scen = pytest.importorskip("uavhitch.scenario")
+    import uavhitch.scenario as scen
+
     try:
         net = scen.build_network("coquimbo", n_interchanges=20, n_routes=10, seed=1)
     except DataUnavailableError as exc:  # pragma: no cover
