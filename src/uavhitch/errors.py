@@ -9,6 +9,7 @@ already handles the built-in families keeps working.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 __all__ = [
     "DataUnavailableError",
@@ -44,6 +45,10 @@ class InvalidGraphError(InvalidInputError):
             message = f"invalid road graph ({len(self.problems)} problems):\n{lines}"
         super().__init__(message)
 
+    def __reduce__(self) -> tuple[type, tuple[tuple[str, ...]]]:
+        # rebuilt from its problems, not from the message (Dask workers pickle errors)
+        return (type(self), (self.problems,))
+
 
 class InvalidScenarioError(InvalidInputError):
     """A scenario (or its TOML file) is not valid; ``problems`` lists every problem found.
@@ -64,7 +69,15 @@ class InvalidScenarioError(InvalidInputError):
             where = f"{source}: " if source else ""
             lines = "\n".join(f"  - {p}" for p in self.problems)
             message = f"{where}invalid scenario ({len(self.problems)} problems):\n{lines}"
+        self.source = source
         super().__init__(message)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_rebuild_scenario_error, (self.problems, self.source))
+
+
+def _rebuild_scenario_error(problems: tuple[str, ...], source: str | None) -> InvalidScenarioError:
+    return InvalidScenarioError(*problems, source=source)
 
 
 class InfeasibleError(UavHitchError):
@@ -110,6 +123,9 @@ class PlanInvalidError(UavHitchError):
         shown = "\n".join(f"  - {v}" for v in self.violations[:50])
         more = f"\n  ... and {n - 50} more" if n > 50 else ""
         super().__init__(f"{head}:\n{shown}{more}" if n else head)
+
+    def __reduce__(self) -> tuple[type, tuple[tuple[str, ...]]]:
+        return (type(self), (self.violations,))
 
 
 class DataUnavailableError(UavHitchError):
