@@ -1,7 +1,9 @@
 """Benchmark closed-loop execution (issue 13): policies on the default run, online mode.
 
 Run: ``python benchmarks/bench_execute.py [--runs 200] [--online-seeds 3]`` (prints a
-Markdown table and writes ``benchmarks/results/execute.md``).
+Markdown table and writes ``benchmarks/results/execute.md``), or
+``python benchmarks/bench_execute.py --verify-runs 5000 [--workers 2]`` for the check
+below (writes ``benchmarks/results/execute_verify.md``).
 
 1. The default run (Coquimbo, 10 UAVs, 5 depots, 100 packages, 60 + 60 network,
    seed 0): ``--runs`` paired executions per policy (same vehicles per run index),
@@ -10,27 +12,57 @@ Markdown table and writes ``benchmarks/results/execute.md``).
 2. Online mode at 1,000 packages released over 8 h (Poisson, 125 per hour) with 20
    UAVs: the slowest and median re-planning step (wall clock), mean and p95 release
    → delivery against the offline reference that knows every release, over seeds.
+3. ``--verify-runs N``: the target "``ordered`` and ``replan`` never exceed capacity or
+   the flight budget in 10,000 executed runs". ``N`` executed runs per policy (so
+   ``2 N`` in all; ``open_loop`` is not part of the target and not run), spread over
+   the scenarios of :data:`VERIFY_SCENARIOS` — the default run, the same city with
+   capacity 2, small congested networks with capacity 1 and 2 on several scenario
+   seeds, and the GTFS timetable scenario (Coquimbo's bus feed on the lon/lat road
+   graph, timetable waits on the bus routes). Every executed run goes through
+   :func:`uavhitch.verify.verify_plan`; the table counts runs, verified, invalid, and
+   among the invalid ones those breaking the capacity or the flight-budget rule. An
+   invalid run is written to ``benchmarks/results/invalid/`` for debugging.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import json
+import multiprocessing
+import os
 import platform
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from _machine import cpu_model
 from _machine import nproc as n_cores
-from uavhitch.execute import POLICIES, execution_context
+from uavhitch.execute import (
+    POLICIES,
+    StageIWaits,
+    TimetableWaits,
+    WaitModel,
+    execute_plan,
+    execution_context,
+)
 from uavhitch.online import plan_offline, plan_online, poisson_releases
 from uavhitch.scenario import UavParams, build_network, make_scenario
 from uavhitch.simulate import alpha_by_interchange, paired_difference, simulate_plan
 from uavhitch.solver import solve
+from uavhitch.verify import verify_plan
 
-OUT = Path(__file__).resolve().parent / "results" / "execute.md"
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results" / "execute.md"
+VERIFY_OUT = ROOT / "benchmarks" / "results" / "execute_verify.md"
+INVALID_DIR = ROOT / "benchmarks" / "results" / "invalid"
+GTFS_FEED = ROOT / "tests" / "data" / "gtfs" / "coquimbo.zip"
+GTFS_GRAPH = ROOT / "tests" / "data" / "graphml" / "coquimbo_lonlat.graphml"
 
 
 def bench_policies(runs: int) -> list[str]:
@@ -99,19 +131,282 @@ def bench_online(seeds: int) -> list[str]:
     return [*lines, ""]
 
 
+@dataclass(frozen=True)
+class VerifyScenario:
+    """One scenario of the verification check and its share of the runs."""
+
+    name: str
+    weight: float
+    """Share of the runs (the shares are normalised)."""
+    network: dict[str, Any]
+    """``build_network`` keywords (``gtfs=True``: the GTFS timetable scenario)."""
+    K: int
+    M: int
+    N: int
+    capacity: int
+    flight_budget: float
+    seed: int
+
+
+def _verify_scenarios() -> list[VerifyScenario]:
+    default = {"city": "coquimbo", "n_interchanges": 60, "n_routes": 60, "seed": 0}
+    out = [
+        VerifyScenario("default run (capacity 1)", 1.0, default, 5, 100, 10, 1, 600.0, 0),
+        VerifyScenario("default run, capacity 2", 1.0, default, 5, 100, 10, 2, 600.0, 0),
+        VerifyScenario(
+            "GTFS timetable (Coquimbo buses)", 1.0, {"gtfs": True}, 5, 100, 10, 1, 600.0, 0
+        ),
+    ]
+    for seed in range(1, 5):
+        small = {"city": "coquimbo", "n_interchanges": 20, "n_routes": 20, "seed": seed}
+        out.append(
+            VerifyScenario(
+                f"congested, capacity 1, seed {seed}", 3.0, small, 3, 40, 12, 1, 400.0, seed
+            )
+        )
+        out.append(
+            VerifyScenario(
+                f"congested, capacity 2, seed {seed}", 3.0, small, 3, 40, 12, 2, 400.0, seed
+            )
+        )
+    return out
+
+
+#: Scenarios of ``--verify-runs``: the three 100-package ones take a twelfth of the runs
+#: each (``replan`` costs about 1 s per run there), the eight congested small ones (20
+#: interchanges, 40 packages, 12 UAVs, per-leg budget 200 s) the rest.
+VERIFY_SCENARIOS = _verify_scenarios()
+
+_VERIFY_POLICIES = ("ordered", "replan")
+
+
+@functools.cache
+def _verify_setup(index: int) -> tuple[Any, Any, WaitModel, Any]:
+    """Scenario, plan, wait model and execution context (built once per process)."""
+    sc_def = VERIFY_SCENARIOS[index]
+    net_kw = dict(sc_def.network)
+    if net_kw.pop("gtfs", False):
+        net = build_network(graphml=GTFS_GRAPH, gtfs=GTFS_FEED, use_cache=False)
+    else:
+        net = build_network(net_kw.pop("city"), **net_kw)
+    sc = make_scenario(
+        net,
+        n_depots=sc_def.K,
+        n_packages=sc_def.M,
+        n_uavs=sc_def.N,
+        uav=UavParams(15.0, sc_def.flight_budget, "per_leg"),
+        capacity=sc_def.capacity,
+        seed=sc_def.seed,
+    )
+    plan = solve(sc).plan
+    stage1 = StageIWaits(alpha_by_interchange(sc), sc.pricing)
+    waits: WaitModel = stage1
+    if any(r.departures is not None for r in plan.routes.values()):
+        waits = TimetableWaits(plan, stage1)
+    return sc, plan, waits, execution_context(plan)
+
+
+def _classify(violations: list[str]) -> tuple[bool, bool]:
+    capacity = any("more than capacity" in v for v in violations)
+    budget = any("flight_budget" in v for v in violations)
+    return capacity, budget
+
+
+def _verify_job(job: tuple[int, str, int, int]) -> dict[str, Any]:
+    """Execute and verify runs ``[start, stop)`` of one scenario under one policy."""
+    index, policy, start, stop = job
+    t0 = time.perf_counter()
+    _, plan, waits, ctx = _verify_setup(index)
+    plan_violations = verify_plan(plan)
+    setup = time.perf_counter() - t0
+    counts = {"runs": 0, "verified": 0, "invalid": 0, "capacity": 0, "budget": 0}
+    first: list[str] = []
+    t0 = time.perf_counter()
+    for r in range(start, stop):
+        ex = execute_plan(plan, policy=policy, waits=waits, seed=0, run=r, context=ctx)
+        violations = verify_plan(ex)
+        counts["runs"] += 1
+        counts["verified"] += 1
+        if violations:
+            counts["invalid"] += 1
+            cap, bud = _classify(violations)
+            counts["capacity"] += cap
+            counts["budget"] += bud
+            if not first:
+                first = violations[:5]
+                INVALID_DIR.mkdir(parents=True, exist_ok=True)
+                name = f"s{index}-{policy}-run{r}.json"
+                (INVALID_DIR / name).write_text(json.dumps(ex.to_dict(), indent=1))
+    return {
+        "index": index,
+        "policy": policy,
+        "counts": counts,
+        "first": first,
+        "plan_invalid": len(plan_violations),
+        "planned_makespan": plan.makespan,
+        "failed": len(plan.failed),
+        "setup_s": setup,
+        "run_s": time.perf_counter() - t0,
+    }
+
+
+def _split(total: int, weights: list[float]) -> list[int]:
+    """``total`` split in proportion to ``weights`` (largest remainders)."""
+    raw = [total * w / sum(weights) for w in weights]
+    out = [int(x) for x in raw]
+    for i in sorted(range(len(raw)), key=lambda i: raw[i] - out[i], reverse=True)[
+        : total - sum(out)
+    ]:
+        out[i] += 1
+    return out
+
+
+def bench_verify(
+    runs_per_policy: int, workers: int, chunk: int, log: Callable[[str], None]
+) -> list[str]:
+    """The ``--verify-runs`` check; returns the Markdown lines."""
+    shares = _split(runs_per_policy, [s.weight for s in VERIFY_SCENARIOS])
+    jobs = [
+        (i, p, a, min(a + chunk, n))
+        for p in _VERIFY_POLICIES
+        for i, n in enumerate(shares)
+        for a in range(0, n, chunk)
+    ]
+    t0 = time.perf_counter()
+    results: list[dict[str, Any]] = []
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(workers) as pool:
+        for res in pool.imap_unordered(_verify_job, jobs):
+            results.append(res)
+            c = res["counts"]
+            log(
+                f"{len(results)}/{len(jobs)} {VERIFY_SCENARIOS[res['index']].name} "
+                f"{res['policy']}: {c['runs']} runs, {c['invalid']} invalid, "
+                f"{res['run_s']:.0f} s"
+            )
+    wall = time.perf_counter() - t0
+    rows: dict[tuple[int, str], dict[str, Any]] = {}
+    for res in results:
+        key = (res["index"], res["policy"])
+        row = rows.setdefault(
+            key,
+            {
+                "runs": 0,
+                "verified": 0,
+                "invalid": 0,
+                "capacity": 0,
+                "budget": 0,
+                "run_s": 0.0,
+                "first": [],
+                "plan_invalid": res["plan_invalid"],
+                "planned": res["planned_makespan"],
+                "failed": res["failed"],
+            },
+        )
+        for k, v in res["counts"].items():
+            row[k] += v
+        row["run_s"] += res["run_s"]
+        row["first"] = row["first"] or res["first"]
+    lines = [
+        f"## Verification: {2 * runs_per_policy:,} executed runs of `ordered` and `replan`",
+        "",
+        "Every executed run (a plan file with realised times) checked by "
+        "`uavhitch.verify.verify_plan`: every rule of the format, capacity at every "
+        "interchange and the flight budget of every subtask included. Seed 0, run "
+        "indices 0.. per scenario (the same vehicles for both policies).",
+        "",
+        "| scenario | K / M / N | capacity | plan makespan (s) | plan failures | policy "
+        "| runs | verified | invalid | capacity broken | budget broken | s per run |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    totals = {
+        p: {"runs": 0, "verified": 0, "invalid": 0, "capacity": 0, "budget": 0}
+        for p in _VERIFY_POLICIES
+    }
+    for (i, p), row in sorted(rows.items()):
+        d = VERIFY_SCENARIOS[i]
+        for k in totals[p]:
+            totals[p][k] += row[k]
+        lines.append(
+            f"| {d.name} | {d.K} / {d.M} / {d.N} | {d.capacity} | {row['planned']:,.0f} "
+            f"| {row['failed']} | {p} | {row['runs']:,} | {row['verified']:,} "
+            f"| {row['invalid']} | {row['capacity']} | {row['budget']} "
+            f"| {row['run_s'] / max(1, row['runs']):.3f} |"
+        )
+    lines.append("")
+    for p, t in totals.items():
+        lines.append(
+            f"- `{p}`: {t['runs']:,} runs, {t['verified']:,} verified, {t['invalid']} invalid "
+            f"({t['capacity']} over capacity, {t['budget']} over the flight budget)."
+        )
+    every = sum(t["runs"] for t in totals.values())
+    bad = sum(t["invalid"] for t in totals.values())
+    lines += [
+        f"- In all: {every:,} executed runs, {bad} invalid; wall clock {wall / 60:.1f} min "
+        f"with {workers} worker(s) at the process's priority (nice "
+        f"{os.nice(0)}).",
+        "",
+    ]
+    bad_plans = [
+        (VERIFY_SCENARIOS[i].name, r["plan_invalid"])
+        for (i, _), r in rows.items()
+        if r["plan_invalid"]
+    ]
+    if bad_plans:
+        lines += [f"Plans that break a rule before execution: {bad_plans}", ""]
+    for (i, p), row in sorted(rows.items()):
+        if row["first"]:
+            lines += [f"First violations, {VERIFY_SCENARIOS[i].name}, {p}:", ""]
+            lines += [f"    {v}" for v in row["first"]] + [""]
+    return lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--online-seeds", type=int, default=3)
+    ap.add_argument(
+        "--verify-runs",
+        type=int,
+        default=None,
+        help="run only the verification check: this many executed runs per policy",
+    )
+    ap.add_argument("--workers", type=int, default=1, help="processes for --verify-runs")
+    ap.add_argument("--chunk", type=int, default=50, help="runs per job of --verify-runs")
     args = ap.parse_args()
+    machine = (
+        f"Machine: {cpu_model()}, nproc = {n_cores()}, Python {platform.python_version()}, "
+        f"numpy {np.__version__}."
+    )
+    if args.verify_runs is not None:
+        if args.verify_runs < 1:
+            ap.error("--verify-runs must be >= 1")
+
+        def log(msg: str) -> None:
+            sys.stderr.write(msg + "\n")
+            sys.stderr.flush()
+
+        lines = [
+            "# Closed-loop execution: verification of executed runs",
+            "",
+            f"Command: `python benchmarks/bench_execute.py --verify-runs {args.verify_runs} "
+            f"--workers {args.workers}`",
+            "",
+            machine,
+            "",
+            *bench_verify(args.verify_runs, args.workers, args.chunk, log),
+        ]
+        VERIFY_OUT.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        sys.stdout.write("\n".join(lines) + "\n")
+        invalid = sum(1 for line in lines if line.startswith("First violations"))
+        return 1 if invalid else 0
     lines = [
         "# Closed-loop execution: benchmark",
         "",
         f"Command: `python benchmarks/bench_execute.py --runs {args.runs} "
         f"--online-seeds {args.online_seeds}`",
         "",
-        f"Machine: {cpu_model()}, nproc = {n_cores()}, Python {platform.python_version()}, "
-        f"numpy {np.__version__}.",
+        machine,
         "",
         *bench_policies(args.runs),
         *bench_online(args.online_seeds),

@@ -174,7 +174,7 @@ def test_cli_unknown_experiment(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["reproduce", "table9"]) == 2
     err = capsys.readouterr().err
     assert "uavhitch reproduce: error: unknown experiment 'table9'" in err
-    assert "pricing, table1, table2, fig6, fig7, fig8 or all" in err
+    assert "pricing, table1, table2, fig6, fig7, fig8, closed_loop or all" in err
 
 
 @pytest.mark.parametrize(

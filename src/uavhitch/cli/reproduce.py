@@ -25,7 +25,7 @@ def register(subparsers: Any) -> None:
     """Add the ``reproduce`` subcommand."""
     parser = subparsers.add_parser(
         "reproduce",
-        help="run the paper's experiments (tables 1-2, figs 6-8, pricing)",
+        help="run the paper's experiments (tables 1-2, figs 6-8, pricing) and closed_loop",
         description=(
             "Run or resume one of the paper's experiments, or all of them. Each run is "
             "an independent (setting, seed) task; results append to "
@@ -35,7 +35,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "experiment",
         metavar="EXPERIMENT",
-        help="pricing, table1, table2, fig6, fig7, fig8 or all",
+        help="pricing, table1, table2, fig6, fig7, fig8, closed_loop or all",
     )
     parser.add_argument("--quick", action="store_true", help="the reduced version (about a minute)")
     parser.add_argument("--runs", type=int, default=None, help="runs per setting (paper: 50)")

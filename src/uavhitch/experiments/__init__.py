@@ -1,6 +1,7 @@
 """The paper's experiments as resumable sweeps of independent (setting, seed) runs.
 
-Each experiment (``pricing``, ``table1``, ``table2``, ``fig6``, ``fig7``, ``fig8``)
+Each experiment (``pricing``, ``table1``, ``table2``, ``fig6``, ``fig7``, ``fig8``
+and ``closed_loop``, which is not the paper's: executed plans per policy, issue 13)
 is one module of this package with a checked-in TOML config under ``configs/`` (the
 paper's settings, plus a ``[quick]`` section that runs in about a minute). A sweep
 expands the config's grid into tasks, runs them on a local process pool or a Dask
@@ -13,7 +14,7 @@ Examples
 --------
 >>> from uavhitch.experiments import EXPERIMENT_NAMES, get_experiment
 >>> EXPERIMENT_NAMES
-('pricing', 'table1', 'table2', 'fig6', 'fig7', 'fig8')
+('pricing', 'table1', 'table2', 'fig6', 'fig7', 'fig8', 'closed_loop')
 >>> get_experiment("table1").name
 'table1'
 """
@@ -56,7 +57,15 @@ __all__ = [
     "summarize_sweep",
 ]
 
-EXPERIMENT_NAMES: tuple[str, ...] = ("pricing", "table1", "table2", "fig6", "fig7", "fig8")
+EXPERIMENT_NAMES: tuple[str, ...] = (
+    "pricing",
+    "table1",
+    "table2",
+    "fig6",
+    "fig7",
+    "fig8",
+    "closed_loop",
+)
 
 
 def get_experiment(name: str) -> Experiment:

@@ -154,6 +154,11 @@ def planner_and_estimate(name: str) -> tuple[str, Estimate]:
 
 def plan_metrics(scenario: Any, setting: Mapping[str, Any]) -> dict[str, Any]:
     """Plan ``scenario`` with the setting's planner (:func:`uavhitch.solve`); the metrics."""
+    return plan_with_metrics(scenario, setting)[1]
+
+
+def plan_with_metrics(scenario: Any, setting: Mapping[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The plan of :func:`plan_metrics` and its metrics."""
     planner, estimate = planner_and_estimate(str(setting["planner"]))
     solution = solve(scenario, planner=planner, estimate=estimate)
     plan = solution.plan
@@ -165,7 +170,7 @@ def plan_metrics(scenario: Any, setting: Mapping[str, Any]) -> dict[str, Any]:
         if violations:
             logger.warning("plan breaks %d rule(s), first: %s", len(violations), violations[0])
     m, delivered, rides = s["packages"], s["delivered"], int(s["rides"])
-    return {
+    return plan, {
         "packages": m,
         "delivered": delivered,
         "failed": s["failed"],
