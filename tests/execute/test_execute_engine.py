@@ -193,6 +193,22 @@ def test_every_executed_run_of_every_policy_verifies(network, seed, capacity, ru
         assert ex.delivered == plan.delivered or policy == "replan"
 
 
+def test_replan_with_a_uav_the_plan_leaves_idle(network) -> None:
+    # More UAVs than packages: some UAVs have no subtask, hence no known depot; Layer 1
+    # in the loop must leave them idle rather than fail on them (it raised KeyError).
+    scenario = _scenario(network, seed=11, packages=3, uavs=6)
+    plan = solve(scenario, planner="cabps").plan
+    assert any(not u.subtasks for u in plan.uavs)
+    waits = StageIWaits(alpha_by_interchange(scenario), scenario.pricing)
+    context = execution_context(plan)
+    for run in range(5):
+        ex = execute_plan(plan, policy="replan", waits=waits, seed=1, run=run, context=context)
+        assert verify_plan(ex) == []
+        assert ex.delivered + len(ex.failed) == plan.delivered + len(plan.failed)
+        idle = {u.id for u in plan.uavs if not u.subtasks}
+        assert all(not u.subtasks for u in ex.uavs if u.id in idle)
+
+
 def test_executed_run_round_trips_through_json(planned) -> None:
     scenario, plan = planned
     waits = StageIWaits(alpha_by_interchange(scenario), scenario.pricing)

@@ -123,9 +123,11 @@ def test_checked_in_configs_load_and_match_their_experiment(name: str, quick: bo
     assert config.name == name
     assert config.quick is quick
     assert config.settings()
-    if not quick:
+    if not quick and name != "closed_loop":  # the paper's: 50 runs, 300 s each
         assert config.runs == 50
         assert config.time_limit == 300.0
+    if not quick and name == "closed_loop":  # not the paper's: 30 runs x 20 executions
+        assert (config.runs, config.fixed["sim_runs"]) == (30, 20)
 
 
 def test_quick_sections_are_smaller() -> None:

@@ -274,3 +274,71 @@ def test_quick_stage2_experiments_end_to_end(tmp_path: Path, name: str) -> None:
         for r in sweep.records:
             seeds[(r.setting["K"], r.run)].add(r.seed)
         assert all(len(v) == 1 for v in seeds.values())
+
+
+# --------------------------------------------------------------------------- closed loop
+
+
+def _tiny_closed_loop() -> ExperimentConfig:
+    base = get_experiment("closed_loop").load_config(quick=True)
+    fixed = dict(base.fixed)
+    fixed.update(n_interchanges=20, n_routes=10, K=2, M=8, N=3, sim_runs=2)
+    return ExperimentConfig(
+        name="closed_loop",
+        runs=2,
+        time_limit=120.0,
+        fixed=fixed,
+        grid={"capacity": (1, 2), "vehicle_share": (0.05, 0.2)},
+        quick=True,
+    )
+
+
+def test_closed_loop_tiny_end_to_end(tmp_path: Path) -> None:
+    from uavhitch.experiments import closed_loop
+    from uavhitch.experiments._stage2 import build_scenario
+    from uavhitch.simulate import alpha_by_interchange, simulate_plan
+    from uavhitch.solver import solve
+
+    config = _tiny_closed_loop()
+    sweep, written = run_experiment(
+        "closed_loop", out_dir=tmp_path, config=config, executor=LocalExecutor(2)
+    )
+    assert sweep.count("ok") == len(sweep.records) == 8
+    assert {p.name for p in written} >= {"closed_loop.md", "closed_loop.csv", "closed_loop.png"}
+    by_run: dict[int, dict[tuple[int, float], Any]] = {}
+    for r in sweep.records:
+        m = r.metrics
+        assert m["plan_valid"] == 1
+        for p in closed_loop.POLICIES:  # the verifier accepted every executed run
+            assert m[f"{p}_invalid"] == 0
+            assert m[f"{p}_overrun"] == pytest.approx(
+                m[f"{p}_makespan_s"] / m["planned_makespan_s"] - 1
+            )
+        for p in closed_loop.POLICIES[1:]:  # paired differences = differences of the means
+            diff = (m[f"{p}_makespan_s"] - m["open_loop_makespan_s"]) / m["planned_makespan_s"]
+            assert m[f"{p}_minus_open_loop_overrun"] == pytest.approx(diff, abs=1e-12)
+        by_run.setdefault(r.run, {})[(r.setting["capacity"], r.setting["vehicle_share"])] = r
+    for cells in by_run.values():
+        assert len({r.seed for r in cells.values()}) == 1  # one scenario per run index
+        for cap in (1, 2):  # fewer willing vehicles: longer expected waits
+            assert (
+                cells[(cap, 0.05)].metrics["max_wait_s"] > cells[(cap, 0.2)].metrics["max_wait_s"]
+            )
+    # an independent path to the same numbers: simulate_plan on the same plan and seed
+    r = by_run[1][(1, 0.05)]
+    scenario = build_scenario(r.setting, r.seed)
+    plan = solve(scenario, planner="cabps").plan
+    assert plan.makespan == r.metrics["planned_makespan_s"]
+    for p in ("open_loop", "ordered"):
+        sim = simulate_plan(
+            plan,
+            alpha=alpha_by_interchange(scenario),
+            pricing=scenario.pricing,
+            runs=2,
+            seed=r.seed,
+            policy=p,
+        )
+        assert sim.makespan.mean() == pytest.approx(r.metrics[f"{p}_makespan_s"], rel=1e-12)
+    text = (tmp_path / "closed_loop" / "closed_loop.md").read_text()
+    assert text.count("\n| 1 |") == 2 and text.count("\n| 2 |") == 2
+    assert "replan − open_loop overrun" in text

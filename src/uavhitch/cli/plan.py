@@ -150,7 +150,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     online.add_argument(
         "--arrivals",
         metavar="poisson:RATE_PER_H",
-        help="release times: package k at the k-th arrival of a Poisson process",
+        help="release times: package k at the k-th arrival of a Poisson process "
+        "(default with --online: the scenario's own release times)",
     )
     online.add_argument(
         "--horizon", default="8h", help="packages released later are reported (default 8h)"
@@ -171,9 +172,13 @@ def _run_online(args: argparse.Namespace, scenario: Any) -> int:
     from uavhitch.plan import write_plan
     from uavhitch.verify import verify_plan
 
-    rate = parse_arrivals(args.arrivals)
     horizon, step = parse_duration(args.horizon), parse_duration(args.step)
-    releases = poisson_releases(scenario.n_packages, rate, seed=args.seed)
+    rate: float | None = None
+    if scenario.package_release is not None:  # the scenario's own (checked in run)
+        releases = scenario.package_release
+    else:
+        rate = parse_arrivals(args.arrivals)
+        releases = poisson_releases(scenario.n_packages, rate, seed=args.seed)
     on = plan_online(scenario, releases, horizon=horizon, step=step, planner=args.planner)
     off = plan_offline(scenario, releases, horizon=horizon, planner=args.planner)
     violations = verify_plan(on.plan)
@@ -183,6 +188,7 @@ def _run_online(args: argparse.Namespace, scenario: Any) -> int:
         "uavs": scenario.n_uavs,
         "packages": scenario.n_packages,
         "arrivals_per_h": rate,
+        "releases": "scenario" if rate is None else "poisson",
         "online": on.to_dict(),
         "offline": off.to_dict(),
         "plan_file": str(args.out),
@@ -195,9 +201,10 @@ def _run_online(args: argparse.Namespace, scenario: Any) -> int:
         from uavhitch.cli._simulation import print_results
 
         o, f = summary["online"], summary["offline"]
+        how = "as the scenario gives" if rate is None else f"at {rate:g}/h"
         print(
-            f"online      {scenario.n_uavs} UAVs, {scenario.n_packages} packages released at "
-            f"{rate:g}/h, horizon {horizon:.0f} s, step {step:.0f} s"
+            f"online      {scenario.n_uavs} UAVs, {scenario.n_packages} packages released "
+            f"{how}, horizon {horizon:.0f} s, step {step:.0f} s"
         )
         for label, r in (("online", o), ("offline", f)):
             print(
@@ -221,6 +228,27 @@ def _run_online(args: argparse.Namespace, scenario: Any) -> int:
             print(f"violation: {v}", file=sys.stderr)
         return 1
     return 0
+
+
+def _check_releases(args: argparse.Namespace, scenario: Any) -> None:
+    """Release times come from one place, and only ``--online`` plans with them."""
+    given = scenario.package_release is not None
+    if args.online and given and args.arrivals is not None:
+        raise InvalidInputError(
+            "--arrivals: the scenario gives its packages' release times; drop --arrivals "
+            "to use them, or remove them from the scenario to draw Poisson arrivals"
+        )
+    if args.online and not given and args.arrivals is None:
+        raise InvalidInputError(
+            f"--online: {args.scenario} gives no release times (a 'release' column in its "
+            "packages CSV, or release = [...] in [packages]); give them or --arrivals "
+            "poisson:RATE_PER_H"
+        )
+    if given and not args.online:
+        raise InvalidInputError(
+            f"{args.scenario}: its packages have release times; plan it with --online "
+            "(the report includes the plan that knows every release in advance)"
+        )
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -392,9 +420,13 @@ def run(args: argparse.Namespace) -> int:
     if args.online:
         from uavhitch.online import parse_arrivals, parse_duration
 
-        if args.arrivals is None:
-            raise InvalidInputError("--online needs --arrivals poisson:RATE_PER_H")
-        parse_arrivals(args.arrivals)
+        if args.arrivals is None and args.scenario is None:
+            raise InvalidInputError(
+                "--online needs --arrivals poisson:RATE_PER_H, or a --scenario whose "
+                "packages have release times"
+            )
+        if args.arrivals is not None:
+            parse_arrivals(args.arrivals)
         parse_duration(args.horizon)
         parse_duration(args.step)
     elif args.arrivals is not None:
@@ -414,6 +446,7 @@ def run(args: argparse.Namespace) -> int:
         n_routes=len(scenario.network.routes),
         n_points=scenario.n_depots + scenario.n_packages,
     )
+    _check_releases(args, scenario)
     if args.online:
         return _run_online(args, scenario)
     t1 = time.perf_counter()

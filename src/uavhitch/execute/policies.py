@@ -257,7 +257,13 @@ class Replan(OpenLoop):
     def reallocate(self, engine: Engine, t: float) -> None:
         """Move unstarted packages from the UAV that finishes last while that helps."""
         ix, times = self.index, self.times
-        uavs = engine.uavs
+        # A UAV with no subtask in the plan has no known depot: it stays idle, as planned.
+        members = [
+            k for k, u in enumerate(engine.uavs) if u.cur is not None or u.depot in ix.depot_index
+        ]
+        uavs = [engine.uavs[k] for k in members]
+        if not uavs:
+            return
 
         def cost(prev: int, job: Job) -> float:
             """Planned duration when the job leaves where it was planned to, else Layer 1's."""
@@ -333,7 +339,7 @@ class Replan(OpenLoop):
             finish[a], finish[b] = fa, fb
             engine.moves += 1
             if ub.idle:
-                woken.add(b)
+                woken.add(members[b])
         if self.options.longest_first:
             for u in uavs:
                 u.agenda[:] = self._longest_first(u.agenda)

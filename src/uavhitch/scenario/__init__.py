@@ -25,6 +25,8 @@ road nodes (seeded); :func:`load_packages_csv` snaps lon/lat points to road node
     [packages]
     nodes = [...]           # or lonlat = [[lon, lat], ...] or csv = "FILE"
     xy = [[x, y], ...]      # optional: exact positions (m) when not at the node
+    release = [0, 600, "08:45"]     # optional: release times, s from the start or HH:MM[:SS]
+    day_start = "08:00"     # optional: the clock time of plan time 0 (needed for HH:MM)
     [fleet]
     n_uavs = 4
     capacity = 1
@@ -36,7 +38,9 @@ road nodes (seeded); :func:`load_packages_csv` snaps lon/lat points to road node
     b = 2.0
 
 Relative file names in ``[network]`` and ``[packages]`` are relative to the TOML
-file. A bad scenario raises one :class:`~uavhitch.errors.InvalidScenarioError`
+file. Release times may also come from a ``release`` column of the packages' CSV
+(:mod:`~uavhitch.scenario.release`); ``save_scenario`` writes them as seconds.
+A bad scenario raises one :class:`~uavhitch.errors.InvalidScenarioError`
 whose ``problems`` list every problem found, each naming its field.
 
 The subpackage has one module per job: :mod:`~uavhitch.scenario.data` (the
@@ -58,6 +62,7 @@ from __future__ import annotations
 from uavhitch.scenario.build import build_network, load_packages_csv, make_scenario, snap_to_nodes
 from uavhitch.scenario.data import BudgetMode, Scenario, UavParams
 from uavhitch.scenario.files import load_scenario, save_scenario, scenario_to_dict
+from uavhitch.scenario.release import load_release_csv, parse_clock, parse_release
 
 __all__ = [
     "BudgetMode",
@@ -65,8 +70,11 @@ __all__ = [
     "UavParams",
     "build_network",
     "load_packages_csv",
+    "load_release_csv",
     "load_scenario",
     "make_scenario",
+    "parse_clock",
+    "parse_release",
     "save_scenario",
     "scenario_to_dict",
     "snap_to_nodes",

@@ -293,6 +293,7 @@ def make_scenario(
     depot_nodes: Sequence[Hashable] | None = None,
     package_nodes: Sequence[Hashable] | None = None,
     package_xy: np.ndarray | None = None,
+    package_release: Sequence[float] | np.ndarray | None = None,
 ) -> Scenario:
     """Place depots and packages on road nodes (seeded) and bundle a scenario.
 
@@ -300,7 +301,8 @@ def make_scenario(
     ``n_packages`` distinct other road nodes (with repeats only when there are fewer
     nodes than packages). Given ``depot_nodes`` / ``package_nodes`` (and optional
     exact ``package_xy``) replace the draws. A ``pricing`` different from the
-    network's recomputes W_i.
+    network's recomputes W_i. ``package_release`` gives each package its release
+    time (s from the plan's start; :attr:`Scenario.package_release`).
     """
     uav = UavParams() if uav is None else uav
     check_seed(seed)
@@ -350,4 +352,5 @@ def make_scenario(
         capacity=capacity,
         pricing=pricing,
         seed=seed,
+        package_release=None if package_release is None else np.asarray(package_release),
     )

@@ -114,6 +114,12 @@ class Scenario:
         Stage I parameters of ``network.wait``.
     seed
         Seed of the placement (and of later random steps).
+    package_release
+        ``None``, or ``(M,)`` release times: package ``g`` is ready at the depots
+        ``package_release[g]`` seconds after the plan's start (finite, >= 0; see
+        :mod:`uavhitch.scenario.release`). Used by :func:`uavhitch.online.plan_online`
+        (``uavhitch plan --online``); :func:`uavhitch.solve` plans every package at
+        t = 0.
     """
 
     network: MultimodalNetwork
@@ -126,9 +132,13 @@ class Scenario:
     capacity: int
     pricing: PricingParams
     seed: int
+    package_release: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         problems = Problems()
+        if self.package_release is not None:
+            release = self._check_release(problems)
+            object.__setattr__(self, "package_release", release)
         object.__setattr__(self, "depot_nodes", tuple(self.depot_nodes))
         object.__setattr__(self, "package_nodes", tuple(self.package_nodes))
         for name, nodes in (("depot", self.depot_nodes), ("package", self.package_nodes)):
@@ -184,6 +194,27 @@ class Scenario:
         object.__setattr__(self, "capacity", capacity)
         object.__setattr__(self, "seed", seed)
 
+    def _check_release(self, problems: Problems) -> np.ndarray | None:
+        try:
+            release = np.array(self.package_release, dtype=np.float64)
+        except (TypeError, ValueError):
+            problems.add("packages.release: must be numbers of seconds")
+            return None
+        m = len(self.package_nodes)
+        if release.shape != (m,):
+            problems.add(f"packages.release: need {m} release times, got shape {release.shape}")
+            return None
+        bad = np.flatnonzero(~np.isfinite(release) | (release < 0) | (release > MAX_TIME))
+        for i in bad[:20].tolist():
+            problems.add(
+                f"packages.release[{i}]: must be finite, >= 0 and <= {MAX_TIME:g} s, "
+                f"got {float(release[i])!r}"
+            )
+        if bad.size > 20:
+            problems.add(f"packages.release: {bad.size - 20} more bad release times")
+        release.setflags(write=False)
+        return release
+
     @property
     def n_depots(self) -> int:
         """K."""
@@ -195,8 +226,11 @@ class Scenario:
         return len(self.package_nodes)
 
     def to_dict(self) -> dict[str, object]:
-        """A JSON-ready summary: the network's (``MultimodalNetwork.to_dict``) and the fleet."""
-        return {
+        """A JSON-ready summary: the network's (``MultimodalNetwork.to_dict``) and the fleet.
+
+        With release times, ``released_s`` is ``[first, last]`` (s).
+        """
+        out: dict[str, object] = {
             **self.network.to_dict(),
             "depots": self.n_depots,
             "packages": self.n_packages,
@@ -207,6 +241,12 @@ class Scenario:
             "budget_mode": self.uav.budget_mode,
             "seed": self.seed,
         }
+        if self.package_release is not None:
+            out["released_s"] = [
+                float(np.min(self.package_release)),
+                float(np.max(self.package_release)),
+            ]
+        return out
 
     def summary(self) -> str:
         """Readable lines: the network's summary, then the fleet and the packages."""
@@ -219,4 +259,12 @@ class Scenario:
                 f"uav           {uav.speed:g} m/s, {uav.flight_budget:g} s of flight "
                 f"({uav.budget_mode}), seed {self.seed}",
             ]
+            + (
+                []
+                if self.package_release is None
+                else [
+                    f"released     packages from {np.min(self.package_release):.0f} s "
+                    f"to {np.max(self.package_release):.0f} s after the start"
+                ]
+            )
         )

@@ -34,6 +34,7 @@ from uavhitch.scenario.build import (
     snap_to_nodes,
 )
 from uavhitch.scenario.data import Scenario, UavParams, _fleet_size, _integer, _positive
+from uavhitch.scenario.release import load_release_csv, parse_clock, parse_releases
 from uavhitch.types import BUS_TIMES, BUS_WAITS
 
 __all__ = ["load_scenario", "save_scenario", "scenario_to_dict"]
@@ -86,6 +87,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     at_nodes = scenario.network.node_xy(list(scenario.package_nodes))
     if not np.array_equal(at_nodes, scenario.package_xy):
         packages["xy"] = scenario.package_xy.tolist()
+    if scenario.package_release is not None:
+        packages["release"] = [float(r) for r in scenario.package_release]
     return {
         "seed": scenario.seed,
         "network": network,
@@ -132,7 +135,7 @@ _PRICING_KEYS = {"b", "rho", "horizon", "slot_seconds", "wait_model"}
 _UAV_KEYS = {"speed", "flight_budget", "budget_mode"}
 _FLEET_KEYS = {"n_uavs", "capacity"}
 _DEPOT_KEYS = {"nodes", "lonlat"}
-_PACKAGE_KEYS = {"nodes", "lonlat", "csv", "xy", "max_snap_m"}
+_PACKAGE_KEYS = {"nodes", "lonlat", "csv", "xy", "max_snap_m", "release", "day_start"}
 #: ``[network]`` keys passed on to :func:`build_network`, with their TOML types.
 _NETWORK_TYPES: tuple[tuple[str, type | tuple[type, ...]], ...] = (
     ("n_interchanges", int),
@@ -188,6 +191,22 @@ def _package_xy(value: object) -> np.ndarray:
         return np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InvalidScenarioError("packages.xy: must be a list of [x, y] pairs") from exc
+
+
+def _day_start(value: object) -> float:
+    try:
+        return parse_clock(value)
+    except ValueError as exc:
+        raise InvalidScenarioError(f"packages.day_start: {exc}") from None
+
+
+def _release_list(value: object, day_start: float | None) -> np.ndarray:
+    if not isinstance(value, list):
+        raise InvalidScenarioError(
+            "packages.release: must be a list with one release time per package "
+            "(seconds from the plan's start, or HH:MM[:SS] with day_start)"
+        )
+    return parse_releases(value, where=lambda i: f"packages.release[{i}]", day_start=day_start)
 
 
 def _relative(base: Path, name: str) -> Path:
@@ -420,6 +439,22 @@ def load_scenario(path: str | Path, *, use_cache: bool = True) -> Scenario:
     snap = package_table.get("max_snap_m", 500.0)
     max_snap = problems.check(_positive, "packages.max_snap_m", snap)
     given_xy = problems.check(_package_xy, package_table["xy"]) if "xy" in package_table else None
+    day_start = None
+    if "day_start" in package_table:
+        day_start = problems.check(_day_start, package_table["day_start"])
+    day_start_ok = "day_start" not in package_table or day_start is not None
+    release = None
+    if "release" in package_table and day_start_ok:
+        release = problems.check(_release_list, package_table["release"], day_start)
+    if package_points is not None and package_points.csv is not None and day_start_ok:
+        in_csv = problems.check(load_release_csv, package_points.csv, day_start=day_start)
+        if in_csv is not None and "release" in package_table:
+            problems.add(
+                f"packages.release: {package_points.csv} has a release column too; give the "
+                "release times in one place"
+            )
+        elif in_csv is not None:
+            release = in_csv
 
     network = None
     if net_kwargs is not None:
@@ -441,6 +476,10 @@ def load_scenario(path: str | Path, *, use_cache: bool = True) -> Scenario:
         if count is not None and given_xy.shape != (count, 2):
             problems.add(f"packages.xy: need {count} [x, y] pairs")
         package_xy = given_xy
+    if release is not None:
+        count = len(packages[0]) if packages is not None else _count(package_points)
+        if count is not None and release.shape != (count,):
+            problems.add(f"packages.release: need {count} release times, got {release.size}")
     problems.raise_if_any(source=str(path))
     # invariant, not a check: each value left unset above has recorded a problem
     assert network is not None and depots is not None and packages is not None
@@ -457,4 +496,5 @@ def load_scenario(path: str | Path, *, use_cache: bool = True) -> Scenario:
         depot_nodes=depots[0],
         package_nodes=packages[0],
         package_xy=package_xy,
+        package_release=release,
     )
