@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -42,6 +43,7 @@ import numpy as np
 
 from uavhitch.allocation import Allocation, AllocationMethod, UnservableError, allocate
 from uavhitch.errors import InvalidInputError
+from uavhitch.feedback import FeedbackReport, improve_plan
 from uavhitch.geometry import add_geometry
 from uavhitch.passage import PassageTimes
 from uavhitch.plan import Plan
@@ -96,11 +98,13 @@ class StageSeconds:
     """Layer 1: :func:`uavhitch.allocation.allocate`."""
     planning: float
     """Layer 2: :func:`uavhitch.planning.plan_tours`."""
+    feedback: float = 0.0
+    """Layer 1 ↔ Layer 2 feedback: :func:`uavhitch.feedback.improve_plan`."""
 
     @property
     def total(self) -> float:
         """All stages."""
-        return self.pricing + self.estimate + self.allocation + self.planning
+        return self.pricing + self.estimate + self.allocation + self.planning + self.feedback
 
     def to_dict(self) -> dict[str, float]:
         """The stages and their ``total``, in seconds."""
@@ -109,6 +113,7 @@ class StageSeconds:
             "estimate": self.estimate,
             "allocation": self.allocation,
             "planning": self.planning,
+            "feedback": self.feedback,
             "total": self.total,
         }
 
@@ -145,6 +150,11 @@ class Solution:
         Rounds of Algorithm 1.
     seconds
         Wall-clock seconds per stage.
+    feedback
+        What the Layer 1 ↔ Layer 2 feedback did (:func:`uavhitch.feedback.improve_plan`),
+        or ``None`` when it did not run. When it moved packages, ``plan``'s tours differ
+        from ``allocation``'s (which stays Layer 1's answer, with its estimate and
+        bound), and ``subtask_timings`` are those of the first Layer 2 pass.
     """
 
     scenario: Scenario
@@ -158,6 +168,7 @@ class Solution:
     skipped: tuple[str, ...]
     rounds: int
     seconds: StageSeconds
+    feedback: FeedbackReport | None = None
 
     @property
     def status(self) -> DeliveryStatus:
@@ -225,6 +236,7 @@ class Solution:
             "cbs_nodes": c.cbs_nodes,
             "compute_s_per_subtask_median": float(np.median(sec)) if sec.size else 0.0,
             "compute_s_per_subtask_mean": float(np.mean(sec)) if sec.size else 0.0,
+            "feedback": None if self.feedback is None else self.feedback.to_dict(),
             "compute_s": self.seconds.to_dict(),
         }
 
@@ -248,10 +260,21 @@ class Solution:
             f" riding {_fmt(s['ride_time_s'], ' s', 0)}, waiting for vehicles"
             f" {_fmt(s['wait_time_s'], ' s', 0)}, holding {_fmt(s['hold_time_s'], ' s', 0)}",
             f"payment     {_fmt(s['expected_payment'], '', 2)} expected to vehicles",
+            *_feedback_line(self.feedback),
             f"compute     {s['compute_s']['total']:.2f} s total, median"
             f" {s['compute_s_per_subtask_median'] * 1e3:.2f} ms per subtask",
         ]
         return "\n".join(lines)
+
+
+def _feedback_line(report: FeedbackReport | None) -> list[str]:
+    if report is None:
+        return []
+    return [
+        f"feedback    makespan {report.makespan_before:,.1f} s -> {report.makespan_after:,.1f} s"
+        f" in {report.rounds} rounds ({report.accepted} moves, {report.moved_packages}"
+        f" packages moved, stopped: {report.stopped}, {report.seconds:.2f} s)"
+    ]
 
 
 def _fmt(value: Any, unit: str = "", digits: int = 1) -> str:
@@ -298,6 +321,8 @@ def solve(
     options: PlannerOptions | None = None,
     with_payment: bool = True,
     allocation_time_limit: float | None = None,
+    improve_rounds: int = 0,
+    improve_seconds: float | None = None,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> Solution:
     """Plan a scenario end to end: Stage I → Layer 1 → Layer 2 (the paper's Algorithm 1).
@@ -328,6 +353,18 @@ def solve(
         Price the expected payment per hitch (Stage I) into the plan's metrics.
     allocation_time_limit
         Seconds for time-limited allocation methods (``"routing"``).
+    improve_rounds
+        Iterations of the Layer 1 ↔ Layer 2 feedback (:func:`uavhitch.feedback.improve_plan`:
+        a large-neighbourhood search that re-allocates around the holds of the realised
+        plan). ``0`` (the default) turns it off: the plan is then the paper's
+        Algorithm 1 alone. The feedback never returns a plan that ends later or
+        delivers fewer packages, and is deterministic for a given number of rounds
+        (``uavhitch.feedback.DEFAULT_IMPROVE_ROUNDS`` = 50 is a good start; it stops
+        earlier when no move helps).
+    improve_seconds
+        Optional wall-clock budget of the feedback, in seconds (the plan then depends
+        on the machine's speed; ``None``: only ``improve_rounds`` limits it). Given
+        alone (``improve_rounds=0``) the rounds are unlimited.
     progress
         Called as ``progress(stage, done, total)`` during the long stages
         (``"estimate"``: depots done; ``"planning"``: subtasks done), e.g. to draw a bar.
@@ -383,13 +420,28 @@ def solve(
         progress=progress,
     )
     t4 = time.perf_counter()
+    report: FeedbackReport | None = None
+    rounds = sys.maxsize if improve_seconds is not None and not improve_rounds else improve_rounds
+    if rounds and alloc is not None:
+        result, report = improve_plan(
+            space,
+            tours,
+            result,
+            times,
+            planner=spec,
+            options=options,
+            payment=payment,
+            rounds=rounds,
+            seconds=improve_seconds,
+        )
+    t5 = time.perf_counter()
     logger.info(
         "solved with %s/%s: %d of %d delivered in %.3f s",
         spec.name,
         allocation if isinstance(allocation, str) else "custom",
         result.plan.delivered,
         scenario.n_packages,
-        t4 - t0,
+        t5 - t0,
     )
     return Solution(
         scenario=scenario,
@@ -403,8 +455,13 @@ def solve(
         skipped=result.skipped,
         rounds=result.rounds,
         seconds=StageSeconds(
-            pricing=t1 - t0, estimate=t2 - t1, allocation=t3 - t2, planning=t4 - t3
+            pricing=t1 - t0,
+            estimate=t2 - t1,
+            allocation=t3 - t2,
+            planning=t4 - t3,
+            feedback=t5 - t4 if report is not None else 0.0,
         ),
+        feedback=report,
     )
 
 

@@ -112,6 +112,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="Layer 1 passage times: on the full multimodal network (the paper) or with "
         "the planner's own ride limit (0 for direct, 1 per leg for single_hop)",
     )
+    algo.add_argument(
+        "--improve-rounds",
+        type=int,
+        default=0,
+        metavar="N",
+        help="Layer 1 <-> Layer 2 feedback: up to N rounds of re-allocation around the "
+        "interchanges where UAVs queue (0: off, the paper's Algorithm 1; 50 is a good "
+        "start); deterministic",
+    )
+    algo.add_argument(
+        "--improve-seconds",
+        type=float,
+        default=None,
+        metavar="S",
+        help="wall-clock budget of the feedback (alone: rounds unlimited); the plan then "
+        "depends on the machine's speed",
+    )
     out = parser.add_argument_group("output")
     out.add_argument("--out", type=Path, default=Path("plan.json"), help="plan file")
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
@@ -308,6 +325,22 @@ def _check_args(args: argparse.Namespace) -> None:
     lim.check_count("--capacity", args.capacity, minimum=1, maximum=2**31 - 1)
     lim.check_seed(args.seed, "--seed")
     lim.check_count(
+        "--improve-rounds",
+        args.improve_rounds,
+        minimum=0,
+        maximum=lim.MAX_IMPROVE_ROUNDS,
+        why="each round re-plans a few tours; on 10,000 packages a round takes about 0.5 s",
+    )
+    if args.improve_seconds is not None:
+        lim.check_number(
+            "--improve-seconds",
+            args.improve_seconds,
+            minimum=0.0,
+            exclusive_minimum=True,
+            maximum=lim.MAX_IMPROVE_SECONDS,
+            why="a day",
+        )
+    lim.check_count(
         "--simulate",
         args.simulate,
         minimum=0,
@@ -459,6 +492,8 @@ def run(args: argparse.Namespace) -> int:
             planner=args.planner,
             allocation=args.allocation,
             estimate=args.estimate,
+            improve_rounds=args.improve_rounds,
+            improve_seconds=args.improve_seconds,
             progress=bar,
         )
     finally:

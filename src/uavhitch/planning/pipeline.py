@@ -58,7 +58,7 @@ from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import PathLeg, SearchCounters
 from uavhitch.planning.space import SearchSpace
 
-__all__ = ["PlanningResult", "SubtaskTiming", "plan_tours"]
+__all__ = ["PlanningResult", "SubtaskTiming", "build_plan", "plan_tours"]
 
 logger = logging.getLogger(__name__)
 
@@ -89,6 +89,10 @@ class PlanningResult:
     skipped: tuple[str, ...] = ()
     runtime: float = 0.0
     rounds: int = 0
+    paths: tuple[tuple[SubtaskPath, ...], ...] = ()
+    """The placed paths of each UAV, in order (what :func:`build_plan` turned into the plan)."""
+    failures: tuple[tuple[int, int, str], ...] = ()
+    """``(package, uav, reason)`` of every failed package (``uav`` -1: in no tour)."""
 
     @property
     def seconds_per_subtask(self) -> np.ndarray:
@@ -265,7 +269,7 @@ def plan_tours(
         if g not in seen:
             reason = (unallocated or {}).get(g, "not allocated to any UAV")
             failed.append((g, -1, reason))
-    plan = _build_plan(space, name, done, failed, payment)
+    plan = build_plan(space, name, done, failed, payment)
     logger.info("planned %d subtasks with %s in %.3f s", len(timings), name, runtime)
     return PlanningResult(
         plan=plan,
@@ -274,16 +278,24 @@ def plan_tours(
         skipped=tuple(skipped),
         runtime=runtime,
         rounds=n_rounds,
+        paths=tuple(tuple(d) for d in done),
+        failures=tuple(failed),
     )
 
 
-def _build_plan(
+def build_plan(
     space: SearchSpace,
     name: str,
     done: Sequence[Sequence[SubtaskPath]],
     failed: Sequence[tuple[int, int, str]],
     payment: np.ndarray | None,
 ) -> Plan:
+    """The :class:`~uavhitch.plan.Plan` of placed paths (one sequence per UAV, ``"u{n}"``).
+
+    ``failed`` holds ``(package, uav, reason)`` (``uav`` -1: in no tour); ``payment``
+    the optional expected payment per hitch of each interchange. The plan's metrics
+    (rides, flight, ride, wait and hold times, payment) are summed from the legs.
+    """
     node_id, point_id = _point_index(space)
     nodes: dict[str, PlanNode] = {}
     for d, (x, y) in enumerate(space.depot_xy.tolist()):
@@ -366,6 +378,9 @@ def _build_plan(
         failed=fails,
         extra_metrics=extra,
     )
+
+
+_build_plan = build_plan  # the former private name (online mode imports it)
 
 
 def _plan_leg(space: SearchSpace, leg: PathLeg, node_id: Callable[[int], str]) -> Leg:

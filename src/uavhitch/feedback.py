@@ -1,0 +1,698 @@
+"""Layer 1 ↔ Layer 2 feedback: a large-neighbourhood search on the realised plan.
+
+Layer 1 (:func:`uavhitch.allocation.allocate`) balances tours on *estimated* passage
+times, which know nothing of the interchanges' capacity C̄. Layer 2
+(:func:`uavhitch.planning.plan_tours`) then realises the tours against the
+reservation table I_c, and where many tours need a ride from the same few
+interchanges their UAVs queue there (*hold*): the plan ends far later than Layer 1
+said. :func:`improve_plan` feeds the realised subtask times, holds included, back
+into the allocation:
+
+1. The UAVs are ranked by the time their realised schedule ends; the search works on
+   the one that ends last (then the next ones, if nothing helps the first).
+2. Three neighbourhoods of that UAV ``c`` are tried, each re-planned for real with
+   the same planner against the reservations of every other UAV (whose paths stay
+   as they are, so the plan stays conflict-free):
+
+   * **settle**: re-plan ``c``'s tour alone (reservations freed by earlier moves may
+     shorten its holds);
+   * **relocate**: take one package out of ``c``'s tour and insert it into another
+     UAV's tour, or elsewhere in ``c``'s own (another time, so another slot at the
+     interchange, or another depot, so other interchanges). Candidate insertions are
+     ranked by Layer 1's passage times plus the receiver's *realised* end; the best
+     few of each depot are planned for real;
+   * **priority**: re-plan ``c`` before the UAVs that occupy the interchanges where
+     ``c`` held (those UAVs then queue instead, and may have the slack).
+
+3. The best candidate is accepted when it lowers, lexicographically, (packages
+   failed, makespan, sum of squared UAV end times); it never delivers fewer packages
+   and never ends later, and the strictly decreasing key rules out cycles.
+
+The search stops after ``rounds`` iterations, when no neighbourhood of the last
+``_TRIED`` UAVs improves (``"converged"``), or when the optional wall-clock budget
+``seconds`` is spent. Every step is deterministic, so the same inputs and ``rounds``
+give the same plan, byte for byte; a ``seconds`` budget makes the result depend on
+the machine's speed (the report says which limit stopped the search). The final plan
+is checked by :func:`uavhitch.verify.verify_plan`; a plan with a violation (a defect,
+never expected) is discarded for the first one.
+
+This is the MAPF-LNS idea (Li et al., IJCAI 2021: destroy the paths of a few agents,
+re-plan them with prioritized planning against the rest) applied to the makespan of
+the paper's two layers; it is not in the paper.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavhitch.errors import InvalidInputError
+from uavhitch.passage import PassageTimes
+from uavhitch.planning import (
+    PlannerOptions,
+    PlannerSpec,
+    PlanningResult,
+    SearchCounters,
+    SearchSpace,
+    SubtaskFailure,
+    SubtaskPath,
+    SubtaskRequest,
+)
+from uavhitch.planning.pipeline import build_plan
+from uavhitch.planning.reservations import ReservationTable
+from uavhitch.verify import verify_plan
+
+__all__ = ["DEFAULT_IMPROVE_ROUNDS", "FeedbackReport", "improve_plan"]
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_IMPROVE_ROUNDS = 50
+"""Iterations of :func:`improve_plan` when called without ``rounds``.
+
+:func:`uavhitch.solve` and ``uavhitch plan`` run none unless asked (``improve_rounds``,
+``--improve-rounds``): on the default run 20 rounds lower the makespan by 1.5 % for
+about ten times the CPU of the whole solve (BENCHMARKS.md)."""
+
+_TRIED = 4
+"""UAVs (latest-ending first) whose neighbourhoods one iteration tries."""
+_CANDIDATES = 6
+"""Insertions of one removed package planned for real."""
+_PER_DEPOT = 2
+"""At most this many of those candidates start from the same depot."""
+_BLOCKERS = 12
+"""UAVs re-planned after ``c`` by the priority move."""
+_EPS = 1e-9
+
+Row = tuple[int, int | None, int]
+"""``(depot_from, package or None, depot_to)``: package ``0..M-1``, depots ``0..K-1``."""
+_Change = tuple[int, Sequence[Row], int]
+"""A UAV to re-plan: ``(uav, its new rows, leading rows kept as they are)``."""
+
+
+@dataclass(frozen=True)
+class FeedbackReport:
+    """What :func:`improve_plan` did.
+
+    Attributes
+    ----------
+    rounds
+        Iterations run (each tries the neighbourhoods of up to four late UAVs).
+    accepted
+        Moves accepted (each lowered the key: failures, makespan, squared ends).
+    evaluations
+        Candidate moves planned for real.
+    moved_packages
+        Packages whose UAV or place in a tour changed.
+    makespan_before, makespan_after
+        The plan's makespan before and after, seconds.
+    hold_before, hold_after
+        Total holding time at full interchanges before and after, seconds.
+    seconds
+        Wall-clock seconds spent (never part of the plan).
+    stopped
+        ``"rounds"`` (the iteration budget), ``"seconds"`` (the wall-clock budget),
+        ``"converged"`` (no neighbourhood improves) or ``"unverified"`` (the final plan
+        failed verification and the first plan was kept).
+    """
+
+    rounds: int
+    accepted: int
+    evaluations: int
+    moved_packages: int
+    makespan_before: float
+    makespan_after: float
+    hold_before: float
+    hold_after: float
+    seconds: float
+    stopped: str
+
+    def to_dict(self) -> dict[str, float | int | str]:
+        """The report as a JSON-ready dict."""
+        return {
+            "rounds": self.rounds,
+            "accepted": self.accepted,
+            "evaluations": self.evaluations,
+            "moved_packages": self.moved_packages,
+            "makespan_before_s": self.makespan_before,
+            "makespan_after_s": self.makespan_after,
+            "hold_before_s": self.hold_before,
+            "hold_after_s": self.hold_after,
+            "seconds": self.seconds,
+            "stopped": self.stopped,
+        }
+
+
+@dataclass(frozen=True)
+class _Uav:
+    """One UAV's tour and its realised schedule."""
+
+    rows: tuple[Row, ...]
+    paths: tuple[SubtaskPath, ...]
+    failed: tuple[tuple[int, str], ...]  # (package, reason)
+    skipped: tuple[str, ...]
+    end: float
+    hold: float
+    occupancy: tuple[tuple[int, float, float], ...]  # (interchange, start, end)
+
+
+class _Search:
+    """The state of the search: every UAV's tour and schedule, and the shared context."""
+
+    def __init__(
+        self,
+        space: SearchSpace,
+        times: PassageTimes,
+        planner: PlannerSpec,
+        options: PlannerOptions,
+        counters: SearchCounters,
+        uavs: list[_Uav],
+        n_failed: int,
+    ) -> None:
+        self.space, self.times, self.planner = space, times, planner
+        self.options, self.counters = options, counters
+        self.uavs = uavs
+        self.n_failed = n_failed
+        self.ends = np.asarray([u.end for u in uavs], dtype=float)
+        self.riders = {n for n, u in enumerate(uavs) if u.occupancy}  # UAVs in the table
+        self.cache: dict[tuple[int, tuple[Row, ...], int], _Uav | None] = {}
+        self.evaluations = 0
+
+    # -- planning --------------------------------------------------------------------
+
+    def plan_uav(
+        self,
+        n: int,
+        rows: Sequence[Row],
+        table: ReservationTable,
+        keep: int = 0,
+        limit: float = math.inf,
+        *,
+        reserve_kept: bool = True,
+    ) -> _Uav | None:
+        """Plan UAV ``n``'s rows one after the other against ``table`` (which it fills).
+
+        The continuity rules of :func:`uavhitch.planning.plan_tours`: each subtask
+        departs from the depot where the UAV is; a reposition to that depot is skipped;
+        a failed subtask leaves the UAV where and when it was. The first ``keep`` rows,
+        the same as the UAV's current ones, keep their paths (and reserve them in
+        ``table`` unless ``reserve_kept`` is false: the caller did).
+        ``None`` as soon as the schedule ends after ``limit`` (the move cannot help).
+        """
+        at_time = 0.0
+        at_depot = rows[0][0] if rows else 0
+        paths: list[SubtaskPath] = []
+        failed: list[tuple[int, str]] = []
+        skipped: list[str] = []
+        if keep:
+            old = self.uavs[n]
+            paths = [p for p in old.paths if p.request.round < keep]
+            kept = {g for _, g, _ in old.rows[:keep] if g is not None}
+            failed = [f for f in old.failed if f[0] in kept]
+            skipped = [m for m in old.skipped if _round_of(m) < keep]
+            if reserve_kept:
+                for p in paths:
+                    table.add_all(p.occupancy)
+            if paths:
+                at_time, at_depot = paths[-1].end, paths[-1].depot_to
+        for j, (_d, pkg, d2) in enumerate(rows):
+            if j < keep:
+                continue
+            if pkg is None and d2 == at_depot:
+                skipped.append(f"u{n} round {j}: reposition to d{d2}, where the UAV already is")
+                continue
+            req = SubtaskRequest(n, at_depot, pkg, d2, at_time, j)
+            (out,) = self.planner(
+                self.space, [req], table, options=self.options, counters=self.counters
+            )
+            if isinstance(out, SubtaskFailure):
+                if pkg is None:
+                    skipped.append(
+                        f"u{n} round {j}: reposition d{at_depot}->d{d2} failed: {out.reason}"
+                    )
+                else:
+                    failed.append((pkg, out.reason))
+                continue
+            paths.append(out)
+            at_time, at_depot = out.end, out.depot_to
+            if at_time > limit:
+                return None
+        hold = sum(leg.end - leg.begin for p in paths for leg in p.legs if leg.kind == "hold")
+        return _Uav(
+            tuple(rows), tuple(paths), tuple(failed), tuple(skipped), at_time, hold, _occ(paths)
+        )
+
+    def table_without(self, exclude: set[int]) -> ReservationTable:
+        """The reservations of every UAV but ``exclude``."""
+        table = ReservationTable(self.space.n_interchanges, self.space.capacity)
+        for n in sorted(self.riders - exclude):
+            table.add_all(self.uavs[n].occupancy)
+        return table
+
+    # -- the objective ---------------------------------------------------------------
+
+    def key(self) -> tuple[int, float, float]:
+        return self.n_failed, float(self.ends.max(initial=0.0)), float(np.square(self.ends).sum())
+
+    def key_with(self, new: Mapping[int, _Uav]) -> tuple[int, float, float]:
+        ends = self.ends.copy()
+        failed = self.n_failed
+        for n, u in new.items():
+            ends[n] = u.end
+            failed += len(u.failed) - len(self.uavs[n].failed)
+        return failed, float(ends.max(initial=0.0)), float(np.square(ends).sum())
+
+    def evaluate(
+        self, changes: Sequence[_Change], limit: float, *, relocation: bool = False
+    ) -> dict[int, _Uav] | None:
+        """Re-plan the UAVs of ``changes`` (``(uav, rows, rows kept)``) in that order
+        against all the others.
+
+        ``None`` when a UAV would end after ``limit`` or a package the UAVs delivered
+        before now fails (a move may never deliver fewer packages).
+        """
+        self.evaluations += 1
+        new: dict[int, _Uav] = {}
+        if relocation:
+            # a relocation: the donor's rows without the package, planned once against
+            # everyone else (the receiver's old paths included, which only constrains
+            # it more), then the receiver against the rest and the donor's new paths
+            (c, rows_c, keep_c), (v, rows_v, keep_v) = changes
+            key = (c, tuple(rows_c), keep_c)
+            if key not in self.cache:
+                self.cache[key] = self.plan_uav(c, rows_c, self.table_without({c}), keep_c, limit)
+            donor = self.cache[key]
+            if donor is None:
+                return None
+            new[c] = donor
+            table = self.table_without({c, v})
+            table.add_all(donor.occupancy)
+            got = self.plan_uav(v, rows_v, table, keep_v, limit)
+            if got is None:
+                return None
+            new[v] = got
+        else:
+            table = self.table_without({n for n, _, _ in changes})
+            for n, _, keep in changes:  # the kept prefixes first: all are fixed
+                for p in self.uavs[n].paths:
+                    if p.request.round < keep:
+                        table.add_all(p.occupancy)
+            for n, rows, keep in changes:
+                got = self.plan_uav(n, rows, table, keep, limit, reserve_kept=False)
+                if got is None:
+                    return None
+                new[n] = got
+        before = {g for n in new for g, _ in self.uavs[n].failed}
+        after = {g for u in new.values() for g, _ in u.failed}
+        return None if after - before else new
+
+    def apply(self, new: Mapping[int, _Uav]) -> None:
+        for n, u in new.items():
+            self.n_failed += len(u.failed) - len(self.uavs[n].failed)
+            self.uavs[n] = u
+            self.ends[n] = u.end
+            if u.occupancy:
+                self.riders.add(n)
+            else:
+                self.riders.discard(n)
+
+    # -- neighbourhoods --------------------------------------------------------------
+
+    def moves(self, c: int, makespan: float) -> Iterator[tuple[bool, list[_Change]]]:
+        """The candidate moves of UAV ``c``: (a relocation?, the UAVs to re-plan in order)."""
+        uav = self.uavs[c]
+        yield False, [(c, uav.rows, 0)]  # settle
+        blockers = self._blockers(c)
+        if blockers:  # priority: c before those it queued behind
+            yield False, [(c, uav.rows, 0), *((b, self.uavs[b].rows, 0) for b in blockers)]
+        cluster = self._cluster(c)
+        if len(cluster) > 1:  # priority: everyone at c's interchanges, two orders
+            for order in (
+                sorted(cluster, key=lambda n: (-self.ends[n], n)),
+                sorted(cluster, key=lambda n: (-self._tour_cost(self.uavs[n].rows), n)),
+            ):
+                yield False, [(n, self.uavs[n].rows, 0) for n in order]
+        # relocate: the packages of c, the most delayed subtask first
+        late = []
+        for p in uav.paths:
+            if p.request.package is None:
+                continue
+            j = p.request.round
+            late.append((-(p.end - p.request.start - self._row_cost(uav.rows[j])), j))
+        for _, j in sorted(late):
+            for v, pos, rows_v, rows_c in self._insertions(c, j, makespan):
+                if v == c:
+                    yield False, [(c, rows_v, min(j, pos))]
+                else:
+                    yield True, [(c, rows_c, j), (v, rows_v, pos)]
+
+    def _row_cost(self, row: Row) -> float:
+        t = self.times
+        d, g, d2 = row
+        return float(t.dd[d, d2]) if g is None else float(t.dg[d, g] + t.gd[g, d2])
+
+    def _tour_cost(self, rows: Sequence[Row]) -> float:
+        return sum(self._row_cost(r) for r in rows)
+
+    def _cluster(self, c: int) -> list[int]:
+        """``c`` and every UAV that occupies an interchange ``c`` occupies."""
+        mine = {i for i, _, _ in self.uavs[c].occupancy}
+        return [c] + [
+            n
+            for n in sorted(self.riders - {c})
+            if any(i in mine for i, _, _ in self.uavs[n].occupancy)
+        ]
+
+    def _blockers(self, c: int) -> list[int]:
+        """UAVs occupying an interchange while ``c`` held there for it (latest end first)."""
+        spans: dict[int, list[tuple[float, float]]] = {}
+        for p in self.uavs[c].paths:
+            legs = p.legs
+            for a, b in itertools.pairwise(legs):
+                if a.kind == "hold" and b.kind == "ride":
+                    spans.setdefault(a.a, []).append((a.begin, b.depart))
+        if not spans:
+            return []
+        found: set[int] = set()
+        for n in sorted(self.riders - {c}):
+            for i, s, e in self.uavs[n].occupancy:
+                if any(s < he and e > hs for hs, he in spans.get(i, ())):
+                    found.add(n)
+                    break
+        return sorted(found, key=lambda n: (-self.ends[n], n))[:_BLOCKERS]
+
+    def _insertions(
+        self, c: int, j: int, makespan: float
+    ) -> list[tuple[int, int, tuple[Row, ...], tuple[Row, ...]]]:
+        """Where package of row ``j`` of ``c`` could go:
+        ``(v, position, v's new rows, c's new rows)``.
+
+        Ranked by the receiver's realised end plus the estimated extra time of the
+        insertion (Layer 1's passage times), at most ``_PER_DEPOT`` per start depot,
+        only those estimated to end before ``makespan``.
+        """
+        t = self.times
+        uc = self.uavs[c]
+        d, g, d2 = uc.rows[j]
+        if g is None:  # a reposition: nothing to relocate
+            return []
+        rows_c = list(uc.rows[:j]) + list(uc.rows[j + 1 :])
+        if j < len(rows_c):  # the next subtask now starts where the removed one started
+            _, g2, e = rows_c[j]
+            rows_c[j] = (d, g2, e)
+        rows_c_t = tuple(rows_c)
+        removed = self._realised(c, j)
+        dg, gd = t.dg[:, g], t.gd[g, :]
+        best_back = int(np.argmin(gd))
+        best_out = int(np.argmin(dg))
+        cands: list[tuple[float, int, int, int, tuple[Row, ...]]] = []
+        for v, u in enumerate(self.uavs):
+            rows = rows_c_t if v == c else u.rows
+            base = self.ends[c] - removed if v == c else self.ends[v]
+            if not math.isfinite(base):
+                continue
+            if not rows:
+                a, b = best_out, best_back
+                cost = float(dg[a] + gd[b])
+                if base + cost < makespan - _EPS:
+                    cands.append((base + cost, v, 0, a, ((a, g, b),)))
+                continue
+            n_rows = len(rows)
+            for pos in range(n_rows + 1):
+                if pos == n_rows:  # at the end, back to the best depot
+                    a = rows[-1][2]
+                    cost, new_row = float(dg[a] + gd[best_back]), (a, g, best_back)
+                else:  # from and back to the depot where the UAV is then
+                    a = rows[pos][0]
+                    cost, new_row = float(dg[a] + gd[a]), (a, g, a)
+                    if pos == 0:  # or from the best depot first (the start is free)
+                        a0 = rows[0][0]
+                        cost0 = float(dg[best_out] + t.gd[g, a0])
+                        if cost0 < cost:
+                            a, cost, new_row = best_out, cost0, (best_out, g, a0)
+                if not base + cost < makespan - _EPS:
+                    continue
+                if v == c and pos == j and new_row == (d, g, d2):
+                    continue  # the move that changes nothing
+                cands.append((base + cost, v, pos, a, (*rows[:pos], new_row, *rows[pos:])))
+        cands.sort(key=lambda x: (x[0], x[1], x[2]))
+        per_depot: dict[int, int] = {}
+        out = []
+        for _, v, pos, a, rows_v in cands:
+            if per_depot.get(a, 0) >= _PER_DEPOT:
+                continue
+            per_depot[a] = per_depot.get(a, 0) + 1
+            out.append((v, pos, rows_v, rows_c_t))
+            if len(out) >= _CANDIDATES:
+                break
+        return out
+
+    def _realised(self, c: int, j: int) -> float:
+        """Realised duration of row ``j`` of ``c`` (0 if it was skipped or failed)."""
+        for p in self.uavs[c].paths:
+            if p.request.round == j:
+                return p.end - p.request.start
+        return 0.0
+
+
+def improve_plan(
+    space: SearchSpace,
+    tours: Sequence[Sequence[tuple[int, int | None, int]]],
+    result: PlanningResult,
+    times: PassageTimes,
+    *,
+    planner: PlannerSpec,
+    options: PlannerOptions | None = None,
+    payment: np.ndarray | None = None,
+    rounds: int = DEFAULT_IMPROVE_ROUNDS,
+    seconds: float | None = None,
+) -> tuple[PlanningResult, FeedbackReport]:
+    """Lower the makespan of a realised plan by re-allocating around its congestion.
+
+    Parameters
+    ----------
+    space
+        The search space the plan was made on.
+    tours
+        The tours ``result`` realised (Layer 1's, :attr:`uavhitch.allocation.Allocation.tours`:
+        subtasks ``(d, g, d')`` with ``g`` a point index ``K..K+M-1`` or ``None``).
+    result
+        :func:`uavhitch.planning.plan_tours`'s result for ``tours``.
+    times
+        Layer 1's passage times (they rank the candidate insertions).
+    planner
+        The planner that made ``result``; every candidate is planned with it.
+    options, payment
+        As given to :func:`~uavhitch.planning.plan_tours`.
+    rounds
+        Iterations at most (``0``: return ``result`` unchanged). Deterministic.
+    seconds
+        Optional wall-clock budget in seconds; checked between iterations. The result
+        then depends on the machine's speed.
+
+    Returns
+    -------
+    result, report
+        The best plan found (``result`` itself when no move was accepted) and what the
+        search did. The plan never ends later and never delivers fewer packages than
+        ``result``'s.
+
+    Raises
+    ------
+    InvalidInputError
+        ``rounds`` not an integer >= 0, ``seconds`` not a finite number > 0, or tours
+        that do not match ``result``.
+    """
+    if isinstance(rounds, bool) or not isinstance(rounds, int | np.integer) or rounds < 0:
+        raise InvalidInputError(f"improve rounds must be an integer >= 0, got {rounds!r}")
+    if seconds is not None and (
+        isinstance(seconds, bool)
+        or not isinstance(seconds, int | float)
+        or not math.isfinite(seconds)
+        or seconds <= 0
+    ):
+        raise InvalidInputError(f"improve seconds must be a finite number > 0, got {seconds!r}")
+    t_start = time.perf_counter()
+    k = space.n_depots
+    if len(tours) != len(result.paths):
+        raise InvalidInputError(
+            f"{len(tours)} tours for a planning result of {len(result.paths)} UAVs"
+        )
+    options = options or PlannerOptions()
+    counters = result.counters
+    rows_of = [
+        tuple((int(d), None if g is None else int(g) - k, int(d2)) for d, g, d2 in tour)
+        for tour in tours
+    ]
+    by_uav: dict[int, list[tuple[int, str]]] = {}
+    for g, u, reason in result.failures:
+        if u >= 0:
+            by_uav.setdefault(u, []).append((g, reason))
+    skipped: dict[int, list[str]] = {}
+    for msg in result.skipped:  # "u{n} round {j}: ..."
+        skipped.setdefault(int(msg.split(" ", 1)[0][1:]), []).append(msg)
+    uavs = []
+    for n, rows in enumerate(rows_of):
+        paths = result.paths[n]
+        hold = sum(leg.end - leg.begin for p in paths for leg in p.legs if leg.kind == "hold")
+        end = paths[-1].end if paths else 0.0
+        failed = tuple(by_uav.get(n, ()))
+        uavs.append(_Uav(rows, paths, failed, tuple(skipped.get(n, ())), end, hold, _occ(paths)))
+    n_failed = sum(len(u.failed) for u in uavs)
+    search = _Search(space, times, planner, options, counters, uavs, n_failed)
+    first_key = search.key()
+    hold_before = sum(u.hold for u in uavs)
+    accepted = 0
+    stopped = "rounds"
+    it = 0
+    while it < rounds:
+        if seconds is not None and time.perf_counter() - t_start >= seconds:
+            stopped = "seconds"
+            break
+        it += 1
+        cur = search.key()
+        order = sorted(range(len(uavs)), key=lambda n: (-search.ends[n], n))[:_TRIED]
+        improved = False
+        for c in order:
+            best: tuple[tuple[int, float, float], dict[int, _Uav]] | None = None
+            search.cache.clear()
+            limit = cur[1] * (1 + _EPS) + _EPS
+            for relocation, move in search.moves(c, cur[1]):
+                new = search.evaluate(move, limit, relocation=relocation)
+                if new is None:
+                    continue
+                key = search.key_with(new)
+                if _better(key, cur):  # first improvement
+                    best = (key, new)
+                    break
+            if best is not None and _better(best[0], cur):
+                search.apply(best[1])
+                accepted += 1
+                improved = True
+                break
+        if not improved:
+            stopped = "converged"
+            break
+    makespan_before = first_key[1]
+    if not accepted:
+        report = FeedbackReport(
+            it,
+            0,
+            search.evaluations,
+            0,
+            makespan_before,
+            makespan_before,
+            hold_before,
+            hold_before,
+            time.perf_counter() - t_start,
+            stopped,
+        )
+        return result, report
+    final = _result(search, space, result, planner, payment)
+    violations = verify_plan(final.plan)
+    if violations:  # a defect: keep the first plan, which the caller verifies itself
+        logger.warning(
+            "feedback: the improved plan has %d violations (first: %s); keeping the first",
+            len(violations),
+            violations[0],
+        )
+        report = FeedbackReport(
+            it,
+            accepted,
+            search.evaluations,
+            0,
+            makespan_before,
+            makespan_before,
+            hold_before,
+            hold_before,
+            time.perf_counter() - t_start,
+            "unverified",
+        )
+        return result, report
+    moved = _moved(rows_of, [u.rows for u in search.uavs])
+    report = FeedbackReport(
+        rounds=it,
+        accepted=accepted,
+        evaluations=search.evaluations,
+        moved_packages=moved,
+        makespan_before=makespan_before,
+        makespan_after=float(final.plan.metrics["makespan"]),
+        hold_before=hold_before,
+        hold_after=sum(u.hold for u in search.uavs),
+        seconds=time.perf_counter() - t_start,
+        stopped=stopped,
+    )
+    logger.info(
+        "feedback: makespan %.1f s -> %.1f s in %d rounds (%d moves, %d evaluations, %.2f s)",
+        report.makespan_before,
+        report.makespan_after,
+        report.rounds,
+        report.accepted,
+        report.evaluations,
+        report.seconds,
+    )
+    return final, report
+
+
+def _round_of(message: str) -> int:
+    """The round of a skip message ``"u{n} round {j}: ..."``."""
+    return int(message.split(" ", 3)[2].rstrip(":"))
+
+
+def _occ(paths: Sequence[SubtaskPath]) -> tuple[tuple[int, float, float], ...]:
+    return tuple(o for p in paths for o in p.occupancy)
+
+
+def _better(a: tuple[int, float, float], b: tuple[int, float, float]) -> bool:
+    """``a`` strictly better than ``b``, with a tolerance on the float parts."""
+    if a[0] != b[0]:
+        return a[0] < b[0]
+    if a[1] < b[1] - _EPS * max(1.0, b[1]):
+        return True
+    if a[1] > b[1] + _EPS * max(1.0, b[1]):
+        return False
+    return a[2] < b[2] - 1e-9 * max(1.0, b[2])
+
+
+def _moved(before: Sequence[Sequence[Row]], after: Sequence[Sequence[Row]]) -> int:
+    """Packages whose UAV or place in its tour changed."""
+
+    def where(tours: Sequence[Sequence[Row]]) -> dict[int, tuple[int, int]]:
+        return {
+            g: (n, j)
+            for n, rows in enumerate(tours)
+            for j, (_, g, _) in enumerate(rows)
+            if g is not None
+        }
+
+    a, b = where(before), where(after)
+    return sum(1 for g in a if b.get(g) != a[g])
+
+
+def _result(
+    search: _Search,
+    space: SearchSpace,
+    first: PlanningResult,
+    planner: PlannerSpec,
+    payment: np.ndarray | None,
+) -> PlanningResult:
+    """The :class:`PlanningResult` of the search's state (timings: the first pass's)."""
+    done = [u.paths for u in search.uavs]
+    failed = [(g, n, reason) for n, u in enumerate(search.uavs) for g, reason in u.failed]
+    failed += [f for f in first.failures if f[1] < 0]
+    plan = build_plan(space, planner.name, done, failed, payment)
+    return PlanningResult(
+        plan=plan,
+        timings=first.timings,
+        counters=search.counters,
+        skipped=tuple(s for u in search.uavs for s in u.skipped),
+        runtime=first.runtime,
+        rounds=max((len(u.rows) for u in search.uavs), default=0),
+        paths=tuple(done),
+        failures=tuple(failed),
+    )
