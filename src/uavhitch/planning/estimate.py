@@ -13,20 +13,23 @@ flight or flights and rides through interchanges ending with one flight from the
 interchange where the last ride ends (flying on from a point reached by flight is never
 better than flying straight there: triangle inequality). So per depot one label search
 runs over the small graph of interchanges and routes only: labels ``(rides, node, time,
-flight)`` with Pareto dominance on (time, flight), exactly as
-:func:`uavhitch.planning.search.earliest_arrivals` but without the packages. It yields,
+flight)`` with Pareto dominance on (time, flight), the moves of
+:func:`uavhitch.planning.search.earliest_arrivals` but without the packages, run in
+rounds of rides with every label of a round handled by one array operation. It yields,
 per interchange, the Pareto set of ride arrivals; the last hop to every package is then
-one numpy operation over (labels × packages): ``min_l t_l + fly(u_l, g)`` subject to
-``f_l + fly(u_l, g) <= budget``. Packages to depots use the same search on the
-reversed graph. The numbers equal those of the former per-depot searches over the
-whole point set (``tests/planning/test_planning_estimate.py`` checks it to 1e-9 on
-random instances); the work is ``K`` label searches over interchanges plus
-``O(K · labels · M)`` array operations, instead of ``3K`` searches over every package.
+one numpy operation over (labels × packages in range): ``min_l t_l + fly(u_l, g)``
+subject to ``f_l + fly(u_l, g) <= budget``. Packages to depots use the same search on
+the reversed graph, depots to depots (with the whole battery) the same search with the
+depots as targets. Parcels at one address share their numbers: the searches run over
+distinct package positions. The numbers equal those of the former per-depot searches
+over the whole point set (``tests/planning/test_planning_estimate.py`` checks it to
+1e-9 on random instances and bit for bit on the bundled city); the work is ``3K``
+label searches over interchanges plus ``O(K · I · addresses in range)`` array
+operations, instead of ``3K`` searches over every package.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Callable, Sequence
 
@@ -34,7 +37,7 @@ import numpy as np
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.passage import PassageTimes
-from uavhitch.planning.search import SearchCounters, budget_limit, earliest_arrivals
+from uavhitch.planning.search import SearchCounters, budget_limit
 from uavhitch.planning.space import SearchSpace
 
 __all__ = ["PassageTimes", "estimate_passage_times", "passage_times"]
@@ -118,23 +121,29 @@ def passage_times_for(
     dd = np.full((len(legs), k, k), math.inf)
     dg = np.full((len(legs), k, m), math.inf)
     gd = np.full((len(legs), m, k), math.inf)
-    hop = _HopIndex(space, _limit(max(legs))) if m else None
+    limits = [_limit(b) for b in legs]
+    targets = None
+    if m:
+        # one target per distinct package position (many parcels may share an address)
+        _, rep, inverse = np.unique(
+            space.package_xy, axis=0, return_index=True, return_inverse=True
+        )
+        inverse = inverse.reshape(-1)
+        targets = _Targets(space, k + rep, max(limits))
+    depots = _Targets(space, np.arange(k), _limit(whole)) if k > 1 else None
     for d in range(k):
-        # repositions (T̄, the same for every leg budget): few targets, the A* search
-        others = [e for e in range(k) if e != d]
-        if others:
-            for e, t in earliest_arrivals(
-                space, d, others, 0.0, whole, max_rides=max_rides, counters=counters
-            ).items():
-                dd[:, d, e] = t
-        if hop is None:
+        # repositions (T̄, the same for every leg budget)
+        if depots is not None:
+            to = _label_search(space, d, [_limit(whole)], max_rides, False, depots, counters)[0]
+            to[d] = math.inf  # the diagonal is read as 0
+            dd[:, d, :] = to
+        if targets is None:
             continue
-        limits = [_limit(b) for b in legs]
-        fwd = _label_search(space, d, limits, max_rides, False, hop, counters)
-        back = _label_search(space, d, limits, max_rides, True, hop, counters)
+        fwd = _label_search(space, d, limits, max_rides, False, targets, counters)
+        back = _label_search(space, d, limits, max_rides, True, targets, counters)
         for j in range(len(legs)):
-            dg[j, d, :] = fwd[j]
-            gd[j, :, d] = back[j]
+            dg[j, d, :] = fwd[j][inverse]
+            gd[j, :, d] = back[j][inverse]
         if progress is not None:
             progress("estimate", d + 1, k)
     return [PassageTimes(dd[j], dg[j], gd[j]) for j in range(len(legs))]
@@ -167,194 +176,41 @@ def _limit(budget: float) -> float:
     return budget_limit(budget)
 
 
-def _label_search(
-    space: SearchSpace,
-    start: int,
-    limits: Sequence[float],
-    max_rides: int | None,
-    reverse: bool,
-    hop: _HopIndex,
-    counters: SearchCounters | None,
-) -> list[np.ndarray]:
-    """Earliest arrival at every package from point ``start``, one array per flight limit.
+class _Targets:
+    """Target points of the label searches and, per interchange, those within range.
 
-    A label search over interchanges only (module docstring) with the labels, moves
-    and dominance rules of :func:`uavhitch.planning.search.earliest_arrivals` (one
-    state per ride count and interchange, whatever the way of arrival; a flight leaves
-    only from the start or a ride arrival), minus the package nodes: each ride arrival
-    that leaves the queue undominated makes its last hop to the packages in range at
-    once (:meth:`_HopIndex.hop`). Labels leave the queue in time order, so the search
-    stops, exactly, once every package that the static flight bound does not rule out
-    has an arrival no later than the label's time. ``reverse``: the reversed graph
-    (packages to ``start``), as ``earliest_arrivals(..., reverse=True)``.
-    """
-    n_i = space.n_interchanges
-    limit = max(limits)
-    direct = 0.0 + space.fly_points(start, np.arange(space.n_depots, space.n_points))
-    best = [np.where(direct <= lim, direct, math.inf) for lim in limits]
-    track = max_rides is not None
-    if n_i == 0 or space.ride_to.size == 0 or max_rides == 0:
-        if counters is not None:
-            counters.searches += 1
-        return best
-    hfl = hop.hfl_rev if reverse else hop.hfl
-    row0 = space.fly_pi[start]
-    # packages the static flight bound leaves reachable: the search waits for them
-    lbf = space.lb_flight_ii.T if reverse else space.lb_flight_ii
-    reach_at = (row0[:, None] + lbf).min(axis=0)  # least flight to ride from each u
-    wanted = [np.isfinite(b) for b in best]
-    for lim, want in zip(limits, wanted, strict=True):
-        for u in np.flatnonzero(reach_at <= lim).tolist():
-            q, _x = hop.in_range(u, lim - reach_at[u])
-            want[q] = True
-    n_r = 1 if max_rides is None else max_rides + 1
-    minf = np.full((n_r, n_i), math.inf)  # least flight popped per state
-    qt = np.full((n_r, n_i), math.inf)  # fastest label queued per state ...
-    qf = np.full((n_r, n_i), math.inf)  # ... and its flight
-    lt = np.full((n_r, n_i), math.inf)  # leanest label queued per state: its time ...
-    lf = np.full((n_r, n_i), math.inf)  # ... and its flight
-    lab_f: list[float] = []
-    lab_r: list[int] = []
-    lab_u: list[int] = []
-    lab_ride: list[bool] = []
-    heap: list[tuple[float, int]] = []
-    push = heapq.heappush
-    pushed = expanded = 0
-    fly_ii = space.fly_ii
-
-    def push_many(
-        r: int, nodes: np.ndarray | None, ts: np.ndarray, fs: np.ndarray, ride: bool
-    ) -> None:
-        """Queue the labels that no popped or queued label dominates (``nodes`` None:
-        one label per interchange, ``ts``/``fs`` full rows)."""
-        nonlocal pushed
-        if nodes is None:
-            best_f = minf[: r + 1].min(axis=0) if r else minf[0]
-            ok = (fs + hfl <= limit) & (fs < best_f)
-            ok &= ~((qt[r] <= ts) & (qf[r] <= fs))
-            ok &= ~((lt[r] <= ts) & (lf[r] <= fs))
-            nd = np.flatnonzero(ok)
-            if nd.size == 0:
-                return
-            tt, ff = ts[nd], fs[nd]
-        else:
-            best_f = minf[: r + 1, nodes].min(axis=0) if r else minf[0, nodes]
-            ok = (fs + hfl[nodes] <= limit) & (fs < best_f)
-            ok &= ~((qt[r, nodes] <= ts) & (qf[r, nodes] <= fs))
-            ok &= ~((lt[r, nodes] <= ts) & (lf[r, nodes] <= fs))
-            idx = np.flatnonzero(ok)
-            if idx.size == 0:
-                return
-            nd, tt, ff = nodes[idx], ts[idx], fs[idx]
-        qr, lr = qt[r], lf[r]
-        faster = tt < qr[nd]
-        qt[r, nd[faster]] = tt[faster]
-        qf[r, nd[faster]] = ff[faster]
-        leaner = ff < lr[nd]
-        lt[r, nd[leaner]] = tt[leaner]
-        lf[r, nd[leaner]] = ff[leaner]
-        base = len(lab_f)
-        n = nd.size
-        lab_f.extend(ff.tolist())
-        lab_r.extend([r] * n)
-        lab_u.extend(nd.tolist())
-        lab_ride.extend([ride] * n)
-        for j, tj in enumerate(tt.tolist()):
-            push(heap, (tj, base + j))
-        pushed += n
-
-    if n_i and (not track or max_rides > 0):  # type: ignore[operator]
-        push_many(0, None, 0.0 + row0, 0.0 + row0, False)
-    hop_f = np.full(n_i, math.inf)  # least flight of a ride arrival popped at u
-    horizon = math.inf  # every wanted package has an arrival <= horizon (may be stale)
-    pops = 0
-    while heap:
-        t, lab = heapq.heappop(heap)
-        if t >= horizon:  # best only decreases: a stale horizon is still an upper bound
-            break
-        pops += 1
-        if pops % 128 == 0:
-            horizon = max(
-                (float(b[w].max()) if w.any() else -math.inf)
-                for b, w in zip(best, wanted, strict=True)
-            )
-            if t >= horizon:
-                break
-        f, r, u = lab_f[lab], lab_r[lab], lab_u[lab]
-        if f >= (minf[: r + 1, u].min() if r else minf[0, u]):
-            continue
-        minf[r, u] = f
-        expanded += 1
-        ride_arrival = lab_ride[lab]
-        if ride_arrival and f < hop_f[u]:
-            # only packages beyond the reach of the earlier (faster) ride arrivals at u
-            # can gain: within it those arrive no later
-            for lim, b in zip(limits, best, strict=True):
-                if f <= lim:
-                    q, x = hop.in_range(u, lim - f, lim - hop_f[u])
-                    arr = t + x
-                    ok = f + x <= lim
-                    qq = q[ok]
-                    b[qq] = np.minimum(b[qq], arr[ok])
-            hop_f[u] = f
-        may_ride = not track or r < max_rides  # type: ignore[operator]
-        if not may_ride:
-            continue
-        nr = r + 1 if track else 0
-        if reverse:
-            sl = space.rides_into(u)
-            if sl.stop > sl.start:
-                dest = space.rev_to[sl]
-                push_many(nr, dest, t + space.rev_cost[sl], np.full(dest.size, f), True)
-        else:
-            sl = space.rides_from(u)
-            if sl.stop > sl.start:
-                dest = space.ride_to[sl]
-                ts = t + space.ride_wait[sl] + space.ride_dt[sl]
-                push_many(nr, dest, ts, np.full(dest.size, f), True)
-        if ride_arrival:
-            row = fly_ii[u]
-            ts, fs = t + row, f + row
-            ts[u] = fs[u] = math.inf  # not to itself
-            push_many(r, None, ts, fs, False)
-    if counters is not None:
-        counters.searches += 1
-        counters.labels_pushed += pushed
-        counters.labels_expanded += expanded
-    return best
-
-
-class _HopIndex:
-    """Packages near each interchange, for the last hop of every label search.
-
-    For each interchange ``u``: the packages whose flight from ``u`` fits ``limit``
-    (a :class:`scipy.spatial.cKDTree` ball query, then the exact flight times of the
-    space), sorted by flight time; ``hfl[u]`` (``hfl_rev[u]``) the least flight from
-    ``u`` to any package with rides free in the graph (the reversed graph): the pruning
-    bound of the label searches. Arrays sized
-    interchanges × packages within range: never packages × packages.
+    ``points``: the space's point indices of the targets (for packages one per distinct
+    position: parcels at one address share every number, so the searches run over
+    addresses and :func:`passage_times_for` copies the result to each parcel). For each
+    interchange ``u``: the targets whose flight from ``u`` fits ``limit`` (a
+    :class:`scipy.spatial.cKDTree` ball query, then the exact flight times of the
+    space), sorted by flight time, in ``pkg``/``fly`` from ``start[u]``; ``hfl[u]``
+    (``hfl_rev[u]``) the least flight from ``u`` to any target with rides free in the
+    graph (the reversed graph): the pruning bound of the searches. Arrays sized
+    interchanges × targets within range: never packages × packages.
     """
 
-    def __init__(self, space: SearchSpace, limit: float) -> None:
+    def __init__(self, space: SearchSpace, points: np.ndarray, limit: float) -> None:
         from scipy.spatial import cKDTree
 
-        self.space = space
-        k, m, n_i = space.n_depots, space.n_packages, space.n_interchanges
+        self.points = np.asarray(points, dtype=np.int64)
+        n_i, n_t = space.n_interchanges, self.points.size
         self.start = np.zeros(n_i + 1, dtype=np.int64)
         self.pkg = np.zeros(0, dtype=np.int64)
         self.fly = np.zeros(0)
         self.hfl = np.full(n_i, math.inf)
         self.hfl_rev = np.full(n_i, math.inf)
-        if n_i == 0 or m == 0:
+        if n_i == 0 or n_t == 0:
             return
         v = space.uav_speed
-        tree = cKDTree(space.package_xy)
+        xy = space.points_xy[self.points]
+        tree = cKDTree(xy)
         radius = limit * v * (1.0 + 1e-9) + 1e-6
         near = tree.query_ball_point(space.interchange_xy, r=radius)
         pkgs, flys, counts = [], [], np.zeros(n_i, dtype=np.int64)
         for u, lst in enumerate(near):
             idx = np.asarray(sorted(lst), dtype=np.int64)
-            fl = space.fly_pi[k + idx, u] if idx.size else np.zeros(0)
+            fl = space.fly_pi[self.points[idx], u] if idx.size else np.zeros(0)
             keep = fl <= limit
             idx, fl = idx[keep], fl[keep]
             order = np.argsort(fl, kind="stable")
@@ -364,21 +220,245 @@ class _HopIndex:
         self.start[1:] = np.cumsum(counts)
         self.pkg = np.concatenate(pkgs)
         self.fly = np.concatenate(flys)
-        # least flight from each interchange to any package: its nearest package
+        # least flight from each interchange to any target: its nearest target
         nearest, _ = tree.query(space.interchange_xy)
         near_fly = np.asarray(nearest, dtype=float) / v
         self.hfl = (space.lb_flight_ii + near_fly[None, :]).min(axis=1)
         self.hfl_rev = (space.lb_flight_ii.T + near_fly[None, :]).min(axis=1)
 
-    def in_range(
-        self, u: int, reach: float, beyond: float = -math.inf
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Packages at flight in ``(beyond, reach]`` from interchange ``u``, with their
-        flights (one more on each side, for rounding at the edges: callers test the
-        budget exactly)."""
-        lo, hi = int(self.start[u]), int(self.start[u + 1])
-        fly = self.fly[lo:hi]
-        cut = min(int(np.searchsorted(fly, reach, side="right")) + 1, hi - lo)
-        first = 0 if beyond == -math.inf else int(np.searchsorted(fly, beyond, side="left"))
-        first = max(first - 1, 0)
-        return self.pkg[lo + first : lo + cut], fly[first:cut]
+
+def _ranges(first: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``concatenate([arange(a, a + n) for a, n in zip(first, length)])`` and, per
+    element, the index of its range (vectorised)."""
+    total = int(length.sum())
+    owner = np.repeat(np.arange(length.size), length)
+    ends = np.cumsum(length)
+    offs = np.arange(total) - np.repeat(ends - length, length)
+    return first[owner] + offs, owner
+
+
+def _group_min_before(node: np.ndarray, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Integer ranks of ``key`` and, for labels sorted by ``node`` (groups contiguous,
+    ascending), the least rank among the labels before each one in its group (``n``,
+    more than any rank, where there is none). Exact: integer arithmetic on the ranks."""
+    n = key.size
+    rank = np.unique(key, return_inverse=True)[1].astype(np.int64).reshape(-1)
+    if n == 0:
+        return rank, rank
+    # bases that fall from group to group: a running minimum never leaves its group
+    base = (int(node[-1]) + 1 - node.astype(np.int64)) * (n + 1)
+    run = np.minimum.accumulate(base + rank) - base
+    before = np.empty(n, dtype=np.int64)
+    before[0] = n
+    before[1:] = run[:-1]
+    before[1:][node[1:] != node[:-1]] = n
+    return before, rank
+
+
+class _Front:
+    """The labels a search keeps, as arrays (node, time, flight), for dominance tests.
+
+    Per interchange also the fastest kept label (``qt``, ``qf``) and the leanest one
+    (``lt``, ``lf``): most dominated labels fail against one of these two, elementwise,
+    before the exact test against every kept label at their node.
+    """
+
+    def __init__(self, n_i: int) -> None:
+        self.node = np.zeros(0, dtype=np.int64)
+        self.t = np.zeros(0)
+        self.f = np.zeros(0)
+        self.qt = np.full(n_i, math.inf)
+        self.qf = np.full(n_i, math.inf)
+        self.lt = np.full(n_i, math.inf)
+        self.lf = np.full(n_i, math.inf)
+
+    def admit(
+        self, node: np.ndarray, t: np.ndarray, f: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The labels of ``(node, t, f)`` that no kept label and no other new label
+        dominates (no later time and no more flight; of equal ones the kept, then the
+        first, wins); they join the kept labels."""
+        ok = ~((self.qt[node] <= t) & (self.qf[node] <= f))
+        ok &= ~((self.lt[node] <= t) & (self.lf[node] <= f))
+        if not ok.all():
+            node, t, f = node[ok], t[ok], f[ok]
+        if node.size == 0:
+            return node, t, f
+        # only the kept labels at these nodes can dominate
+        if self.node.size:
+            mark = np.zeros(self.qt.size, dtype=bool)
+            mark[node] = True
+            at = mark[self.node]
+            on, ot, of = self.node[at], self.t[at], self.f[at]
+        else:
+            on, ot, of = self.node, self.t, self.f
+        allnode = np.concatenate([on, node])
+        allt = np.concatenate([ot, t])
+        allf = np.concatenate([of, f])
+        new = np.concatenate([np.zeros(on.size, bool), np.ones(node.size, bool)])
+        order = np.lexsort((new, allf, allt, allnode))  # kept before new on ties
+        before, rank = _group_min_before(allnode[order], allf[order])
+        keep = new[order] & (rank < before)
+        sel = order[keep] - on.size
+        sel.sort()
+        nn, nt, nf = node[sel], t[sel], f[sel]
+        self.node = np.concatenate([self.node, nn])
+        self.t = np.concatenate([self.t, nt])
+        self.f = np.concatenate([self.f, nf])
+        # fastest / leanest per node (several new labels at one node: the first such)
+        o = np.lexsort((nf, nt))
+        u, i = np.unique(nn[o], return_index=True)
+        j = o[i]
+        better = nt[j] < self.qt[u]
+        self.qt[u[better]], self.qf[u[better]] = nt[j[better]], nf[j[better]]
+        o = np.lexsort((nt, nf))
+        u, i = np.unique(nn[o], return_index=True)
+        j = o[i]
+        better = nf[j] < self.lf[u]
+        self.lt[u[better]], self.lf[u[better]] = nt[j[better]], nf[j[better]]
+        return nn, nt, nf
+
+
+def _label_search(
+    space: SearchSpace,
+    start: int,
+    limits: Sequence[float],
+    max_rides: int | None,
+    reverse: bool,
+    tg: _Targets,
+    counters: SearchCounters | None,
+) -> list[np.ndarray]:
+    """Earliest arrival at every target of ``tg`` from point ``start``, one array per
+    flight limit.
+
+    A label search over interchanges only (module docstring) with the labels, moves
+    and dominance of :func:`uavhitch.planning.search.earliest_arrivals` (a state per
+    ride count and interchange whatever the way of arrival, a label dominated by one
+    with no later time, no more flight and no more rides; a flight leaves only from
+    the start or a ride arrival), minus the targets, and run in rounds, all labels of a
+    round at once: round ``r`` takes every ride from the labels of round ``r - 1``
+    (ride arrivals after ``r`` rides), then every flight from those ride arrivals to
+    the other interchanges. Labels are pruned by the static least flight to any target
+    (``hfl``) and by dominance against every label kept so far; the search ends when a
+    round keeps none. Then each undominated ride arrival makes its last hop to the
+    targets in range, all at once: per interchange, in time order, a ride arrival
+    serves only the targets beyond the reach of the faster ones (within it those arrive
+    no earlier). The minimum over the ways found is the minimum over all ways (what is
+    pruned is dominated), so the numbers are those of the former per-depot searches
+    over every point. ``reverse``: the reversed graph (targets to ``start``), as
+    ``earliest_arrivals(..., reverse=True)``.
+    """
+    n_i = space.n_interchanges
+    limit = max(limits)
+    direct = 0.0 + space.fly_points(start, tg.points)
+    best = [np.where(direct <= lim, direct, math.inf) for lim in limits]
+    if n_i == 0 or space.ride_to.size == 0 or max_rides == 0 or tg.points.size == 0:
+        if counters is not None:
+            counters.searches += 1
+        return best
+    hfl = tg.hfl_rev if reverse else tg.hfl
+    fly_ii = space.fly_ii
+    if reverse:
+        e_start, e_to = space.rev_start, space.rev_to
+        e_cost = space.rev_cost
+    else:
+        e_start, e_to = space.ride_start, space.ride_to
+        e_cost = None
+    front = _Front(n_i)
+    row0 = space.fly_pi[start]
+    f0 = 0.0 + row0
+    nodes = np.flatnonzero(f0 + hfl <= limit)
+    ln, lt, lf = front.admit(nodes, f0[nodes], f0[nodes])
+    pushed = int(ln.size)
+    hop_n: list[np.ndarray] = []
+    hop_t: list[np.ndarray] = []
+    hop_f: list[np.ndarray] = []
+    rides = 0
+    while ln.size and (max_rides is None or rides < max_rides):
+        rides += 1
+        # every ride from every label of the last round
+        lo, hi = e_start[ln], e_start[ln + 1]
+        edge, owner = _ranges(lo, hi - lo)
+        t_own = lt[owner]
+        if e_cost is None:
+            rt = t_own + space.ride_wait[edge] + space.ride_dt[edge]
+        else:
+            rt = t_own + e_cost[edge]
+        rn, rf = e_to[edge], lf[owner]
+        ok = rf + hfl[rn] <= limit
+        rn, rt, rf = front.admit(rn[ok], rt[ok], rf[ok])
+        pushed += int(ok.sum())
+        hop_n.append(rn)
+        hop_t.append(rt)
+        hop_f.append(rf)
+        if rn.size == 0 or (max_rides is not None and rides >= max_rides):
+            break
+        # every flight from a new ride arrival to another interchange
+        ft = rt[:, None] + fly_ii[rn]
+        ff = rf[:, None] + fly_ii[rn]
+        ok = ff + hfl[None, :] <= limit
+        ok[np.arange(rn.size), rn] = False  # not to itself
+        li, lv = np.nonzero(ok)
+        fn, ft, ff = front.admit(lv, ft[li, lv], ff[li, lv])
+        pushed += int(li.size)
+        ln = np.concatenate([rn, fn])
+        lt = np.concatenate([rt, ft])
+        lf = np.concatenate([rf, ff])
+    if hop_n:
+        _hop(tg, np.concatenate(hop_n), np.concatenate(hop_t), np.concatenate(hop_f), limits, best)
+    if counters is not None:
+        counters.searches += 1
+        counters.labels_pushed += pushed
+        counters.labels_expanded += int(front.node.size)
+    return best
+
+
+def _hop(
+    tg: _Targets,
+    node: np.ndarray,
+    t: np.ndarray,
+    f: np.ndarray,
+    limits: Sequence[float],
+    best: list[np.ndarray],
+) -> None:
+    """The last hop from the ride arrivals ``(node, t, f)`` to the targets in range.
+
+    Per interchange, in time order, each ride arrival with less flight than every
+    faster one serves the targets at flight in ``(lim - f_faster, lim - f]`` (one more
+    on each side, for rounding at the edges; the budget is then tested exactly): the
+    nearer ones the faster arrival serves no later.
+    """
+    for lim, b in zip(limits, best, strict=True):
+        use = f <= lim
+        if not use.any():
+            continue
+        un, ut, uf = node[use], t[use], f[use]
+        order = np.lexsort((uf, ut, un))
+        un, ut, uf = un[order], ut[order], uf[order]
+        before, rank = _group_min_before(un, uf)
+        keep = rank < before
+        un, ut, uf = un[keep], ut[keep], uf[keep]
+        # the flight of the previous (faster) kept arrival at the same node
+        prev = np.full(un.size, math.inf)
+        same = np.zeros(un.size, dtype=bool)
+        same[1:] = un[1:] == un[:-1]
+        prev[1:][same[1:]] = uf[:-1][same[1:]]
+        lo = tg.start[un]
+        cut = np.empty(un.size, dtype=np.int64)
+        first = np.zeros(un.size, dtype=np.int64)
+        fly = tg.fly
+        bounds = np.flatnonzero(np.r_[True, ~same[1:], True]) if un.size else np.zeros(1, int)
+        for g0, g1 in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+            u = int(un[g0])
+            a, z = int(tg.start[u]), int(tg.start[u + 1])
+            seg = fly[a:z]
+            c = np.searchsorted(seg, lim - uf[g0:g1], side="right") + 1
+            cut[g0:g1] = np.minimum(c, z - a)
+            if g1 - g0 > 1:
+                fs = np.searchsorted(seg, lim - prev[g0 + 1 : g1], side="left") - 1
+                first[g0 + 1 : g1] = np.maximum(fs, 0)
+        length = np.maximum(cut - first, 0)
+        idx, owner = _ranges(lo + first, length)
+        x = fly[idx]
+        ok = uf[owner] + x <= lim
+        np.minimum.at(b, tg.pkg[idx[ok]], ut[owner[ok]] + x[ok])
