@@ -669,10 +669,101 @@ _INLINE_TOKEN = "\\u0000uavhitch-inline-"  # how json.dumps writes the placehold
 def dumps_plan_dict(data: Mapping[str, Any]) -> str:
     """JSON text of a plan dict: ``json.dumps(indent=1)`` with :class:`_Inline` arrays on one line.
 
-    The C encoder writes every array; the inline ones are first replaced by unique
-    placeholder strings, then by their one-line form. If the data themselves contain
-    the placeholder text (they never should), everything is written indented instead.
+    The text is exactly that of ``json.dumps(data, indent=1, allow_nan=False)`` with
+    each :class:`_Inline` array replaced by its ``json.dumps`` one-line form (checked
+    by the tests). ``json.dumps`` with an indent runs the pure-Python encoder (the C
+    one only writes unindented text), about 3 µs per value; :func:`_write_indented`
+    writes the same bytes with one ``join`` per container, the strings escaped by the
+    C function ``json`` uses. Anything it does not know (keys that are not strings,
+    other types) falls back to ``json.dumps``.
     """
+    out: list[str] = []
+    try:
+        _write_indented(data, "\n", out)
+    except _Unusual:
+        return _dumps_slow(data)
+    return "".join(out) + "\n"
+
+
+class _Unusual(Exception):
+    """A value :func:`_write_indented` leaves to ``json.dumps``."""
+
+
+_escape = json.encoder.encode_basestring_ascii  # type: ignore[attr-defined]
+_float_repr = float.__repr__
+_int_repr = int.__repr__
+
+
+def _scalar(v: Any) -> str | None:
+    """The JSON text of a scalar as ``json.dumps`` writes it; ``None`` for a container."""
+    t = type(v)
+    if t is str:
+        return _escape(v)  # type: ignore[no-any-return]
+    if t is float:
+        if v != v or v in (math.inf, -math.inf):
+            raise ValueError(f"Out of range float values are not JSON compliant: {v!r}")
+        return _float_repr(v)
+    if t is int:
+        return _int_repr(v)
+    if v is True:
+        return "true"
+    if v is False:
+        return "false"
+    if v is None:
+        return "null"
+    if t is dict or t is list or t is _Inline:
+        return None
+    raise _Unusual
+
+
+def _write_indented(value: Any, nl: str, out: list[str]) -> None:
+    """Append the ``indent=1`` JSON text of ``value``; ``nl`` is the newline and the
+    indentation of its level."""
+    t = type(value)
+    if t is _Inline:
+        out.append(json.dumps(list(value), allow_nan=False))
+        return
+    if t is dict:
+        if not value:
+            out.append("{}")
+            return
+        inner = nl + " "
+        sep = "," + inner
+        parts = []
+        for k, v in value.items():
+            if type(k) is not str:
+                raise _Unusual
+            text = _scalar(v)
+            if text is None:
+                sub: list[str] = []
+                _write_indented(v, inner, sub)
+                text = "".join(sub)
+            parts.append(_escape(k) + ": " + text)
+        out.append("{" + inner + sep.join(parts) + nl + "}")
+        return
+    if t is list:
+        if not value:
+            out.append("[]")
+            return
+        inner = nl + " "
+        parts = []
+        for v in value:
+            text = _scalar(v)
+            if text is None:
+                sub = []
+                _write_indented(v, inner, sub)
+                text = "".join(sub)
+            parts.append(text)
+        out.append("[" + inner + ("," + inner).join(parts) + nl + "]")
+        return
+    text = _scalar(value)
+    if text is None:  # pragma: no cover - containers are handled above
+        raise _Unusual
+    out.append(text)
+
+
+def _dumps_slow(data: Mapping[str, Any]) -> str:
+    """:func:`dumps_plan_dict` through ``json.dumps`` (placeholders for the inline arrays)."""
     inline: list[list[Any]] = []
 
     def swap(value: Any) -> Any:

@@ -8,7 +8,7 @@ import pytest
 from _alloc_helpers import euclid_instance
 
 from uavhitch.allocation import validate_instance
-from uavhitch.allocation.circulation import cost_scale, min_cost_circulation
+from uavhitch.allocation.circulation import _same_times, cost_scale, min_cost_circulation
 from uavhitch.allocation.model import WalkModel
 
 
@@ -87,3 +87,40 @@ def test_scale_shrinks_against_overflow() -> None:
     s = cost_scale(1e12, 10_000, 10_000)
     assert s < 1e6
     assert 1e12 * s * 10_001 * 10_001 <= 2**62 * 1.000001
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("hub", [None, 2])
+def test_parcels_at_one_address_share_nodes_with_the_same_optimum(
+    seed: int, hub: int | None
+) -> None:
+    """Packages with identical times (several parcels per address) are solved as one
+    entry and one exit node carrying all their units: the optimum is networkx's on the
+    graph with a node pair per package, and every package gets a depot each way."""
+    rng = np.random.default_rng(100 + seed)
+    m0, k = int(rng.integers(2, 8)), int(rng.integers(1, 4))
+    t0, depots, packages = euclid_instance(m0, k, seed=seed, asym=0.6)
+    # repeat some packages: copies of their rows and columns
+    copies = (
+        packages + rng.choice(packages, size=int(rng.integers(1, 3 * m0)), replace=True).tolist()
+    )
+    idx = np.asarray(depots + copies)
+    t = np.rint(t0[np.ix_(idx, idx)])
+    np.fill_diagonal(t, 0.0)
+    dep = list(range(k))
+    pkg = list(range(k, idx.size))
+    inst = validate_instance(t, dep, pkg, hub or 1)
+    group, first, count = _same_times(inst.t_dg, inst.t_gd)
+    assert first.size == m0 and count.sum() == len(pkg)  # one group per address
+    assert np.array_equal(group[first], np.arange(m0))
+    model = WalkModel.build(inst)
+    circ = min_cost_circulation(inst, model.dist, hub_capacity=hub)
+    assert circ.integer_cost == 10**6 * _nx_cost(t, dep, pkg, hub)
+    assert (circ.source >= 0).all() and (circ.sink >= 0).all()
+    real = (
+        t[circ.source, np.asarray(pkg)].sum()
+        + t[np.asarray(pkg), circ.sink].sum()
+        + (circ.empty * np.where(circ.empty > 0, model.dist, 0.0)).sum()
+    )
+    assert circ.cost == pytest.approx(real)
+    assert circ.cost == pytest.approx(circ.integer_cost / 10**6)

@@ -126,22 +126,28 @@ def min_cost_circulation(
     """
     k, m = inst.t_dg.shape
     n_nodes = k + 2 * m + (2 if hub_capacity is not None else 0)
+    # packages with the same times (parcels at one address) share one entry and one
+    # exit node carrying all their units: the same optimum with fewer arcs
+    group, first, count = _same_times(inst.t_dg, inst.t_gd)
+    n_g = first.size
+    g_dg, g_gd = inst.t_dg[:, first], inst.t_gd[first, :]
+    n_arc_nodes = k + 2 * n_g + (2 if hub_capacity is not None else 0)
     dd_t, dd_h = np.nonzero(np.isfinite(dist) & ~np.eye(k, dtype=bool))
-    dg_d, dg_g = np.nonzero(np.isfinite(inst.t_dg))
-    gd_g, gd_d = np.nonzero(np.isfinite(inst.t_gd))
-    c_dg = inst.t_dg[dg_d, dg_g]
-    c_gd = inst.t_gd[gd_g, gd_d]
+    dg_d, dg_g = np.nonzero(np.isfinite(g_dg))
+    gd_g, gd_d = np.nonzero(np.isfinite(g_gd))
+    c_dg = g_dg[dg_d, dg_g]
+    c_gd = g_gd[gd_g, gd_d]
     c_dd = dist[dd_t, dd_h]
     max_cost = max(float(c.max()) if c.size else 0.0 for c in (c_dg, c_gd, c_dd))
     hub_n = 0 if hub_capacity is None else int(hub_capacity)
     scale = cost_scale(max_cost, n_nodes, 3 * m + 2 * hub_n)
 
-    tails = [dg_d, k + m + gd_g, dd_t]
+    tails = [dg_d, k + n_g + gd_g, dd_t]
     heads = [k + dg_g, gd_d, dd_h]
-    caps = [np.ones(dg_d.size, np.int64), np.ones(gd_g.size, np.int64), np.full(dd_t.size, m)]
+    caps = [count[dg_g], count[gd_g], np.full(dd_t.size, m)]
     costs = [to_integer_costs(c, scale, rounding) for c in (c_dg, c_gd, c_dd)]
     if hub_capacity is not None:
-        s_in, s_out = k + 2 * m, k + 2 * m + 1
+        s_in, s_out = k + 2 * n_g, k + 2 * n_g + 1
         dep = np.arange(k)
         tails += [np.array([s_in]), np.full(k, s_out), dep]
         heads += [np.array([s_out]), dep, np.full(k, s_in)]
@@ -154,10 +160,10 @@ def min_cost_circulation(
 
     smcf = min_cost_flow.SimpleMinCostFlow()
     smcf.add_arcs_with_capacity_and_unit_cost(tail, head, cap, cost)
-    supplies = np.zeros(n_nodes, dtype=np.int64)
-    supplies[k : k + m] = -1
-    supplies[k + m : k + 2 * m] = 1
-    smcf.set_nodes_supplies(np.arange(n_nodes, dtype=np.int32), supplies)
+    supplies = np.zeros(n_arc_nodes, dtype=np.int64)
+    supplies[k : k + n_g] = -count
+    supplies[k + n_g : k + 2 * n_g] = count
+    smcf.set_nodes_supplies(np.arange(n_arc_nodes, dtype=np.int32), supplies)
     status = smcf.solve()
     if status != smcf.OPTIMAL:
         what = "circulation P1" if hub_capacity is None else "open-walk relaxation"
@@ -170,10 +176,8 @@ def min_cost_circulation(
     f_dg = flows[:n_dg]
     f_gd = flows[n_dg : n_dg + n_gd]
     f_dd = flows[n_dg + n_gd : n_dg + n_gd + n_dd]
-    source = np.full(m, -1, dtype=np.int64)
-    sink = np.full(m, -1, dtype=np.int64)
-    source[dg_g[f_dg > 0]] = dg_d[f_dg > 0]
-    sink[gd_g[f_gd > 0]] = gd_d[f_gd > 0]
+    source = _spread(group, n_g, dg_g, dg_d, f_dg)
+    sink = _spread(group, n_g, gd_g, gd_d, f_gd)
     empty = np.zeros((k, k), dtype=np.int64)
     np.add.at(empty, (dd_t, dd_h), f_dd)
     starts = np.zeros(k, dtype=np.int64)
@@ -206,3 +210,43 @@ def min_cost_circulation(
         integer_cost=int(smcf.optimal_cost()),
         scale=scale,
     )
+
+
+def _same_times(t_dg: np.ndarray, t_gd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Packages with identical times to and from every depot, as groups.
+
+    Returns ``(group, first, count)``: the group of each package, each group's first
+    package and its size; groups are numbered in the order of their first package, so
+    that without repeated times every package is its own group, in order.
+    """
+    m = t_dg.shape[1]
+    if m == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    keys = np.concatenate([t_dg.T, t_gd], axis=1)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if first.size == m:
+        return np.arange(m, dtype=np.int64), np.arange(m, dtype=np.int64), np.ones(m, np.int64)
+    order = np.argsort(first, kind="stable")  # groups in the order of their first package
+    renum = np.empty(order.size, dtype=np.int64)
+    renum[order] = np.arange(order.size)
+    group = renum[inverse]
+    return group, first[order].astype(np.int64), np.bincount(group, minlength=order.size)
+
+
+def _spread(
+    group: np.ndarray, n_g: int, arc_g: np.ndarray, arc_d: np.ndarray, flow: np.ndarray
+) -> np.ndarray:
+    """Each package's depot from the flow on its group's arcs: the group's packages in
+    index order take the depots in arc order, one per unit of flow."""
+    m = group.size
+    out = np.full(m, -1, dtype=np.int64)
+    used = flow > 0
+    g, d, f = arc_g[used], arc_d[used], flow[used].astype(np.int64)
+    order = np.argsort(g, kind="stable")  # per group, in arc order
+    depots = np.repeat(d[order], f[order])
+    pkgs = np.argsort(group, kind="stable")  # per group, in index order
+    given = np.bincount(g, weights=f, minlength=n_g).astype(np.int64)
+    if np.array_equal(given, np.bincount(group, minlength=n_g)):
+        out[pkgs] = depots
+    return out
