@@ -689,7 +689,7 @@ class _Unusual(Exception):
     """A value :func:`_write_indented` leaves to ``json.dumps``."""
 
 
-_escape = json.encoder.encode_basestring_ascii  # type: ignore[attr-defined]
+_escape = json.encoder.encode_basestring_ascii
 _float_repr = float.__repr__
 _int_repr = int.__repr__
 
@@ -698,7 +698,7 @@ def _scalar(v: Any) -> str | None:
     """The JSON text of a scalar as ``json.dumps`` writes it; ``None`` for a container."""
     t = type(v)
     if t is str:
-        return _escape(v)  # type: ignore[no-any-return]
+        return _escape(v)
     if t is float:
         if v != v or v in (math.inf, -math.inf):
             raise ValueError(f"Out of range float values are not JSON compliant: {v!r}")
