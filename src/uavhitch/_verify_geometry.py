@@ -122,6 +122,8 @@ class _Geo:
         self.road_ids: list[str] = []
         self.road_xy: list[tuple[float, float] | None] = []
         self.edge_time: dict[tuple[int, int], float] = {}
+        # lon/lat -> projected x/y, filled for all nodes at once (one array operation)
+        self.projected: dict[tuple[Any, Any], tuple[float, float]] = {}
 
     def tol(self, expected: float) -> float:
         return max(self.rel * abs(expected), self.abs)
@@ -157,12 +159,15 @@ class _Geo:
             return True  # reported once by the caller
         if not (_num(x) and _num(y)):
             return True  # x/y problems are rules 1-9's
-        px, py = utm_forward([lon], [lat], self.proj.zone, self.proj.south)
-        off = math.hypot(float(px[0]) - x, float(py[0]) - y)
+        hit = self.projected.get((lon, lat))
+        if hit is None:
+            px, py = utm_forward([lon], [lat], self.proj.zone, self.proj.south)
+            hit = (float(px[0]), float(py[0]))
+        off = math.hypot(hit[0] - x, hit[1] - y)
         if off > LONLAT_TOL_M:
             self.v.append(
                 f"{where}: lon/lat ({_fmt(lon)}, {_fmt(lat)}) projects to "
-                f"({_fmt(float(px[0]))}, {_fmt(float(py[0]))}) in {self.proj.epsg}, "
+                f"({_fmt(hit[0])}, {_fmt(hit[1])}) in {self.proj.epsg}, "
                 f"{_fmt(off)} m from x/y ({_fmt(x)}, {_fmt(y)})"
             )
             return False
@@ -186,6 +191,22 @@ class _Geo:
         if not isinstance(nodes, Mapping):
             return out
         told = False
+        if self.proj is not None:
+            pairs = [
+                (nd["lon"], nd["lat"])
+                for nd in nodes.values()
+                if isinstance(nd, Mapping)
+                and _num(nd.get("lon"))
+                and _num(nd.get("lat"))
+                and -180.0 <= nd["lon"] <= 180.0
+                and -90.0 <= nd["lat"] <= 90.0
+            ]
+            if pairs:
+                lon, lat = np.asarray(pairs, dtype=np.float64).T
+                px, py = utm_forward(lon, lat, self.proj.zone, self.proj.south)
+                self.projected = dict(
+                    zip(pairs, zip(px.tolist(), py.tolist(), strict=True), strict=True)
+                )
         for nid, nd in nodes.items():
             if not isinstance(nd, Mapping):
                 continue
