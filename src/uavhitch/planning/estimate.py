@@ -131,21 +131,22 @@ def passage_times_for(
         inverse = inverse.reshape(-1)
         targets = _Targets(space, k + rep, max(limits))
     depots = _Targets(space, np.arange(k), _limit(whole)) if k > 1 else None
-    for d in range(k):
+    for lo in range(0, k, _BLOCK):
+        block = np.arange(lo, min(k, lo + _BLOCK))
         # repositions (T̄, the same for every leg budget)
         if depots is not None:
-            to = _label_search(space, d, [_limit(whole)], max_rides, False, depots, counters)[0]
-            to[d] = math.inf  # the diagonal is read as 0
-            dd[:, d, :] = to
+            (to,) = _label_search(space, block, [_limit(whole)], max_rides, False, depots, counters)
+            to[np.arange(block.size), block] = math.inf  # the diagonal is read as 0
+            dd[:, block, :] = to
         if targets is None:
             continue
-        fwd = _label_search(space, d, limits, max_rides, False, targets, counters)
-        back = _label_search(space, d, limits, max_rides, True, targets, counters)
+        fwd = _label_search(space, block, limits, max_rides, False, targets, counters)
+        back = _label_search(space, block, limits, max_rides, True, targets, counters)
         for j in range(len(legs)):
-            dg[j, d, :] = fwd[j][inverse]
-            gd[j, :, d] = back[j][inverse]
+            dg[j, block, :] = fwd[j][:, inverse]
+            gd[j][:, block] = back[j][:, inverse].T
         if progress is not None:
-            progress("estimate", d + 1, k)
+            progress("estimate", int(block[-1]) + 1, k)
     return [PassageTimes(dd[j], dg[j], gd[j]) for j in range(len(legs))]
 
 
@@ -170,6 +171,11 @@ def estimate_passage_times(
     return passage_times(
         space, leg_budget=leg_budget, max_rides=max_rides, counters=counters
     ).dense()
+
+
+#: Depots searched at once (one label search over all their labels: the numpy calls
+#: are shared, the arrays stay small).
+_BLOCK = 16
 
 
 def _limit(budget: float) -> float:
@@ -321,40 +327,40 @@ class _Front:
 
 def _label_search(
     space: SearchSpace,
-    start: int,
+    starts: np.ndarray,
     limits: Sequence[float],
     max_rides: int | None,
     reverse: bool,
     tg: _Targets,
     counters: SearchCounters | None,
 ) -> list[np.ndarray]:
-    """Earliest arrival at every target of ``tg`` from point ``start``, one array per
-    flight limit.
+    """Earliest arrival at every target of ``tg`` from each point of ``starts``: one
+    ``(len(starts), targets)`` array per flight limit.
 
     A label search over interchanges only (module docstring) with the labels, moves
     and dominance of :func:`uavhitch.planning.search.earliest_arrivals` (a state per
     ride count and interchange whatever the way of arrival, a label dominated by one
     with no later time, no more flight and no more rides; a flight leaves only from
     the start or a ride arrival), minus the targets, and run in rounds, all labels of a
-    round at once: round ``r`` takes every ride from the labels of round ``r - 1``
-    (ride arrivals after ``r`` rides), then every flight from those ride arrivals to
-    the other interchanges. Labels are pruned by the static least flight to any target
-    (``hfl``) and by dominance against every label kept so far; the search ends when a
-    round keeps none. Then each undominated ride arrival makes its last hop to the
-    targets in range, all at once: per interchange, in time order, a ride arrival
-    serves only the targets beyond the reach of the faster ones (within it those arrive
-    no earlier). The minimum over the ways found is the minimum over all ways (what is
-    pruned is dominated), so the numbers are those of the former per-depot searches
-    over every point. ``reverse``: the reversed graph (targets to ``start``), as
-    ``earliest_arrivals(..., reverse=True)``.
+    round at once (of every start: a label's node is ``start * I + interchange``):
+    round ``r`` takes every ride from the labels of round ``r - 1`` (ride arrivals
+    after ``r`` rides), then every flight from those ride arrivals to the other
+    interchanges. Labels are pruned by the static least flight to any target (``hfl``)
+    and by dominance against every label kept so far; the search ends when a round
+    keeps none. Then each undominated ride arrival makes its last hop to the targets in
+    range (:func:`_hop`). The minimum over the ways found is the minimum over all ways
+    (what is pruned is dominated), so the numbers are those of the former per-depot
+    searches over every point. ``reverse``: the reversed graph (targets to the start),
+    as ``earliest_arrivals(..., reverse=True)``.
     """
     n_i = space.n_interchanges
+    n_s = int(starts.size)
     limit = max(limits)
-    direct = 0.0 + space.fly_points(start, tg.points)
+    direct = np.stack([0.0 + space.fly_points(int(s), tg.points) for s in starts.tolist()])
     best = [np.where(direct <= lim, direct, math.inf) for lim in limits]
     if n_i == 0 or space.ride_to.size == 0 or max_rides == 0 or tg.points.size == 0:
         if counters is not None:
-            counters.searches += 1
+            counters.searches += n_s
         return best
     hfl = tg.hfl_rev if reverse else tg.hfl
     fly_ii = space.fly_ii
@@ -364,11 +370,10 @@ def _label_search(
     else:
         e_start, e_to = space.ride_start, space.ride_to
         e_cost = None
-    front = _Front(n_i)
-    row0 = space.fly_pi[start]
-    f0 = 0.0 + row0
-    nodes = np.flatnonzero(f0 + hfl <= limit)
-    ln, lt, lf = front.admit(nodes, f0[nodes], f0[nodes])
+    front = _Front(n_s * n_i)
+    f0 = 0.0 + space.fly_pi[starts]
+    si, ui = np.nonzero(f0 + hfl[None, :] <= limit)
+    ln, lt, lf = front.admit(si * n_i + ui, f0[si, ui], f0[si, ui])
     pushed = int(ln.size)
     hop_n: list[np.ndarray] = []
     hop_t: list[np.ndarray] = []
@@ -377,16 +382,17 @@ def _label_search(
     while ln.size and (max_rides is None or rides < max_rides):
         rides += 1
         # every ride from every label of the last round
-        lo, hi = e_start[ln], e_start[ln + 1]
-        edge, owner = _ranges(lo, hi - lo)
+        src, u = np.divmod(ln, n_i)
+        lo = e_start[u]
+        edge, owner = _ranges(lo, e_start[u + 1] - lo)
         t_own = lt[owner]
         if e_cost is None:
             rt = t_own + space.ride_wait[edge] + space.ride_dt[edge]
         else:
             rt = t_own + e_cost[edge]
-        rn, rf = e_to[edge], lf[owner]
-        ok = rf + hfl[rn] <= limit
-        rn, rt, rf = front.admit(rn[ok], rt[ok], rf[ok])
+        rv, rf = e_to[edge], lf[owner]
+        ok = rf + hfl[rv] <= limit
+        rn, rt, rf = front.admit((src[owner] * n_i + rv)[ok], rt[ok], rf[ok])
         pushed += int(ok.sum())
         hop_n.append(rn)
         hop_t.append(rt)
@@ -394,20 +400,30 @@ def _label_search(
         if rn.size == 0 or (max_rides is not None and rides >= max_rides):
             break
         # every flight from a new ride arrival to another interchange
-        ft = rt[:, None] + fly_ii[rn]
-        ff = rf[:, None] + fly_ii[rn]
+        rs, ru = np.divmod(rn, n_i)
+        ft = rt[:, None] + fly_ii[ru]
+        ff = rf[:, None] + fly_ii[ru]
         ok = ff + hfl[None, :] <= limit
-        ok[np.arange(rn.size), rn] = False  # not to itself
+        ok[np.arange(rn.size), ru] = False  # not to itself
         li, lv = np.nonzero(ok)
-        fn, ft, ff = front.admit(lv, ft[li, lv], ff[li, lv])
+        fn, ft, ff = front.admit(rs[li] * n_i + lv, ft[li, lv], ff[li, lv])
         pushed += int(li.size)
         ln = np.concatenate([rn, fn])
         lt = np.concatenate([rt, ft])
         lf = np.concatenate([rf, ff])
     if hop_n:
-        _hop(tg, np.concatenate(hop_n), np.concatenate(hop_t), np.concatenate(hop_f), limits, best)
+        hn = np.concatenate(hop_n)
+        ht = np.concatenate(hop_t)
+        hf = np.concatenate(hop_f)
+        order = np.argsort(hn, kind="stable")
+        hn, ht, hf = hn[order], ht[order], hf[order]
+        cut = np.searchsorted(hn, np.arange(n_s + 1) * n_i)
+        for j in range(n_s):
+            a, z = int(cut[j]), int(cut[j + 1])
+            if z > a:
+                _hop(tg, hn[a:z] - j * n_i, ht[a:z], hf[a:z], limits, [b[j] for b in best])
     if counters is not None:
-        counters.searches += 1
+        counters.searches += n_s
         counters.labels_pushed += pushed
         counters.labels_expanded += int(front.node.size)
     return best
