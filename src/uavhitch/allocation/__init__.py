@@ -134,10 +134,37 @@ METHODS: Mapping[str, AllocationMethod] = MappingProxyType(
 
 def tour_cost(times: np.ndarray | PassageTimes, tour: Sequence[Subtask]) -> float:
     """Cost of one UAV's subtasks: ``sum times[d,g] + times[g,d']`` (``times[d,d']`` if empty)."""
-    total = 0.0
-    for d, g, d2 in tour:
-        total += float(times[d, d2]) if g is None else float(times[d, g] + times[g, d2])
-    return total
+    return tour_costs(times, [tour])[0]
+
+
+def tour_costs(
+    times: np.ndarray | PassageTimes, tours: Sequence[Sequence[Subtask]]
+) -> tuple[float, ...]:
+    """:func:`tour_cost` of every tour: the subtask costs of all tours in one
+    fancy-indexing call each, then summed per tour in tour order (the same float
+    operations as one subtask at a time)."""
+    flat = [s for t in tours for s in t]
+    n = len(flat)
+    if n == 0:
+        return tuple(0.0 for _ in tours)
+    a = np.fromiter((s[0] for s in flat), dtype=np.int64, count=n)
+    b = np.fromiter((s[2] if s[1] is None else s[1] for s in flat), np.int64, count=n)
+    c = np.fromiter((s[2] for s in flat), dtype=np.int64, count=n)
+    real = np.fromiter((s[1] is not None for s in flat), dtype=bool, count=n)
+    first = np.asarray(times[a, b], dtype=np.float64)
+    second = np.zeros(n)
+    if real.any():
+        second[real] = np.asarray(times[b[real], c[real]], dtype=np.float64)
+    costs = np.where(real, first + second, first).tolist()
+    out = []
+    pos = 0
+    for t in tours:
+        total = 0.0
+        for x in costs[pos : pos + len(t)]:
+            total += x
+        pos += len(t)
+        out.append(total)
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -336,7 +363,7 @@ def allocate(
     if len(tours) > inst.n_uavs:
         raise InvalidInputError(f"method {name!r} returned {len(tours)} tours for {n_uavs} UAVs")
     tours += [() for _ in range(inst.n_uavs - len(tours))]
-    costs = tuple(tour_cost(inst.times, t) for t in tours)
+    costs = tour_costs(inst.times, tours)
     makespan = max(costs)
     hub = min_cost_circulation(inst, model.dist, hub_capacity=inst.n_uavs, rounding="floor")
     lb, flow_lb, trip_lb = lower_bound(inst, hub)
@@ -358,7 +385,7 @@ def _finish(
     stats: dict[str, float],
     t0: float,
 ) -> Allocation:
-    costs = tuple(tour_cost(inst.times, t) for t in tours)
+    costs = tour_costs(inst.times, tours)
     makespan = max(costs)
     gap = (makespan - lb) / lb if lb > 0 else (0.0 if makespan == 0 else math.inf)
     status = (
@@ -421,7 +448,7 @@ def _allocate_groups(
             out.excluded,
         )
     tours = list(out.tours) + [() for _ in range(inst.n_uavs - len(out.tours))]
-    makespan = max(tour_cost(inst.times, t) for t in tours)
+    makespan = max(tour_costs(inst.times, tours))
     lb = min(out.lower_bound, makespan) if out.proven_optimal else out.lower_bound
     stats = dict(out.stats)
     stats.update({"flow_lower_bound": out.flow_bound, "trip_lower_bound": out.trip_bound})

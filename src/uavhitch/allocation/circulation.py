@@ -222,16 +222,27 @@ def _same_times(t_dg: np.ndarray, t_gd: np.ndarray) -> tuple[np.ndarray, np.ndar
     m = t_dg.shape[1]
     if m == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
-    keys = np.concatenate([t_dg.T, t_gd], axis=1)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    group, first = row_groups(np.concatenate([t_dg.T, t_gd], axis=1))
     if first.size == m:
         return np.arange(m, dtype=np.int64), np.arange(m, dtype=np.int64), np.ones(m, np.int64)
-    order = np.argsort(first, kind="stable")  # groups in the order of their first package
-    renum = np.empty(order.size, dtype=np.int64)
-    renum[order] = np.arange(order.size)
-    group = renum[inverse]
-    return group, first[order].astype(np.int64), np.bincount(group, minlength=order.size)
+    return group, first, np.bincount(group, minlength=first.size)
+
+
+def row_groups(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows with the same bytes, as groups numbered in the order of their first row.
+
+    Returns ``(group, first)``: the group of each row and each group's first row. A
+    hash of each row's bytes (linear time; ``numpy.unique(axis=0)`` sorts the rows and
+    took seconds at 100,000 rows of 100 numbers).
+    """
+    data = np.ascontiguousarray(rows)
+    seen: dict[bytes, int] = {}
+    group = np.fromiter(
+        (seen.setdefault(r.tobytes(), len(seen)) for r in data), dtype=np.int64, count=len(data)
+    )
+    first = np.full(len(seen), len(data), dtype=np.int64)
+    np.minimum.at(first, group, np.arange(len(data), dtype=np.int64))
+    return group, first
 
 
 def _spread(

@@ -79,14 +79,22 @@ class WalkModel:
         """Precompute the closure and the link tables of ``inst``."""
         dist, nxt = depot_closure(inst.t_dd)
         m, k = inst.t_gd.shape
-        # a[g, d] = min_d0 t_gd[g, d0] + dist[d0, d]  -- (M, K, K) in chunks
-        a = np.empty((m, k))
-        a_arg = np.empty((m, k), dtype=np.int64)
+        # a[g, d] = min_d0 t_gd[g, d0] + dist[d0, d]  -- (M, K, K) in chunks, once per
+        # distinct row of t_gd (parcels at one address share it)
+        from uavhitch.allocation.circulation import row_groups
+
+        group, first = row_groups(inst.t_gd) if m else (np.zeros(0, np.int64),) * 2
+        rows = inst.t_gd[first]
+        u = rows.shape[0]
+        a_u = np.empty((u, k))
+        arg_u = np.empty((u, k), dtype=np.int64)
         chunk = max(1, 2_000_000 // max(1, k * k))
-        for s in range(0, m, chunk):
-            blk = inst.t_gd[s : s + chunk, :, None] + dist[None, :, :]
-            a_arg[s : s + chunk] = np.argmin(blk, axis=1)
-            a[s : s + chunk] = np.take_along_axis(blk, a_arg[s : s + chunk, None, :], 1)[:, 0]
+        for s in range(0, u, chunk):
+            blk = rows[s : s + chunk, :, None] + dist[None, :, :]
+            arg_u[s : s + chunk] = np.argmin(blk, axis=1)
+            a_u[s : s + chunk] = np.take_along_axis(blk, arg_u[s : s + chunk, None, :], 1)[:, 0]
+        a = a_u[group] if u < m else a_u
+        a_arg = arg_u[group] if u < m else arg_u
         a_ext = np.vstack([a, np.zeros((1, k))])
         b_ext = np.hstack([inst.t_dg, np.zeros((k, 1))])
         for x in (dist, nxt, a_ext, a_arg, b_ext):

@@ -145,8 +145,9 @@ def passage_times_for(
         for j in range(len(legs)):
             dg[j, block, :] = fwd[j][:, inverse]
             gd[j][:, block] = back[j][:, inverse].T
-        if progress is not None:
-            progress("estimate", int(block[-1]) + 1, k)
+        if progress is not None:  # per depot, as the searches of the block end together
+            for d in block.tolist():
+                progress("estimate", d + 1, k)
     return [PassageTimes(dd[j], dg[j], gd[j]) for j in range(len(legs))]
 
 
@@ -370,9 +371,11 @@ def _label_search(
     else:
         e_start, e_to = space.ride_start, space.ride_to
         e_cost = None
+    # a label reached by flight can only ride on: none where no ride leaves
+    hfl_fly = np.where(e_start[1:] > e_start[:-1], hfl, math.inf)
     front = _Front(n_s * n_i)
     f0 = 0.0 + space.fly_pi[starts]
-    si, ui = np.nonzero(f0 + hfl[None, :] <= limit)
+    si, ui = np.nonzero(f0 + hfl_fly[None, :] <= limit)
     ln, lt, lf = front.admit(si * n_i + ui, f0[si, ui], f0[si, ui])
     pushed = int(ln.size)
     hop_n: list[np.ndarray] = []
@@ -403,7 +406,7 @@ def _label_search(
         rs, ru = np.divmod(rn, n_i)
         ft = rt[:, None] + fly_ii[ru]
         ff = rf[:, None] + fly_ii[ru]
-        ok = ff + hfl[None, :] <= limit
+        ok = ff + hfl_fly[None, :] <= limit
         ok[np.arange(rn.size), ru] = False  # not to itself
         li, lv = np.nonzero(ok)
         fn, ft, ff = front.admit(rs[li] * n_i + lv, ft[li, lv], ff[li, lv])
