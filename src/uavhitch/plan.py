@@ -728,18 +728,25 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
             out.append("{}")
             return
         inner = nl + " "
-        sep = "," + inner
         parts = []
         for k, v in value.items():
             if type(k) is not str:
                 raise _Unusual
-            text = _scalar(v)
-            if text is None:
-                sub: list[str] = []
-                _write_indented(v, inner, sub)
-                text = "".join(sub)
+            tv = type(v)
+            if tv is str:
+                text = _escape(v)
+            elif tv is float and v - v == 0.0:  # finite
+                text = _float_repr(v)
+            elif tv is int:
+                text = _int_repr(v)
+            else:
+                text = _scalar(v)
+                if text is None:
+                    sub: list[str] = []
+                    _write_indented(v, inner, sub)
+                    text = "".join(sub)
             parts.append(_escape(k) + ": " + text)
-        out.append("{" + inner + sep.join(parts) + nl + "}")
+        out.append("{" + inner + ("," + inner).join(parts) + nl + "}")
         return
     if t is list:
         if not value:

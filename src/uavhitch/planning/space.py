@@ -435,8 +435,18 @@ class SearchSpace:
         return _dist(self.points_xy[p : p + 1], self.points_xy[idx])[0] / self.uav_speed
 
     def fly_point(self, p: int, q: int) -> float:
-        """Flight time (s) from point ``p`` to point ``q``."""
-        return float(self.fly_points(p, np.asarray([q]))[0])
+        """Flight time (s) from point ``p`` to point ``q``.
+
+        The float operations of :func:`_dist` (difference, squares, their sum, a
+        correctly rounded square root, the division) on Python floats: the same bits
+        as :meth:`fly_points`, without numpy's per-call cost.
+        """
+        xy = self._cache.get("xy_list")
+        if xy is None:
+            xy = self._cache["xy_list"] = self.points_xy.tolist()
+        (xa, ya), (xb, yb) = xy[p], xy[q]
+        dx, dy = xa - xb, ya - yb
+        return math.sqrt(dx * dx + dy * dy) / self.uav_speed
 
     def ride_lower_bound(self, p: int, q: int) -> float:
         """A lower bound on the time of any ``p`` → ``q`` way that takes a ride.
