@@ -27,6 +27,7 @@ process (a same-process ratio, identical numbers checked).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -207,7 +208,7 @@ def main() -> int:
         lines += ["", "Growth per ×10 in M (M log M gives ≤ 13):", ""]
         lines += ["| from → to | wall | wall / probe | estimate | allocation | planning |"]
         lines += ["|---|---|---|---|---|---|"]
-        for a, b in zip(rows, rows[1:], strict=False):
+        for a, b in itertools.pairwise(rows):
             sa, sb = a["stages"], b["stages"]
             lines.append(
                 f"| {a['m']:,} → {b['m']:,} | × {b['wall'] / a['wall']:.1f} | "

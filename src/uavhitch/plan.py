@@ -733,6 +733,7 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
             if type(k) is not str:
                 raise _Unusual
             tv = type(v)
+            text: str | None
             if tv is str:
                 text = _escape(v)
             elif tv is float and v - v == 0.0:  # finite
@@ -755,18 +756,18 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
         inner = nl + " "
         parts = []
         for v in value:
-            text = _scalar(v)
-            if text is None:
+            item = _scalar(v)
+            if item is None:
                 sub = []
                 _write_indented(v, inner, sub)
-                text = "".join(sub)
-            parts.append(text)
+                item = "".join(sub)
+            parts.append(item)
         out.append("[" + inner + ("," + inner).join(parts) + nl + "]")
         return
-    text = _scalar(value)
-    if text is None:  # pragma: no cover - containers are handled above
+    last = _scalar(value)
+    if last is None:  # pragma: no cover - containers are handled above
         raise _Unusual
-    out.append(text)
+    out.append(last)
 
 
 def _dumps_slow(data: Mapping[str, Any]) -> str:
