@@ -85,10 +85,12 @@ MAX_SEED = 2**63 - 1
 #: rounds (delivering 319). Refused above this fleet (``UAVHITCH_NO_TIME_LIMITS=1``
 #: lifts it).
 MAX_CBS_UAVS = 50
-#: Layer 1's passage-time estimate searches the multimodal network from every depot
-#: and package: its work grows with interchanges × routes × (K + M). 1,226 × 1,000 ×
+#: Layer 1's passage-time estimate and Layer 2's ride searches grow with
+#: interchanges × routes × (K + package addresses) (the estimate runs per distinct
+#: package position since issue 12; parcels at one address share it). 1,226 × 1,000 ×
 #: 505 = 6.2e8 took 3 min 41 s; refused above 2e8 (about a minute here;
-#: ``UAVHITCH_NO_TIME_LIMITS=1`` lifts it).
+#: ``UAVHITCH_NO_TIME_LIMITS=1`` lifts it). 100,000 parcels on the 15,492-node
+#: ``coquimbo-full`` (15,500 addresses, 134 interchanges, 62 routes, K = 50) are 1.3e8.
 MAX_TRANSIT_WORK = 2e8
 
 
@@ -98,9 +100,19 @@ def time_limits_off() -> bool:
 
 
 def check_run_time(
-    *, planner: str, n_uavs: int, n_interchanges: int, n_routes: int, n_points: int
+    *,
+    planner: str,
+    n_uavs: int,
+    n_interchanges: int,
+    n_routes: int,
+    n_points: int,
+    n_addresses: int | None = None,
 ) -> None:
-    """Refuse a planning run that would take many minutes, with a hint (fail fast)."""
+    """Refuse a planning run that would take many minutes, with a hint (fail fast).
+
+    ``n_points`` is K + M; ``n_addresses`` (K + distinct package positions, default
+    ``n_points``) is what the transit work counts.
+    """
     if time_limits_off():
         return
     if planner == "cbs" and n_uavs > MAX_CBS_UAVS:
@@ -110,11 +122,12 @@ def check_run_time(
             "its limit); use --planner cabps (within about 1 % of CBS's optimum), or set "
             "UAVHITCH_NO_TIME_LIMITS=1 to try anyway"
         )
-    work = float(n_interchanges) * float(n_routes) * float(n_points)
+    points = n_points if n_addresses is None else n_addresses
+    work = float(n_interchanges) * float(n_routes) * float(points)
     if work > MAX_TRANSIT_WORK:
         raise InvalidInputError(
-            f"{n_interchanges:,} interchanges × {n_routes:,} routes × {n_points:,} depots and "
-            f"packages = {work:.2g} > {MAX_TRANSIT_WORK:.0e}: Layer 1's passage-time "
+            f"{n_interchanges:,} interchanges × {n_routes:,} routes × {points:,} depots and "
+            f"package addresses = {work:.2g} > {MAX_TRANSIT_WORK:.0e}: Layer 1's passage-time "
             "estimate would take minutes (6.2e8 took 3 min 41 s); use fewer interchanges "
             "or routes, or set UAVHITCH_NO_TIME_LIMITS=1 to run anyway"
         )

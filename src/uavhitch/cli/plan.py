@@ -437,6 +437,14 @@ def _scenario(args: argparse.Namespace) -> Any:
     )
 
 
+def _n_addresses(scenario: Any) -> int:
+    """Distinct package positions (parcels at one address share Layer 1's numbers)."""
+    import numpy as np
+
+    xy = np.asarray(scenario.package_xy, dtype=np.float64).reshape(-1, 2)
+    return int(np.unique(xy, axis=0).shape[0]) if xy.size else 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Plan (:func:`uavhitch.solve`), verify, write and summarise."""
     from uavhitch.plan import write_plan
@@ -478,6 +486,7 @@ def run(args: argparse.Namespace) -> int:
         n_interchanges=len(scenario.network.interchange_nodes),
         n_routes=len(scenario.network.routes),
         n_points=scenario.n_depots + scenario.n_packages,
+        n_addresses=scenario.n_depots + _n_addresses(scenario),
     )
     _check_releases(args, scenario)
     if args.online:

@@ -177,6 +177,8 @@ def estimate_passage_times(
 #: Depots searched at once (one label search over all their labels: the numpy calls
 #: are shared, the arrays stay small).
 _BLOCK = 16
+#: Candidate flight labels built at once (memory: a few arrays of this many numbers).
+_FLIGHT_CHUNK = 1 << 20
 
 
 def _limit(budget: float) -> float:
@@ -402,18 +404,26 @@ def _label_search(
         hop_f.append(rf)
         if rn.size == 0 or (max_rides is not None and rides >= max_rides):
             break
-        # every flight from a new ride arrival to another interchange
-        rs, ru = np.divmod(rn, n_i)
-        ft = rt[:, None] + fly_ii[ru]
-        ff = rf[:, None] + fly_ii[ru]
-        ok = ff + hfl_fly[None, :] <= limit
-        ok[np.arange(rn.size), ru] = False  # not to itself
-        li, lv = np.nonzero(ok)
-        fn, ft, ff = front.admit(rs[li] * n_i + lv, ft[li, lv], ff[li, lv])
-        pushed += int(li.size)
-        ln = np.concatenate([rn, fn])
-        lt = np.concatenate([rt, ft])
-        lf = np.concatenate([rf, ff])
+        # every flight from a new ride arrival to another interchange (in chunks of
+        # about a million candidate labels: dense transit has thousands of interchanges)
+        nodes, times, flights = [rn], [rt], [rf]
+        step = max(1, _FLIGHT_CHUNK // n_i)
+        for c in range(0, rn.size, step):
+            rs, ru = np.divmod(rn[c : c + step], n_i)
+            row = fly_ii[ru]
+            ft = rt[c : c + step, None] + row
+            ff = rf[c : c + step, None] + row
+            ok = ff + hfl_fly[None, :] <= limit
+            ok[np.arange(ru.size), ru] = False  # not to itself
+            li, lv = np.nonzero(ok)
+            fn, ft, ff = front.admit(rs[li] * n_i + lv, ft[li, lv], ff[li, lv])
+            pushed += int(li.size)
+            nodes.append(fn)
+            times.append(ft)
+            flights.append(ff)
+        ln = np.concatenate(nodes)
+        lt = np.concatenate(times)
+        lf = np.concatenate(flights)
     if hop_n:
         hn = np.concatenate(hop_n)
         ht = np.concatenate(hop_t)
