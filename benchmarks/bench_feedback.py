@@ -23,6 +23,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import time
@@ -69,13 +70,14 @@ def run_case(name: str, rounds: int, runs: int) -> dict[str, Any]:
     first = plan_tours(space, tours, planner=spec, payment=sol.payment)
     m0 = float(first.plan.metrics["makespan"])
     assert m0 == sol.plan.metrics["makespan"]
-    seconds, plans, report = [], [], None
+    seconds, cpu, plans, report = [], [], [], None
     for _ in range(runs):
-        t = time.perf_counter()
+        t, c0 = time.perf_counter(), time.process_time()
         best, report = improve_plan(
             space, tours, first, sol.times, planner=spec, payment=sol.payment, rounds=rounds
         )
         seconds.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c0)
         plans.append(best.plan.to_json())
     assert report is not None
     assert len(set(plans)) == 1, "the feedback must be deterministic"
@@ -103,18 +105,22 @@ def run_case(name: str, rounds: int, runs: int) -> dict[str, Any]:
         "moved": report.moved_packages,
         "stopped": report.stopped,
         "feedback_s": seconds,
+        "feedback_cpu_s": cpu,
+        "load": os.getloadavg()[0],
     }
 
 
 def table(rows: list[dict[str, Any]], rounds: int, runs: int) -> str:
     lines = [
         f"Feedback with `--rounds {rounds}`, seconds = median of {runs} runs "
-        f"(min-max); {cpu_model()}, nproc {nproc()}, Python {platform.python_version()}.",
+        f"(min-max; CPU: process time, which the machine's load disturbs less); "
+        f"{cpu_model()}, nproc {nproc()}, Python {platform.python_version()}; load = "
+        "1-minute load average at the end of the case.",
         "",
         "| case | M × N × K | Layer 1 bound | Layer 1 estimate | makespan before "
         "| ratio | makespan after | ratio | holds before → after | rounds (moves, moved) "
-        "| feedback s | solve s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| feedback wall s | feedback CPU s | solve s | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         s = r["feedback_s"]
@@ -124,7 +130,9 @@ def table(rows: list[dict[str, Any]], rounds: int, runs: int) -> str:
             f"| {r['ratio_before']:.3f} | {r['makespan_after_s']:,.1f} | {r['ratio_after']:.3f} "
             f"| {r['hold_before_s']:,.0f} → {r['hold_after_s']:,.0f} s "
             f"| {r['rounds']} ({r['accepted']}, {r['moved']}), {r['stopped']} "
-            f"| {statistics.median(s):.1f} ({min(s):.1f}-{max(s):.1f}) | {r['solve_s']:.1f} |"
+            f"| {statistics.median(s):.1f} ({min(s):.1f}-{max(s):.1f}) "
+            f"| {statistics.median(r['feedback_cpu_s']):.1f} | {r['solve_s']:.1f} "
+            f"| {r['load']:.1f} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -29,7 +29,7 @@ into the allocation:
    and never ends later, and the strictly decreasing key rules out cycles.
 
 The search stops after ``rounds`` iterations, when no neighbourhood of the last
-``_TRIED`` UAVs improves (``"converged"``), or when the optional wall-clock budget
+ten latest UAVs improves (``"converged"``), or when the optional wall-clock budget
 ``seconds`` is spent. Every step is deterministic, so the same inputs and ``rounds``
 give the same plan, byte for byte; a ``seconds`` budget makes the result depend on
 the machine's speed (the report says which limit stopped the search). The final plan
@@ -79,7 +79,7 @@ DEFAULT_IMPROVE_ROUNDS = 50
 ``--improve-rounds``): on the default run 20 rounds lower the makespan by 1.5 % for
 about ten times the CPU of the whole solve (BENCHMARKS.md)."""
 
-_TRIED = 4
+_TRIED = 10
 """UAVs (latest-ending first) whose neighbourhoods one iteration tries."""
 _CANDIDATES = 6
 """Insertions of one removed package planned for real."""
@@ -102,7 +102,7 @@ class FeedbackReport:
     Attributes
     ----------
     rounds
-        Iterations run (each tries the neighbourhoods of up to four late UAVs).
+        Iterations run (each tries the neighbourhoods of the ten latest UAVs in turn, until one improves).
     accepted
         Moves accepted (each lowered the key: failures, makespan, squared ends).
     evaluations
@@ -181,6 +181,7 @@ class _Search:
         self.ends = np.asarray([u.end for u in uavs], dtype=float)
         self.riders = {n for n, u in enumerate(uavs) if u.occupancy}  # UAVs in the table
         self.cache: dict[tuple[int, tuple[Row, ...], int], _Uav | None] = {}
+        self._slot_arrays: tuple[np.ndarray, ...] | None = None
         self.evaluations = 0
 
     # -- planning --------------------------------------------------------------------
@@ -251,7 +252,9 @@ class _Search:
         """The reservations of every UAV but ``exclude``."""
         table = ReservationTable(self.space.n_interchanges, self.space.capacity)
         for n in sorted(self.riders - exclude):
-            table.add_all(self.uavs[n].occupancy)
+            for i, start, end in self.uavs[n].occupancy:
+                # checked when each path was placed; the state never overfills
+                table.add(i, start, end, strict=False)
         return table
 
     # -- the objective ---------------------------------------------------------------
@@ -316,6 +319,7 @@ class _Search:
             self.n_failed += len(u.failed) - len(self.uavs[n].failed)
             self.uavs[n] = u
             self.ends[n] = u.end
+            self._slot_arrays = None
             if u.occupancy:
                 self.riders.add(n)
             else:
@@ -386,6 +390,35 @@ class _Search:
                     break
         return sorted(found, key=lambda n: (-self.ends[n], n))[:_BLOCKERS]
 
+    def _slots(self) -> tuple[np.ndarray, ...]:
+        """Every place a package could be inserted, as arrays (rebuilt after a move).
+
+        ``(uav, position, depot there, kind, first depot)``; kind 0: between subtasks
+        (from and back to the depot where the UAV is then), 1: at the end (back to the
+        best depot), 2: the only subtask of an empty UAV.
+        """
+        if self._slot_arrays is None:
+            uav, pos, dep, kind, first = [], [], [], [], []
+            for v, u in enumerate(self.uavs):
+                rows = u.rows
+                if not rows:
+                    uav.append(v)
+                    pos.append(0)
+                    dep.append(-1)
+                    kind.append(2)
+                    first.append(-1)
+                    continue
+                n_rows = len(rows)
+                uav += [v] * (n_rows + 1)
+                pos += range(n_rows + 1)
+                first += [rows[0][0]] * (n_rows + 1)
+                dep += [r[0] for r in rows] + [rows[-1][2]]
+                kind += [0] * n_rows + [1]
+            self._slot_arrays = tuple(
+                np.asarray(x, dtype=np.int64) for x in (uav, pos, dep, kind, first)
+            )
+        return self._slot_arrays
+
     def _insertions(
         self, c: int, j: int, makespan: float
     ) -> list[tuple[int, int, tuple[Row, ...], tuple[Row, ...]]]:
@@ -393,8 +426,10 @@ class _Search:
         ``(v, position, v's new rows, c's new rows)``.
 
         Ranked by the receiver's realised end plus the estimated extra time of the
-        insertion (Layer 1's passage times), at most ``_PER_DEPOT`` per start depot,
-        only those estimated to end before ``makespan``.
+        insertion (Layer 1's passage times; ties by UAV, then position), at most
+        ``_PER_DEPOT`` per start depot, only those estimated to end before
+        ``makespan``. A place at the start of a tour may also start from the depot
+        nearest the package (a UAV's first depot is free).
         """
         t = self.times
         uc = self.uavs[c]
@@ -406,48 +441,77 @@ class _Search:
             _, g2, e = rows_c[j]
             rows_c[j] = (d, g2, e)
         rows_c_t = tuple(rows_c)
-        removed = self._realised(c, j)
         dg, gd = t.dg[:, g], t.gd[g, :]
-        best_back = int(np.argmin(gd))
-        best_out = int(np.argmin(dg))
-        cands: list[tuple[float, int, int, int, tuple[Row, ...]]] = []
-        for v, u in enumerate(self.uavs):
-            rows = rows_c_t if v == c else u.rows
-            base = self.ends[c] - removed if v == c else self.ends[v]
-            if not math.isfinite(base):
-                continue
-            if not rows:
-                a, b = best_out, best_back
-                cost = float(dg[a] + gd[b])
-                if base + cost < makespan - _EPS:
-                    cands.append((base + cost, v, 0, a, ((a, g, b),)))
-                continue
-            n_rows = len(rows)
-            for pos in range(n_rows + 1):
-                if pos == n_rows:  # at the end, back to the best depot
-                    a = rows[-1][2]
-                    cost, new_row = float(dg[a] + gd[best_back]), (a, g, best_back)
-                else:  # from and back to the depot where the UAV is then
-                    a = rows[pos][0]
-                    cost, new_row = float(dg[a] + gd[a]), (a, g, a)
-                    if pos == 0:  # or from the best depot first (the start is free)
-                        a0 = rows[0][0]
-                        cost0 = float(dg[best_out] + t.gd[g, a0])
-                        if cost0 < cost:
-                            a, cost, new_row = best_out, cost0, (best_out, g, a0)
-                if not base + cost < makespan - _EPS:
-                    continue
-                if v == c and pos == j and new_row == (d, g, d2):
-                    continue  # the move that changes nothing
-                cands.append((base + cost, v, pos, a, (*rows[:pos], new_row, *rows[pos:])))
-        cands.sort(key=lambda x: (x[0], x[1], x[2]))
+        back = int(np.argmin(gd))
+        out_ = int(np.argmin(dg))
+        limit = makespan - _EPS
+        # every UAV but c, from the slot arrays
+        sv, spos, sdep, skind, sfirst = self._slots()
+        keep = sv != c
+        sv, spos, sdep, skind, sfirst = sv[keep], spos[keep], sdep[keep], skind[keep], sfirst[keep]
+        dep = np.where(skind == 2, out_, sdep)
+        cost = np.where(
+            skind == 0,
+            dg[dep] + gd[dep],
+            np.where(skind == 1, dg[dep] + gd[back], dg[out_] + gd[back]),
+        )
+        alt = (spos == 0) & (skind == 0)
+        alt_cost = dg[out_] + gd[np.where(alt, sfirst, 0)]
+        use_alt = alt & (alt_cost < cost)
+        cost = np.where(use_alt, alt_cost, cost)
+        dep = np.where(use_alt, out_, dep)
+        kind = np.where(use_alt, 3, skind)
+        est = self.ends[sv] + cost
+        ok = np.isfinite(self.ends[sv]) & (est < limit)
+        est, sv, spos, dep, kind = est[ok], sv[ok], spos[ok], dep[ok], kind[ok]
+        # c itself, without the package: another place in its own tour
+        base = self.ends[c] - self._realised(c, j)
+        c_cands: list[tuple[float, int, int, int]] = []  # est, pos, depot, kind
+        if math.isfinite(base):
+            if not rows_c_t:
+                cost_c = float(dg[out_] + gd[back])
+                if base + cost_c < limit:
+                    c_cands.append((base + cost_c, 0, out_, 2))
+            for p in range(len(rows_c_t) + 1) if rows_c_t else ():
+                if p == len(rows_c_t):
+                    a = rows_c_t[-1][2]
+                    cand = (float(dg[a] + gd[back]), a, 1, (a, g, back))
+                else:
+                    a = rows_c_t[p][0]
+                    cand = (float(dg[a] + gd[a]), a, 0, (a, g, a))
+                    if p == 0:
+                        a0 = rows_c_t[0][0]
+                        cost0 = float(dg[out_] + gd[a0])
+                        if cost0 < cand[0]:
+                            cand = (cost0, out_, 3, (out_, g, a0))
+                if not base + cand[0] < limit or (p == j and cand[3] == (d, g, d2)):
+                    continue  # too late, or the move that changes nothing
+                c_cands.append((base + cand[0], p, cand[1], cand[2]))
+        if c_cands:
+            ce, cp, cd, ck = (np.asarray(x) for x in zip(*c_cands, strict=True))
+            est = np.concatenate([est, ce.astype(float)])
+            sv = np.concatenate([sv, np.full(len(c_cands), c, dtype=np.int64)])
+            spos = np.concatenate([spos, cp.astype(np.int64)])
+            dep = np.concatenate([dep, cd.astype(np.int64)])
+            kind = np.concatenate([kind, ck.astype(np.int64)])
+        order = np.lexsort((spos, sv, est))
         per_depot: dict[int, int] = {}
         out = []
-        for _, v, pos, a, rows_v in cands:
+        for k in order.tolist():
+            a = int(dep[k])
             if per_depot.get(a, 0) >= _PER_DEPOT:
                 continue
             per_depot[a] = per_depot.get(a, 0) + 1
-            out.append((v, pos, rows_v, rows_c_t))
+            v, p = int(sv[k]), int(spos[k])
+            rows = rows_c_t if v == c else self.uavs[v].rows
+            kk = int(kind[k])
+            if kk == 0:
+                row: Row = (a, g, a)
+            elif kk == 1 or kk == 2:
+                row = (a, g, back)
+            else:
+                row = (out_, g, rows[0][0])
+            out.append((v, p, (*rows[:p], row, *rows[p:]), rows_c_t))
             if len(out) >= _CANDIDATES:
                 break
         return out
