@@ -9,7 +9,7 @@ said. :func:`improve_plan` feeds the realised subtask times, holds included, bac
 into the allocation:
 
 1. The UAVs are ranked by the time their realised schedule ends; the search works on
-   the one that ends last (then the next ones, if nothing helps the first).
+   the one that ends last (then the next ones, up to ten, if nothing helps the first).
 2. Three neighbourhoods of that UAV ``c`` are tried, each re-planned for real with
    the same planner against the reservations of every other UAV (whose paths stay
    as they are, so the plan stays conflict-free):
@@ -28,8 +28,8 @@ into the allocation:
    failed, makespan, sum of squared UAV end times); it never delivers fewer packages
    and never ends later, and the strictly decreasing key rules out cycles.
 
-The search stops after ``rounds`` iterations, when no neighbourhood of the last
-ten latest UAVs improves (``"converged"``), or when the optional wall-clock budget
+The search stops after ``rounds`` iterations, when no neighbourhood of the ten
+latest UAVs improves (``"converged"``), or when the optional wall-clock budget
 ``seconds`` is spent. Every step is deterministic, so the same inputs and ``rounds``
 give the same plan, byte for byte; a ``seconds`` budget makes the result depend on
 the machine's speed (the report says which limit stopped the search). The final plan
@@ -102,7 +102,8 @@ class FeedbackReport:
     Attributes
     ----------
     rounds
-        Iterations run (each tries the neighbourhoods of the ten latest UAVs in turn, until one improves).
+        Iterations run (each tries the neighbourhoods of the ten latest UAVs in turn,
+        until one improves).
     accepted
         Moves accepted (each lowered the key: failures, makespan, squared ends).
     evaluations
