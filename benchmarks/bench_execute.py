@@ -240,6 +240,9 @@ def _verify_job(job: tuple[int, str, int, int]) -> dict[str, Any]:
     return {
         "index": index,
         "policy": policy,
+        "start": start,
+        "stop": stop,
+        "nice": os.nice(0),
         "counts": counts,
         "first": first,
         "plan_invalid": len(plan_violations),
@@ -262,29 +265,53 @@ def _split(total: int, weights: list[float]) -> list[int]:
 
 
 def bench_verify(
-    runs_per_policy: int, workers: int, chunk: int, log: Callable[[str], None]
+    runs_per_policy: int,
+    workers: int,
+    chunk: int,
+    log: Callable[[str], None],
+    *,
+    journal: Path,
+    run_jobs: bool = True,
 ) -> list[str]:
-    """The ``--verify-runs`` check; returns the Markdown lines."""
+    """The ``--verify-runs`` check; returns the Markdown lines.
+
+    Each finished job (a chunk of runs of one scenario under one policy) is appended to
+    ``journal`` (JSON Lines) at once; jobs already there are not run again, so a killed
+    check resumes. ``run_jobs=False`` only reports what the journal holds.
+    """
     shares = _split(runs_per_policy, [s.weight for s in VERIFY_SCENARIOS])
+    # chunk-major, so that a partial check covers every scenario and both policies
     jobs = [
         (i, p, a, min(a + chunk, n))
-        for p in _VERIFY_POLICIES
+        for a in range(0, max(shares), chunk)
         for i, n in enumerate(shares)
-        for a in range(0, n, chunk)
+        if a < n
+        for p in _VERIFY_POLICIES
     ]
+    done: dict[tuple[int, str, int, int], dict[str, Any]] = {}
+    if journal.exists():
+        for line in journal.read_text(encoding="utf-8").splitlines():
+            res = json.loads(line)
+            done[(res["index"], res["policy"], res["start"], res["stop"])] = res
+    pending = [j for j in jobs if j not in done]
     t0 = time.perf_counter()
-    results: list[dict[str, Any]] = []
-    ctx = multiprocessing.get_context("fork")
-    with ctx.Pool(workers) as pool:
-        for res in pool.imap_unordered(_verify_job, jobs):
-            results.append(res)
-            c = res["counts"]
-            log(
-                f"{len(results)}/{len(jobs)} {VERIFY_SCENARIOS[res['index']].name} "
-                f"{res['policy']}: {c['runs']} runs, {c['invalid']} invalid, "
-                f"{res['run_s']:.0f} s"
-            )
+    if run_jobs and pending:
+        ctx = multiprocessing.get_context("fork")
+        journal.parent.mkdir(parents=True, exist_ok=True)
+        with ctx.Pool(workers) as pool, journal.open("a", encoding="utf-8") as out:
+            for n_done, res in enumerate(pool.imap_unordered(_verify_job, pending), start=1):
+                out.write(json.dumps(res) + "\n")
+                out.flush()
+                done[(res["index"], res["policy"], res["start"], res["stop"])] = res
+                c = res["counts"]
+                log(
+                    f"{n_done}/{len(pending)} {VERIFY_SCENARIOS[res['index']].name} "
+                    f"{res['policy']}: {c['runs']} runs, {c['invalid']} invalid, "
+                    f"{res['run_s']:.0f} s"
+                )
     wall = time.perf_counter() - t0
+    results = [done[j] for j in jobs if j in done]
+    missing = len(jobs) - len(results)
     rows: dict[tuple[int, str], dict[str, Any]] = {}
     for res in results:
         key = (res["index"], res["policy"])
@@ -341,12 +368,19 @@ def bench_verify(
         )
     every = sum(t["runs"] for t in totals.values())
     bad = sum(t["invalid"] for t in totals.values())
+    cpu = sum(r["run_s"] for r in results)
     lines += [
-        f"- In all: {every:,} executed runs, {bad} invalid; wall clock {wall / 60:.1f} min "
-        f"with {workers} worker(s) at the process's priority (nice "
-        f"{os.nice(0)}).",
+        f"- In all: {every:,} executed runs, {bad} invalid; {cpu / 60:.1f} min of run "
+        f"time in the workers (nice {max(r['nice'] for r in results) if results else 0}; "
+        f"this session's wall clock {wall / 60:.1f} min with {workers} worker(s)).",
         "",
     ]
+    if missing:
+        lines += [
+            f"**Partial:** {missing} of {len(jobs)} jobs ({chunk} runs each) not run yet; "
+            "rerun the command to resume.",
+            "",
+        ]
     bad_plans = [
         (VERIFY_SCENARIOS[i].name, r["plan_invalid"])
         for (i, _), r in rows.items()
@@ -373,6 +407,16 @@ def main() -> int:
     )
     ap.add_argument("--workers", type=int, default=1, help="processes for --verify-runs")
     ap.add_argument("--chunk", type=int, default=50, help="runs per job of --verify-runs")
+    ap.add_argument(
+        "--journal",
+        type=Path,
+        default=None,
+        help="JSON Lines of finished --verify-runs jobs, resumed from "
+        "(default benchmarks/results/execute_verify-N.jsonl)",
+    )
+    ap.add_argument(
+        "--report-only", action="store_true", help="--verify-runs: only report the journal"
+    )
     args = ap.parse_args()
     machine = (
         f"Machine: {cpu_model()}, nproc = {n_cores()}, Python {platform.python_version()}, "
@@ -394,7 +438,15 @@ def main() -> int:
             "",
             machine,
             "",
-            *bench_verify(args.verify_runs, args.workers, args.chunk, log),
+            *bench_verify(
+                args.verify_runs,
+                args.workers,
+                args.chunk,
+                log,
+                journal=args.journal
+                or VERIFY_OUT.with_name(f"execute_verify-{args.verify_runs}.jsonl"),
+                run_jobs=not args.report_only,
+            ),
         ]
         VERIFY_OUT.write_text("\n".join(lines) + "\n", encoding="utf-8")
         sys.stdout.write("\n".join(lines) + "\n")
