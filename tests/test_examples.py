@@ -77,3 +77,31 @@ def test_own_city_example_rides_the_feeds_buses(tmp_path: Path) -> None:
     out = tmp_path / "plan.json"
     out.write_text(plan.to_json())
     assert read_plan(out).routes.keys() == plan.routes.keys()
+
+
+def test_example_day_plans_online_with_its_release_times(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = load_scenario(EXAMPLES / "coquimbo_day.toml")
+    day = load_scenario(EXAMPLES / "coquimbo.toml")
+    assert scenario.package_nodes == day.package_nodes  # the same addresses
+    assert scenario.package_release is not None
+    assert scenario.package_release[:3].tolist() == [0.0, 0.0, 180.0]  # 08:00, 08:00, 08:03
+    assert scenario.package_release[-1] == 8 * 3600 + 20 * 60  # 16:20
+    out = tmp_path / "day.json"
+    args = ["plan", "--scenario", str(EXAMPLES / "coquimbo_day.toml"), "--online"]
+    assert main([*args, "--horizon", "8h", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["releases"] == "scenario"
+    assert summary["online"]["released_after_horizon"] == 1
+    plan = json.loads(out.read_text())
+    assert verify_plan(plan) == []
+    reasons = {f["package"]: f["reason"] for f in plan["failed"]}
+    assert reasons["g19"].startswith("released after the horizon")
+    # every delivery is later than its release by at least the fastest passage time
+    on, off = summary["online"], summary["offline"]
+    bound = on["lower_bound_mean_release_to_delivery_s"]
+    assert min(on["mean_release_to_delivery_s"], off["mean_release_to_delivery_s"]) >= bound - 1e-6
+    served = {s["package"]: s["start"] for u in plan["uavs"] for s in u["subtasks"]}
+    release = {nid: n["release"] for nid, n in plan["nodes"].items() if n["kind"] == "package"}
+    assert all(start >= release[g] for g, start in served.items() if g in release)
