@@ -70,6 +70,24 @@ def _files(folder: Path) -> None:
     (folder / "neg-speed.toml").write_text(text.replace("speed = 15.0", "speed = -15.0"))
     (folder / "cap0.toml").write_text(text.replace("capacity = 1", "capacity = 0"))
     (folder / "routes.toml").write_text(text.replace("n_routes = 60", "n_routes = 100000"))
+    # release times (issue 13): a CSV column with bad cells, a bad list, clock times
+    rows = (EXAMPLES / "coquimbo_packages.csv").read_text().splitlines()
+    cells = ["0", "nan", "-5", "soon", "", "08:30"] + ["60"] * (len(rows) - 7)
+    bad_csv = [rows[0] + ",release"] + [f"{r},{c}" for r, c in zip(rows[1:], cells, strict=True)]
+    (folder / "release-bad.csv").write_text("\n".join(bad_csv) + "\n")
+    (folder / "release-csv.toml").write_text(
+        text.replace("coquimbo_packages.csv", "release-bad.csv")
+    )
+    (folder / "release-list.toml").write_text(
+        text.replace("max_snap_m = 300.0", "max_snap_m = 300.0\nrelease = [0, 1]")
+    )
+    good_release = ", ".join(str(60 * k) for k in range(len(rows) - 1))
+    (folder / "release-good.toml").write_text(
+        text.replace("max_snap_m = 300.0", f"max_snap_m = 300.0\nrelease = [{good_release}]")
+    )
+    (folder / "release-day-start.toml").write_text(
+        text.replace("max_snap_m = 300.0", 'max_snap_m = 300.0\nday_start = "8am"\nrelease = [0]')
+    )
     good = _grid()
     _write_graphml(good, folder / "g.graphml")
     # a duplicated node id (networkx would merge it without a word)
@@ -248,6 +266,48 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ("plan-scenario-unknown-key", ["plan", "--scenario", "unknown-key.toml"], 2, "colour"),
     ("plan-scenario-negative-speed", ["plan", "--scenario", "neg-speed.toml"], 2, "uav.speed"),
     ("plan-scenario-capacity-0", ["plan", "--scenario", "cap0.toml"], 2, "capacity"),
+    (
+        "plan-release-csv-cells",
+        ["plan", "--scenario", "release-csv.toml", "--online"],
+        2,
+        "release-bad.csv: row 3, column 'release': must be a finite number of seconds",
+    ),
+    (
+        "plan-release-csv-clock-without-day-start",
+        ["plan", "--scenario", "release-csv.toml"],
+        2,
+        "row 7, column 'release': clock time '08:30' needs packages.day_start",
+    ),
+    (
+        "plan-release-list-length",
+        ["plan", "--scenario", "release-list.toml", "--online"],
+        2,
+        "packages.release: need 20 release times, got 2",
+    ),
+    (
+        "plan-release-day-start",
+        ["plan", "--scenario", "release-day-start.toml", "--online"],
+        2,
+        "packages.day_start: not a clock time HH:MM[:SS]",
+    ),
+    (
+        "plan-release-offline",
+        ["plan", "--scenario", "release-good.toml"],
+        2,
+        "its packages have release times; plan it with --online",
+    ),
+    (
+        "plan-release-and-arrivals",
+        ["plan", "--scenario", "release-good.toml", "--online", "--arrivals", "poisson:5"],
+        2,
+        "the scenario gives its packages' release times; drop --arrivals",
+    ),
+    (
+        "plan-online-no-release",
+        ["plan", "--scenario", "s.toml", "--online"],
+        2,
+        "gives no release times",
+    ),
     (
         "audit-plan-scenario-n-routes",
         ["plan", "--scenario", "routes.toml"],
