@@ -308,39 +308,61 @@ def summarize(
 
 
 def _plot(items: Sequence[SettingSummary], path: Path) -> None:
+    """Top row: overrun per policy; bottom row: arrival time, paired against open_loop."""
     caps = setting_values(items, "capacity", int)
-    panels = (
-        ("overrun", 100.0, "makespan overrun (%)"),
-        ("arrival_s", 1.0, "mean arrival at package (s)"),
-    )
-    with saved_figure(
-        path, len(panels), len(caps), figsize=(4.0 * len(caps), 6.4), squeeze=False
-    ) as (fig, axes):
+    with saved_figure(path, 2, len(caps), figsize=(4.0 * len(caps), 6.6), squeeze=False) as (
+        fig,
+        axes,
+    ):
         for col, cap in enumerate(caps):
-            group = [s for s in items if int(s.setting["capacity"]) == cap]
+            group = sorted(
+                (s for s in items if int(s.setting["capacity"]) == cap),
+                key=lambda s: float(s.setting["vehicle_share"]),
+            )
             xs = [float(s.setting["vehicle_share"]) for s in group]
-            for row, (metric, scale, label) in enumerate(panels):
-                ax = axes[row][col]
-                if metric == "arrival_s":
-                    ax.plot(xs, [s.mean("planned_arrival_s") for s in group], "k:", label="planned")
-                for p, marker in zip(POLICIES, "osd", strict=True):
-                    cis = [_ci(s, f"{p}_{metric}") for s in group]
-                    ax.errorbar(
-                        xs,
-                        [scale * m for m, _ in cis],
-                        yerr=[scale * h if math.isfinite(h) else 0.0 for _, h in cis],
-                        marker=marker,
-                        capsize=3,
-                        label=p,
-                    )
+            top, bottom = axes[0][col], axes[1][col]
+            for p, marker in zip(POLICIES, "osd", strict=True):
+                _errorbar(top, xs, [_ci(s, f"{p}_overrun") for s in group], 100.0, marker, p)
+            bottom.axhline(0.0, color="C0", lw=1.0, label="open_loop")
+            for p, marker, colour in zip(POLICIES[1:], "sd", ("C1", "C2"), strict=True):
+                cis = [_ci(s, f"{p}_minus_open_loop_arrival_s") for s in group]
+                _errorbar(bottom, xs, cis, 1.0, marker, f"{p} − open_loop", colour)
+            top.set_ylabel("makespan overrun (%)")
+            bottom.set_ylabel("mean arrival at package − open_loop's (s)")
+            for ax in (top, bottom):
                 ax.set_xscale("log")
-                ax.set_xlabel("vehicle share (scales alpha)")
-                ax.set_ylabel(label)
+                ax.set_xticks(xs, [f"{x:g}" for x in xs])
+                ax.minorticks_off()
+                ax.set_xlabel("vehicle share (scales every alpha)")
                 ax.set_title(f"capacity {cap}", fontsize=10)
                 ax.grid(True, alpha=0.3)
-                if row == 0 and col == 0:
+                if col == 0:
                     ax.legend(fontsize=8)
-        fig.suptitle("Closed loop: executed plans per policy (95 % intervals over runs)")
+        fig.suptitle(
+            "Closed loop: executed plans per policy (mean and 95 % interval over runs; "
+            "bottom: paired)",
+            fontsize=10,
+        )
+
+
+def _errorbar(
+    ax: Any,
+    xs: Sequence[float],
+    cis: Sequence[tuple[float, float]],
+    scale: float,
+    marker: str,
+    label: str,
+    colour: str | None = None,
+) -> None:
+    ax.errorbar(
+        xs,
+        [scale * m for m, _ in cis],
+        yerr=[scale * h if math.isfinite(h) else 0.0 for _, h in cis],
+        marker=marker,
+        capsize=3,
+        label=label,
+        color=colour,
+    )
 
 
 EXPERIMENT = Experiment(
