@@ -152,12 +152,14 @@ def _delivered(plan: uh.Plan) -> set[str]:
     n_uavs=st.integers(1, 4),
     capacity=st.sampled_from([1, 1, 2]),
     mode=st.sampled_from(["per_leg", "round_trip"]),
+    planner=st.sampled_from(["cabps", "cabps", "single_hop", "direct"]),
 )
 def test_never_worse_always_valid_and_deterministic(
-    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str
+    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str, planner: str
 ) -> None:
     """On random congested instances: the plan never ends later, never delivers fewer
     packages (nor other ones lost), always verifies, and is the same twice."""
+    spec = resolve_planner(planner)
     space = random_space(
         seed,
         n_packages=n_packages,
@@ -169,9 +171,9 @@ def test_never_worse_always_valid_and_deterministic(
     )
     tours = random_tours(seed, space, n_uavs)
     times = passage_times(space)
-    first = plan_tours(space, tours, planner=CABPS)
-    best, report = improve_plan(space, tours, first, times, planner=CABPS, rounds=6)
-    again, _ = improve_plan(space, tours, first, times, planner=CABPS, rounds=6)
+    first = plan_tours(space, tours, planner=spec)
+    best, report = improve_plan(space, tours, first, times, planner=spec, rounds=6)
+    again, _ = improve_plan(space, tours, first, times, planner=spec, rounds=6)
 
     assert verify_plan(best.plan) == []
     m0, m1 = first.plan.metrics["makespan"], best.plan.metrics["makespan"]
