@@ -557,8 +557,9 @@ def improve_plan(
     rounds
         Iterations at most (``0``: return ``result`` unchanged). Deterministic.
     seconds
-        Optional wall-clock budget in seconds; checked between iterations. The result
-        then depends on the machine's speed.
+        Optional wall-clock budget in seconds, checked before every candidate move
+        (a round it interrupts is dropped; the final plan's verification comes after
+        it). The result then depends on the machine's speed.
 
     Returns
     -------
@@ -615,32 +616,36 @@ def improve_plan(
     accepted = 0
     stopped = "rounds"
     it = 0
+    deadline = math.inf if seconds is None else t_start + seconds
     while it < rounds:
-        if seconds is not None and time.perf_counter() - t_start >= seconds:
+        if time.perf_counter() >= deadline:
             stopped = "seconds"
             break
         it += 1
         cur = search.key()
         order = sorted(range(len(uavs)), key=lambda n: (-search.ends[n], n))[:_TRIED]
-        improved = False
+        best: tuple[tuple[int, float, float], dict[int, _Uav]] | None = None
+        limit = cur[1] * (1 + _EPS) + _EPS
+        out_of_time = False
         for c in order:
-            best: tuple[tuple[int, float, float], dict[int, _Uav]] | None = None
             search.cache.clear()
-            limit = cur[1] * (1 + _EPS) + _EPS
             for relocation, move in search.moves(c, cur[1]):
-                new = search.evaluate(move, limit, relocation=relocation)
-                if new is None:
-                    continue
-                key = search.key_with(new)
-                if _better(key, cur):  # first improvement
-                    best = (key, new)
+                if time.perf_counter() >= deadline:  # mid-round: drop the round
+                    out_of_time = True
                     break
-            if best is not None and _better(best[0], cur):
-                search.apply(best[1])
-                accepted += 1
-                improved = True
+                new = search.evaluate(move, limit, relocation=relocation)
+                if new is not None and _better(key := search.key_with(new), cur):
+                    best = (key, new)  # first improvement
+                    break
+            if best is not None or out_of_time:
                 break
-        if not improved:
+        if best is not None:
+            search.apply(best[1])
+            accepted += 1
+        elif out_of_time:
+            stopped = "seconds"
+            break
+        else:
             stopped = "converged"
             break
     makespan_before = first_key[1]
