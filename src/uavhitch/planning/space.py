@@ -321,25 +321,9 @@ class SearchSpace:
             "near_fly",
             self.fly_pi.min(axis=1) if n_i else np.full(pts.shape[0], math.inf),
         )
-        # fastest ride per ordered interchange pair, wait included:
-        # (wait + dt, dt, wait, route, pos_a, pos_b); the first route wins ties
-        best: dict[tuple[int, int], tuple[float, float, float, int, int, int]] = {}
-        for ri, r in enumerate(self.routes):
-            for a in range(len(r.stops) - 1):
-                w = float(r.wait[a]) if r.wait is not None else float(self.wait[r.stops[a]])
-                for b in range(a + 1, len(r.stops)):
-                    key = (r.stops[a], r.stops[b])
-                    dt = float(r.times[b] - r.times[a])
-                    if key not in best or w + dt < best[key][0]:
-                        best[key] = (w + dt, dt, w, ri, a, b)
-        keys = sorted(best)
-        e_from = np.asarray([k[0] for k in keys], dtype=np.int64)
-        e_to = np.asarray([k[1] for k in keys], dtype=np.int64)
-        e_dt = np.asarray([best[k][1] for k in keys], dtype=float)
-        e_wait = np.asarray([best[k][2] for k in keys], dtype=float)
-        e_route = np.asarray([best[k][3] for k in keys], dtype=np.int64)
-        e_pa = np.asarray([best[k][4] for k in keys], dtype=np.int64)
-        e_pb = np.asarray([best[k][5] for k in keys], dtype=np.int64)
+        # fastest ride per ordered interchange pair, wait included (first route wins ties)
+        e_from, e_to, e_dt, e_wait, e_route, e_pa, e_pb = _fastest_rides(self.routes, self.wait)
+        keys = e_from.size > 0
         object.__setattr__(self, "ride_from", e_from)
         object.__setattr__(self, "ride_to", e_to)
         object.__setattr__(self, "ride_dt", e_dt)
@@ -359,28 +343,15 @@ class SearchSpace:
         object.__setattr__(self, "rev_to", e_from[rev])
         object.__setattr__(self, "rev_cost", (e_wait + e_dt)[rev] if keys else e_dt)
         object.__setattr__(self, "rev_start", np.searchsorted(e_to[rev], np.arange(n_i + 1)))
-        # all-pairs static lower bounds among interchanges (csgraph keeps explicit zeros)
+        # all-pairs static lower bounds among interchanges: flights between every pair
+        # (the diagonal and co-located pairs are explicit zeros, which csgraph keeps),
+        # each lowered to the fastest ride between them where there is one
         if n_i:
-            rows = np.repeat(np.arange(n_i), n_i)
-            cols = np.tile(np.arange(n_i), n_i)
             ride_time = e_dt + e_wait
-            t_graph = sp.coo_matrix(
-                (
-                    np.concatenate([self.fly_ii.ravel(), ride_time]),
-                    (np.concatenate([rows, e_from]), np.concatenate([cols, e_to])),
-                ),
-                shape=(n_i, n_i),
+            lb_t = dijkstra(_complete_csr(self.fly_ii, e_from, e_to, ride_time), directed=True)
+            lb_f = dijkstra(
+                _complete_csr(self.fly_ii, e_from, e_to, np.zeros(e_dt.size)), directed=True
             )
-            f_graph = sp.coo_matrix(
-                (
-                    np.concatenate([self.fly_ii.ravel(), np.zeros(e_dt.size)]),
-                    (np.concatenate([rows, e_from]), np.concatenate([cols, e_to])),
-                ),
-                shape=(n_i, n_i),
-            )
-            # duplicates must take the minimum, not the sum: build via lil of mins
-            lb_t = dijkstra(_min_csr(t_graph, n_i), directed=True)
-            lb_f = dijkstra(_min_csr(f_graph, n_i), directed=True)
         else:
             lb_t = lb_f = np.zeros((0, 0))
         object.__setattr__(self, "lb_time_ii", lb_t)
@@ -463,6 +434,52 @@ class SearchSpace:
         return slice(int(self.rev_start[i]), int(self.rev_start[i + 1]))
 
 
+def _fastest_rides(
+    routes: Sequence[SpaceRoute], wait: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ride-edge table: per ordered stop pair, the fastest ride (wait included).
+
+    Every route gives one candidate per pair of stop positions ``a < b`` (arrays of
+    ``stops * (stops - 1) / 2`` entries per route, never interchanges × interchanges):
+    wait ``W`` (the route's timetable wait at ``a``, else ``wait`` of the boarding
+    interchange), vehicle time ``times[b] - times[a]``. Per pair of interchanges the
+    least ``W + vehicle time`` is kept, the first route (then the first position pair)
+    winning ties. Returns ``(from, to, dt, wait, route, pos_a, pos_b)`` sorted by
+    ``(from, to)``.
+    """
+    parts: list[tuple[np.ndarray, ...]] = []
+    for ri, r in enumerate(routes):
+        n = len(r.stops)
+        pa, pb = np.triu_indices(n, 1)  # a, then b, ascending: the order of a double loop
+        stops = np.asarray(r.stops, dtype=np.int64)
+        w_stop = r.wait if r.wait is not None else wait[stops]
+        dt = r.times[pb] - r.times[pa]
+        w = w_stop[pa]
+        parts.append((stops[pa], stops[pb], dt, w, np.full(pa.size, ri, dtype=np.int64), pa, pb))
+    if not parts:
+        empty_i, empty_f = np.zeros(0, dtype=np.int64), np.zeros(0)
+        return empty_i, empty_i, empty_f, empty_f, empty_i, empty_i, empty_i
+    e_from, e_to, e_dt, e_wait, e_route, e_pa, e_pb = (
+        np.concatenate(c) for c in zip(*parts, strict=True)
+    )
+    total = e_wait + e_dt
+    # by pair, then total, then order of appearance (route, then position pair)
+    order = np.lexsort((np.arange(total.size), total, e_to, e_from))
+    first = np.ones(order.size, dtype=bool)
+    f_s, t_s = e_from[order], e_to[order]
+    first[1:] = (f_s[1:] != f_s[:-1]) | (t_s[1:] != t_s[:-1])
+    keep = order[first]
+    return (
+        e_from[keep],
+        e_to[keep],
+        e_dt[keep].astype(float),
+        e_wait[keep].astype(float),
+        e_route[keep],
+        e_pa[keep].astype(np.int64),
+        e_pb[keep].astype(np.int64),
+    )
+
+
 def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.shape[0] == 0 or b.shape[0] == 0:
         return np.zeros((a.shape[0], b.shape[0]))
@@ -470,13 +487,18 @@ def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sqrt((d * d).sum(axis=2))
 
 
-def _min_csr(coo: sp.coo_matrix, n: int) -> sp.csr_matrix:
-    """CSR matrix keeping, for duplicate entries, the smallest value (zeros kept)."""
-    order = np.lexsort((coo.data, coo.col, coo.row))
-    r, c, d = coo.row[order], coo.col[order], coo.data[order]
-    first = np.ones(r.size, dtype=bool)
-    first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
-    return sp.csr_matrix((d[first], (r[first], c[first])), shape=(n, n))
+def _complete_csr(
+    dense: np.ndarray, rows: np.ndarray, cols: np.ndarray, values: np.ndarray
+) -> sp.csr_matrix:
+    """The complete graph ``dense`` (every entry an edge, zeros included) as CSR, with
+    the entries ``(rows, cols)`` (distinct pairs) lowered to ``values`` where smaller."""
+    n = dense.shape[0]
+    data = dense.copy()
+    if rows.size:
+        data[rows, cols] = np.minimum(data[rows, cols], values)
+    indices = np.tile(np.arange(n, dtype=np.int32), n)
+    indptr = np.arange(0, n * n + 1, n, dtype=np.int64)
+    return sp.csr_matrix((data.ravel(), indices, indptr), shape=(n, n))
 
 
 def route_positions(routes: Sequence[SpaceRoute]) -> list[dict[int, int]]:

@@ -1,0 +1,103 @@
+"""The search space's ride table and static bounds against their former construction.
+
+The ride table is built per route from its stop pairs (arrays of ``stops²`` per route)
+and the static bounds from the complete flight graph without sorting its ``I²``
+entries; both must give the same arrays, bit for bit, as the former double loop and
+the COO matrix of least duplicates (``tests/planning/_space_reference.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from _space_reference import reference_bounds, reference_rides
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from uavhitch.planning import SearchSpace, SpaceRoute
+
+RIDE_FIELDS = ("ride_from", "ride_to", "ride_dt", "ride_wait", "ride_route", "ride_pos")
+
+
+def _space(seed: int, n_i: int, n_routes: int, *, timetable: bool, grid: bool) -> SearchSpace:
+    """Random routes over ``n_i`` interchanges; ``grid``: integer coordinates and times,
+    so that equal rides (ties between routes) and co-located interchanges occur."""
+    rng = np.random.default_rng(seed)
+    inter = (
+        rng.integers(0, 4, (n_i, 2)).astype(float) * 500.0
+        if grid
+        else rng.uniform(0, 5000.0, (n_i, 2))
+    )
+    routes = []
+    for r in range(n_routes):
+        k = int(rng.integers(2, n_i + 1))
+        stops = rng.choice(n_i, k, replace=False)
+        hops = (
+            rng.integers(1, 4, k - 1).astype(float) * 60.0 if grid else rng.uniform(5, 300, k - 1)
+        )
+        times = np.concatenate([[0.0], np.cumsum(hops)])
+        wait = None
+        if timetable and rng.random() < 0.5:
+            wait = rng.integers(0, 3, k).astype(float) * 30.0 if grid else rng.uniform(0, 200, k)
+        routes.append(SpaceRoute(f"r{r}", tuple(int(s) for s in stops), times, wait=wait))
+    return SearchSpace(
+        depot_xy=rng.uniform(0, 5000.0, (2, 2)),
+        package_xy=rng.uniform(0, 5000.0, (3, 2)),
+        interchange_xy=inter,
+        wait=(rng.integers(0, 3, n_i) * 30.0 if grid else rng.uniform(0, 200, n_i)),
+        routes=tuple(routes),
+        uav_speed=15.0,
+        flight_budget=400.0,
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_i=st.integers(2, 14),
+    n_routes=st.integers(0, 9),
+    timetable=st.booleans(),
+    grid=st.booleans(),
+)
+def test_ride_table_and_bounds_equal_the_former_construction(
+    seed: int, n_i: int, n_routes: int, timetable: bool, grid: bool
+) -> None:
+    space = _space(seed, n_i, n_routes, timetable=timetable, grid=grid)
+    ref = reference_rides(space)
+    for name in RIDE_FIELDS:
+        ours = getattr(space, name)
+        assert ours.dtype == ref[name].dtype, name
+        assert np.array_equal(ours, ref[name]), name
+    lb_t, lb_f = reference_bounds(space)
+    assert np.array_equal(space.lb_time_ii, lb_t)
+    assert np.array_equal(space.lb_flight_ii, lb_f)
+
+
+def test_ties_go_to_the_first_route() -> None:
+    """Two routes with the same ride between two stops: the first route's edge is kept,
+    and a strictly faster later route replaces it."""
+    xy = np.array([[0.0, 0.0], [1000.0, 0.0], [2000.0, 0.0]])
+
+    def space(second_times: list[float]) -> SearchSpace:
+        return SearchSpace(
+            depot_xy=np.zeros((1, 2)),
+            package_xy=np.zeros((0, 2)),
+            interchange_xy=xy,
+            wait=np.array([10.0, 10.0, 10.0]),
+            routes=(
+                SpaceRoute("a", (0, 1, 2), np.array([0.0, 50.0, 100.0])),
+                SpaceRoute("b", (0, 2), np.array(second_times)),
+            ),
+            uav_speed=10.0,
+            flight_budget=100.0,
+        )
+
+    tie = space([0.0, 100.0])
+    pair = np.flatnonzero((tie.ride_from == 0) & (tie.ride_to == 2))
+    assert tie.ride_route[pair].tolist() == [0]
+    assert tie.ride_pos[pair].tolist() == [[0, 2]]
+    faster = space([0.0, 99.0])
+    pair = np.flatnonzero((faster.ride_from == 0) & (faster.ride_to == 2))
+    assert faster.ride_route[pair].tolist() == [1]
+    assert faster.ride_dt[pair].tolist() == [99.0]
+    # three pairs of route a, one of them replaced: still three edges
+    assert faster.ride_from.size == 3
