@@ -195,3 +195,70 @@ def test_bad_max_rides_and_budgets() -> None:
         passage_times_for(space, [])
     with pytest.raises(InvalidInputError, match="leg_budget"):
         passage_times_for(space, [math.inf])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_i=st.integers(2, 30),
+    n_routes=st.integers(1, 14),
+    budget=st.floats(150.0, 900.0),
+    co_located=st.booleans(),
+    short_waits=st.booleans(),
+)
+def test_bucket_search_equals_the_rounds_of_rides(
+    seed, n_i, n_routes, budget, co_located, short_waits
+) -> None:
+    """The bucketed search (unlimited rides, a whole time bucket at a time, stopping at
+    the last arrival) gives the arrivals of the rounds of rides bit for bit, forward and
+    reversed, for two flight limits at once, to packages and to depots; with co-located
+    packages and with waits short against the flights (many buckets)."""
+    from uavhitch.planning import estimate as est
+
+    space = random_space(
+        seed,
+        n_interchanges=n_i,
+        n_routes=n_routes,
+        n_depots=3,
+        n_packages=12,
+        budget=budget,
+        size=8000.0,
+        vehicle=(1.0, 3.0),
+        wait=(1.0, 10.0) if short_waits else (20.0, 200.0),
+        max_stops=8,
+    )
+    if co_located:
+        xy = space.package_xy.copy()
+        xy[6:] = xy[:6]
+        space = SearchSpace(
+            depot_xy=space.depot_xy,
+            package_xy=xy,
+            interchange_xy=space.interchange_xy,
+            wait=space.wait,
+            routes=space.routes,
+            uav_speed=space.uav_speed,
+            flight_budget=space.flight_budget,
+        )
+    assert space.min_ride > 0
+    limits = [est._limit(budget), est._limit(budget / 2.0)]
+    starts = np.arange(space.n_depots)
+    k = space.n_depots
+    for points, lims in (
+        (np.arange(k, space.n_points), limits),
+        (np.arange(k), [est._limit(budget)]),
+    ):
+        tg = est._Targets(space, points, max(lims))
+        for reverse in (False, True):
+            ours = est._bucket_search(space, starts, lims, None, reverse, tg, None)
+            theirs = est._label_search(space, starts, lims, None, reverse, tg, None)
+            for a, b in zip(ours, theirs, strict=True):
+                assert np.array_equal(a, b)
+
+
+def test_bucket_search_refuses_limited_or_instant_rides() -> None:
+    from uavhitch.planning import estimate as est
+
+    space = random_space(3)
+    tg = est._Targets(space, np.arange(space.n_depots, space.n_points), 300.0)
+    with pytest.raises(InvalidInputError, match="unlimited rides"):
+        est._bucket_search(space, np.arange(1), [300.0], 1, False, tg, None)

@@ -131,17 +131,20 @@ def passage_times_for(
         inverse = inverse.reshape(-1)
         targets = _Targets(space, k + rep, max(limits))
     depots = _Targets(space, np.arange(k), _limit(whole)) if k > 1 else None
+    # unlimited rides that all take time: whole time buckets at a time, which stops at
+    # the last target's arrival (dense transit); otherwise rounds of rides
+    search = _bucket_search if max_rides is None and space.min_ride > 0 else _label_search
     for lo in range(0, k, _BLOCK):
         block = np.arange(lo, min(k, lo + _BLOCK))
         # repositions (T̄, the same for every leg budget)
         if depots is not None:
-            (to,) = _label_search(space, block, [_limit(whole)], max_rides, False, depots, counters)
+            (to,) = search(space, block, [_limit(whole)], max_rides, False, depots, counters)
             to[np.arange(block.size), block] = math.inf  # the diagonal is read as 0
             dd[:, block, :] = to
         if targets is None:
             continue
-        fwd = _label_search(space, block, limits, max_rides, False, targets, counters)
-        back = _label_search(space, block, limits, max_rides, True, targets, counters)
+        fwd = search(space, block, limits, max_rides, False, targets, counters)
+        back = search(space, block, limits, max_rides, True, targets, counters)
         for j in range(len(legs)):
             dg[j, block, :] = fwd[j][:, inverse]
             gd[j][:, block] = back[j][:, inverse].T
@@ -209,6 +212,9 @@ class _Targets:
         self.fly = np.zeros(0)
         self.hfl = np.full(n_i, math.inf)
         self.hfl_rev = np.full(n_i, math.inf)
+        self.space, self.limit = space, limit
+        self._flights: dict[bool, _Ranges] = {}
+        self._key: np.ndarray | None = None
         if n_i == 0 or n_t == 0:
             return
         v = space.uav_speed
@@ -234,6 +240,59 @@ class _Targets:
         near_fly = np.asarray(nearest, dtype=float) / v
         self.hfl = (space.lb_flight_ii + near_fly[None, :]).min(axis=1)
         self.hfl_rev = (space.lb_flight_ii.T + near_fly[None, :]).min(axis=1)
+
+    @property
+    def offset(self) -> float:
+        """More than any flight kept (``<= limit``): ``fly + u * offset`` sorts every
+        interchange's list after the one before (rounding is monotone)."""
+        return 2.0 * self.limit + 16.0
+
+    def key(self) -> np.ndarray:
+        """``fly + u * offset`` over the lists of all interchanges: one sorted array."""
+        if self._key is None:
+            owner = np.repeat(np.arange(self.start.size - 1), np.diff(self.start))
+            self._key = self.fly + owner * self.offset
+        return self._key
+
+    def flights(self, reverse: bool) -> _Ranges:
+        """Per interchange, the flights within ``limit`` to the other interchanges where a
+        ride leaves (arrives, ``reverse``), sorted by flight time: where a label that
+        arrives by ride flies on to (a flight arrival can only board)."""
+        if reverse not in self._flights:
+            space = self.space
+            n_i = space.n_interchanges
+            e_start = space.rev_start if reverse else space.ride_start
+            boarders = np.flatnonzero(e_start[1:] > e_start[:-1])
+            rows = space.fly_ii[:, boarders]
+            order = np.argsort(rows, axis=1, kind="stable")
+            srt = np.take_along_axis(rows, order, axis=1)
+            keep = (srt <= self.limit) & (boarders[order] != np.arange(n_i)[:, None])
+            start = np.zeros(n_i + 1, dtype=np.int64)
+            start[1:] = np.cumsum(keep.sum(axis=1))
+            self._flights[reverse] = _Ranges(start, boarders[order[keep]], srt[keep], self.limit)
+        return self._flights[reverse]
+
+
+class _Ranges:
+    """Per interchange, ``(target, flight)`` pairs sorted by flight (CSR ``start``)."""
+
+    def __init__(self, start: np.ndarray, target: np.ndarray, fly: np.ndarray, limit: float):
+        self.start, self.target, self.fly = start, target, fly
+        self.offset = 2.0 * limit + 16.0  # more than any flight kept
+        owner = np.repeat(np.arange(start.size - 1), np.diff(start))
+        self.key = fly + owner * self.offset  # sorted (rounding is monotone)
+
+    def fly_many(
+        self, nodes: np.ndarray, times: np.ndarray, flights: np.ndarray, limit: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every flight from the labels ``(nodes, times, flights)`` that keeps the
+        flight within ``limit``: ``(targets, times + fly, flights + fly)``."""
+        lo = self.start[nodes]
+        hi = np.searchsorted(self.key, (limit - flights) + nodes * self.offset, side="right")
+        hi = np.clip(hi, lo, self.start[nodes + 1])
+        idx, owner = _ranges(lo, hi - lo)
+        x = self.fly[idx]
+        return self.target[idx], times[owner] + x, flights[owner] + x
 
 
 def _ranges(first: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -440,6 +499,216 @@ def _label_search(
         counters.labels_pushed += pushed
         counters.labels_expanded += int(front.node.size)
     return best
+
+
+def _bucket_search(
+    space: SearchSpace,
+    starts: np.ndarray,
+    limits: Sequence[float],
+    max_rides: int | None,
+    reverse: bool,
+    tg: _Targets,
+    counters: SearchCounters | None,
+) -> list[np.ndarray]:
+    """:func:`_label_search` with unlimited rides, a whole time bucket at a time (exact).
+
+    Every ride costs at least ``Δ = min(W + vehicle time) > 0``, so the labels of the
+    time bucket ``[kΔ, (k+1)Δ)`` have no ride arrival among their descendants in that
+    bucket. Per start, buckets are taken in time order; in each:
+
+    1. the ride arrivals of the bucket that no label of an earlier bucket at their node
+       with no more flight, nor one of the bucket with no later time and no more
+       flight, dominates make their last hop to the targets in range and fly to every
+       interchange within the flight limit where a ride leaves (a per-interchange
+       sorted list, :meth:`_Targets.flights`);
+    2. the flight arrivals of the bucket (those just made included) that no earlier
+       label, no ride arrival of the bucket and no other flight arrival of it dominates
+       board;
+    3. every ride from both lands in a later bucket.
+
+    Labels of an earlier bucket are no later than those of a later one, so the test
+    against the least flight at the node in earlier buckets is exact, as is the prefix
+    minimum within a bucket sorted by time. Buckets after every wanted target's
+    arrival cannot improve it: the search stops there (where the rounds of
+    :func:`_label_search` go on until no label is left, which on dense transit is most
+    of the work). What is kept contains every Pareto-optimal label, and the sums are
+    the same as in :func:`_label_search`, so the numbers are too
+    (``tests/planning/test_planning_estimate.py``, bit for bit).
+    """
+    if max_rides is not None or not space.min_ride > 0:
+        raise InvalidInputError("the bucketed search needs unlimited rides that take time")
+    out = [np.zeros((starts.size, tg.points.size)) for _ in limits]
+    for j, s in enumerate(starts.tolist()):
+        for lim_out, row in zip(
+            out, _bucket_one(space, s, limits, reverse, tg, counters), strict=True
+        ):
+            lim_out[j] = row
+    return out
+
+
+def _bucket_one(
+    space: SearchSpace,
+    start: int,
+    limits: Sequence[float],
+    reverse: bool,
+    tg: _Targets,
+    counters: SearchCounters | None,
+) -> list[np.ndarray]:
+    """One start of :func:`_bucket_search`: one array of arrivals per flight limit."""
+    n_i = space.n_interchanges
+    limit = max(limits)
+    direct = 0.0 + space.fly_points(start, tg.points)
+    best = [np.where(direct <= lim, direct, math.inf) for lim in limits]
+    if counters is not None:
+        counters.searches += 1
+    if n_i == 0 or space.ride_to.size == 0 or tg.points.size == 0:
+        return best
+    hfl = tg.hfl_rev if reverse else tg.hfl
+    row0 = space.fly_pi[start]
+    # the targets that the static least flight (rides free) leaves in reach: waited for
+    lbf = space.lb_flight_ii.T if reverse else space.lb_flight_ii
+    reach_at = (row0[:, None] + lbf).min(axis=0)
+    key, offset = tg.key(), tg.offset
+    wanted = [np.isfinite(b) for b in best]
+    for lim, want in zip(limits, wanted, strict=True):
+        u = np.flatnonzero(reach_at <= lim)
+        lo = tg.start[u]
+        hi = np.searchsorted(key, (lim - reach_at[u]) + u * offset, side="right") + 1
+        idx, _ = _ranges(lo, np.clip(hi, lo, tg.start[u + 1]) - lo)
+        want[tg.pkg[idx]] = True
+    if reverse:
+        e_start, e_dest, e_cost, e_dt = space.rev_start, space.rev_to, space.rev_cost, None
+    else:
+        e_start, e_dest = space.ride_start, space.ride_to
+        e_cost, e_dt = space.ride_wait, space.ride_dt
+    degree = e_start[1:] - e_start[:-1]
+    flights = tg.flights(reverse)
+    width = space.min_ride * (1.0 - 1e-9)  # a ride always ends in a later bucket
+    minf = np.full(n_i, math.inf)  # least flight of a label at the node, earlier buckets
+    hop_f = np.full(n_i, math.inf)  # least flight of a ride arrival at the node
+    pool_r: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    pool_f: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    pushed = expanded = 0
+
+    def horizon_now() -> float:
+        return max(
+            (float(b[w].max()) if w.any() else -math.inf) for b, w in zip(best, wanted, strict=True)
+        )
+
+    def add(pool: dict, nodes: np.ndarray, ts: np.ndarray, fs: np.ndarray, floor: int) -> None:
+        nonlocal pushed
+        if nodes.size == 0:
+            return
+        pushed += nodes.size
+        keys = np.maximum((ts / width).astype(np.int64), floor)
+        if keys.min() == keys.max():
+            pool.setdefault(int(keys[0]), []).append((nodes, ts, fs))
+            return
+        order = np.argsort(keys, kind="stable")
+        keys, nodes, ts, fs = keys[order], nodes[order], ts[order], fs[order]
+        cuts = np.flatnonzero(keys[1:] != keys[:-1]) + 1
+        for a, z in zip(np.r_[0, cuts].tolist(), np.r_[cuts, keys.size].tolist(), strict=True):
+            pool.setdefault(int(keys[a]), []).append((nodes[a:z], ts[a:z], fs[a:z]))
+
+    def take(pool: dict, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        parts = pool.pop(k, [])
+        if not parts:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        if len(parts) == 1:
+            return parts[0]
+        return tuple(np.concatenate(c) for c in zip(*parts, strict=True))  # type: ignore[return-value]
+
+    horizon = horizon_now()
+    nd0 = np.flatnonzero((row0 + hfl <= limit) & (row0 < horizon) & (degree > 0))
+    add(pool_f, nd0, 0.0 + row0[nd0], 0.0 + row0[nd0], 0)
+    while pool_r or pool_f:
+        k = min(min(pool_r, default=2**62), min(pool_f, default=2**62))
+        if k * width > horizon + 1.0:  # every label of the bucket is later
+            break
+        # 1. the ride arrivals of the bucket: last hop, then flights on
+        rn, rt, rf = take(pool_r, k)
+        keep = (rt < horizon) & (rf < minf[rn])
+        rn, rt, rf = rn[keep], rt[keep], rf[keep]
+        if rn.size:
+            order = np.lexsort((rf, rt, rn))
+            rn, rt, rf = rn[order], rt[order], rf[order]
+            before, rank = _group_min_before(rn, rf)
+            keep = rank < before
+            rn, rt, rf = rn[keep], rt[keep], rf[keep]
+            expanded += rn.size
+            # the flight of the previous (faster) ride arrival at the node
+            prev = hop_f[rn]
+            same = rn[1:] == rn[:-1]
+            prev[1:][same] = rf[:-1][same]
+            for lim, b in zip(limits, best, strict=True):
+                _hop_beyond(tg, rn, rt, rf, prev, lim, b)
+            np.minimum.at(hop_f, rn, rf)
+            fw, ft_, ff_ = flights.fly_many(rn, rt, rf, limit)
+            ok = (ff_ + hfl[fw] <= limit) & (ft_ < horizon) & (ff_ < minf[fw])
+            add(pool_f, fw[ok], ft_[ok], ff_[ok], k)
+        # 2. the flight arrivals of the bucket, against its ride arrivals too
+        fn, ft, ff = take(pool_f, k)
+        keep = (ft < horizon) & (ff < minf[fn])
+        fn, ft, ff = fn[keep], ft[keep], ff[keep]
+        if fn.size:
+            alln = np.concatenate([rn, fn])
+            is_f = np.concatenate([np.zeros(rn.size, bool), np.ones(fn.size, bool)])
+            allf = np.concatenate([rf, ff])
+            order = np.lexsort((is_f, allf, np.concatenate([rt, ft]), alln))
+            before, rank = _group_min_before(alln[order], allf[order])
+            sel = order[is_f[order] & (rank < before)] - rn.size
+            fn, ft, ff = fn[sel], ft[sel], ff[sel]
+            expanded += fn.size
+        # 3. every ride from the ride and the flight arrivals of the bucket
+        np.minimum.at(minf, rn, rf)
+        np.minimum.at(minf, fn, ff)
+        bn = np.concatenate([rn, fn])
+        if bn.size:
+            bt = np.concatenate([rt, ft])
+            bf = np.concatenate([rf, ff])
+            lo = e_start[bn]
+            edge, owner = _ranges(lo, e_start[bn + 1] - lo)
+            dest = e_dest[edge]
+            # the same sums as _label_search: (t + wait) + dt, or t + (wait + dt) reversed
+            ts = bt[owner] + e_cost[edge]
+            if e_dt is not None:
+                ts = ts + e_dt[edge]
+            fs = bf[owner]
+            ok = (fs + hfl[dest] <= limit) & (ts < horizon) & (fs < minf[dest])
+            add(pool_r, dest[ok], ts[ok], fs[ok], k + 1)
+        horizon = horizon_now()
+    if counters is not None:
+        counters.labels_pushed += pushed
+        counters.labels_expanded += expanded
+    return best
+
+
+def _hop_beyond(
+    tg: _Targets,
+    nodes: np.ndarray,
+    times: np.ndarray,
+    flights: np.ndarray,
+    prev: np.ndarray,
+    lim: float,
+    best: np.ndarray,
+) -> None:
+    """The last hop of ride arrivals ``(nodes, times, flights)`` to the targets at
+    flight in ``(lim - prev, lim - flight]`` (the nearer ones an earlier arrival with
+    flight ``prev`` serves no later; one more on each side, for rounding: the budget is
+    then tested exactly), lowering ``best``."""
+    use = flights <= lim
+    if not use.any():
+        return
+    nodes, times, flights, prev = nodes[use], times[use], flights[use], prev[use]
+    lo_seg, hi_seg = tg.start[nodes], tg.start[nodes + 1]
+    key, off = tg.key(), nodes * tg.offset
+    hi = np.minimum(np.searchsorted(key, (lim - flights) + off, side="right") + 1, hi_seg)
+    lo = np.searchsorted(key, (lim - prev) + off, side="left") - 1
+    lo = np.clip(np.where(np.isfinite(prev), lo, lo_seg), lo_seg, hi_seg)
+    idx, owner = _ranges(lo, np.maximum(hi - lo, 0))
+    x = tg.fly[idx]
+    ok = flights[owner] + x <= lim
+    np.minimum.at(best, tg.pkg[idx[ok]], times[owner[ok]] + x[ok])
 
 
 def _hop(
