@@ -200,6 +200,23 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ("plan-seed-float", ["plan", "--seed", "1.5"], 2, "invalid int value"),
     ("plan-simulate-negative", ["plan", "--simulate", "-1"], 2, "--simulate must be >= 0"),
     (
+        "plan-improve-rounds-negative",
+        ["plan", "--improve-rounds", "-1"],
+        2,
+        "--improve-rounds must be >= 0",
+    ),
+    (
+        "plan-improve-rounds-huge",
+        ["plan", "--improve-rounds", "10000000"],
+        2,
+        "--improve-rounds must be <= 1,000,000",
+    ),
+    ("plan-improve-rounds-float", ["plan", "--improve-rounds", "2.5"], 2, "invalid int value"),
+    ("plan-improve-seconds-0", ["plan", "--improve-seconds", "0"], 2, "must be > 0"),
+    ("plan-improve-seconds-nan", ["plan", "--improve-seconds", "nan"], 2, "finite number"),
+    ("plan-improve-seconds-inf", ["plan", "--improve-seconds", "inf"], 2, "finite number"),
+    ("plan-improve-seconds-1e9", ["plan", "--improve-seconds", "1e9"], 2, "<= 86400 (a day)"),
+    (
         "audit-plan-simulate-1e12",
         ["plan", "--simulate", "1000000000000"],
         2,

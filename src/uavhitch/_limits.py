@@ -71,7 +71,7 @@ MAX_MC_DRAWS = 10**9
 #: recursions lose 1 − alpha to rounding (ZeroDivisionError / OverflowError at 1e-19).
 MIN_ALPHA = 1e-15
 #: Largest number of feedback rounds (``--improve-rounds``): a round re-plans a few
-#: tours, about 0.5 s on 10,000 packages here, so 10^6 rounds are days.
+#: tours, about 0.3 s on 10,000 packages here, so 10^6 rounds are days.
 MAX_IMPROVE_ROUNDS = 1_000_000
 #: Largest wall-clock budget of the feedback (``--improve-seconds``): a day.
 MAX_IMPROVE_SECONDS = 86_400.0

@@ -329,7 +329,7 @@ def _check_args(args: argparse.Namespace) -> None:
         args.improve_rounds,
         minimum=0,
         maximum=lim.MAX_IMPROVE_ROUNDS,
-        why="each round re-plans a few tours; on 10,000 packages a round takes about 0.5 s",
+        why="each round re-plans a few tours; on 10,000 packages a round takes about 0.3 s",
     )
     if args.improve_seconds is not None:
         lim.check_number(
