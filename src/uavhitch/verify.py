@@ -142,9 +142,17 @@ _METRIC_RULES: dict[str, str] = {
 _OPTIONAL_METRICS = tuple(_METRIC_RULES)
 _METRICS = ("makespan", "delivered", "failed", *_OPTIONAL_METRICS)
 #: Records of an executed run (a plan with ``execution``): what happened during the
-#: run (random prices, the policy's replans and moves), not recomputable from the file;
-#: only their type and sign are checked. ``True``: an integer count.
-_EXECUTION_RECORDS = {"planned_makespan": False, "payment": False, "replans": True, "moves": True}
+#: run (random prices, the policy's replans, moves, re-routes and ground holds), not
+#: recomputable from the file; only their type and sign are checked. ``True``: an
+#: integer count.
+_EXECUTION_RECORDS = {
+    "planned_makespan": False,
+    "payment": False,
+    "replans": True,
+    "moves": True,
+    "reroutes": True,
+    "ground_hold_time": False,
+}
 
 
 @dataclass(frozen=True)

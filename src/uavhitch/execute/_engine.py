@@ -47,6 +47,9 @@ class Job:
     duration: float | None = None
     release: float | None = None
     """The package's release time: the subtask starts no earlier."""
+    not_before: float | None = None
+    """Ground hold: the UAV waits at the depot and leaves no earlier (the legs are
+    planned from then)."""
 
 
 @dataclass
@@ -72,6 +75,7 @@ class UavState:
     boarded: tuple[str, float, int] | None = None  # (interchange, board time, ride number)
     rides: int = 0  # rides requested so far
     idle: bool = False
+    at_package: bool = False  # just reached the package of the current subtask
     deliveries: list[float] = field(default_factory=list)
 
     def projected_ready(self, now: float) -> float:
@@ -102,6 +106,10 @@ class Policy(Protocol):
     def on_board(self, engine: Engine, n: int, node: str, t: float) -> None: ...
 
     def on_subtask_end(self, engine: Engine, n: int, t: float) -> None: ...
+
+    def on_reach(self, engine: Engine, n: int, t: float) -> None: ...
+
+    def on_queue(self, engine: Engine, n: int, t: float) -> bool: ...
 
     def on_late(self, engine: Engine, n: int, t: float) -> None: ...
 
@@ -143,6 +151,9 @@ class Engine:
         self.waits_drawn: list[float] = []
         self.replans = 0
         self.moves = 0
+        self.reroutes = 0
+        self.ground_hold = 0.0
+        self.now = 0.0
         self.uavs: list[UavState] = []
         for k, u in enumerate(plan.uavs):
             agenda = [
@@ -191,6 +202,7 @@ class Engine:
             self.push(self.tick, _TICK, -1)
         while self.events:
             t, kind, _, n, token = heapq.heappop(self.events)
+            self.now = t
             if kind == _RELEASE:
                 self._release(n, t)
             elif kind == _READY:
@@ -226,8 +238,18 @@ class Engine:
                     continue
                 u.cur, u.leg_i, u.sub_start, u.legs_done = job, 0, t, []
                 u.reach = math.nan
+                if job.not_before is not None and job.not_before > t:
+                    # a ground hold: wait at the depot, leave when the legs say
+                    self.ground_hold += job.not_before - t
+                    u.sub_start = job.not_before
+                    u.shift, u.leg_started = 0.0, job.not_before
+                    self.push(job.not_before, _READY, n)
+                    return
             job = u.cur
             assert job.legs is not None
+            if u.at_package:
+                u.at_package = False
+                self.policy.on_reach(self, n, t)  # may re-plan the way back
             if u.leg_i >= len(job.legs):
                 self._finish_subtask(u, t)
                 self.policy.on_subtask_end(self, n, t)
@@ -241,6 +263,7 @@ class Engine:
                 u.legs_done.append(FlyLeg(leg.from_, leg.to, t, arrive))
                 if leg.to == job.package:
                     u.reach = arrive
+                    u.at_package = True
                 u.leg_i += 1
                 self.push(arrive, _READY, n)
                 return
@@ -256,6 +279,9 @@ class Engine:
                 continue
             # a ride: ask to board
             node = leg.from_
+            full = self.occupied.get(node, 0) >= self.capacity or bool(self.queues.get(node))
+            if full and self.policy.on_queue(self, n, t):
+                continue  # the policy re-routed the UAV around the queue
             if u.hold_at is not None and u.hold_at != node:
                 self._flush_hold(u, t)
             if u.hold_at is None:
@@ -355,6 +381,8 @@ class Engine:
             "planned_makespan": float(planned["makespan"]),
             "replans": self.replans,
             "moves": self.moves,
+            "reroutes": self.reroutes,
+            "ground_hold_time": self.ground_hold,
         }
         execution: dict[str, Any] = {
             "policy": self.policy.name,

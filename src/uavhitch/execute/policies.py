@@ -32,6 +32,7 @@ Policies are registered by name in :data:`POLICIES`; each run gets a fresh insta
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -44,10 +45,10 @@ from uavhitch.errors import InvalidInputError, NoPathError
 from uavhitch.execute._engine import Engine, Job, ride_ranks
 from uavhitch.execute.space import PlanIndex
 from uavhitch.passage import PassageTimes
-from uavhitch.plan import Failure, RideLeg
+from uavhitch.plan import Failure, FlyLeg, HoldLeg, Leg, RideLeg
 from uavhitch.planning import SubtaskRequest, search_subtask
 from uavhitch.planning.reservations import ReservationTable
-from uavhitch.planning.search import SearchCounters
+from uavhitch.planning.search import SearchCounters, multimodal_search
 
 __all__ = ["POLICIES", "OpenLoop", "Ordered", "Replan", "ReplanOptions", "make_policy"]
 
@@ -71,6 +72,25 @@ class ReplanOptions:
     planned_durations: bool = True
     """Project a UAV's remaining work with the plan's own subtask durations where the
     subtask is unchanged (False: Layer 1's passage-time estimates throughout)."""
+    ground_hold: bool = True
+    """A re-planned subtask whose path holds at its first interchange before any ride
+    waits at the depot instead and leaves that much later (a ground hold)."""
+    reroute_at_package: bool = True
+    """Re-plan the way back when a UAV reaches its package, from there and then,
+    against the current reservations (mid-subtask re-routing)."""
+    any_depot_last: bool = True
+    """With ``reroute_at_package``: a UAV with no further work returns to the depot it
+    reaches earliest, not necessarily the planned one."""
+    swaps: bool = True
+    """Layer 1 in the loop may also exchange two unstarted round trips between the UAV
+    that finishes last and another (finer than moving a whole package)."""
+    reroute_queued: bool = True
+    """A UAV that reaches a full interchange re-plans the rest of its way from there
+    (CABPS from the interchange, with the flight it has left) and flies on when that
+    is expected to arrive earlier than queueing."""
+    critical_first: bool = True
+    """A UAV queued at a full interchange boards before the others queued there when it
+    is projected to finish later (the makespan is the latest finish); else FCFS."""
 
     def __post_init__(self) -> None:
         for name in ("interval", "late_after"):
@@ -110,6 +130,12 @@ class OpenLoop:
     def on_late(self, engine: Engine, n: int, t: float) -> None:
         pass
 
+    def on_reach(self, engine: Engine, n: int, t: float) -> None:
+        pass
+
+    def on_queue(self, engine: Engine, n: int, t: float) -> bool:
+        return False
+
     def on_tick(self, engine: Engine, t: float) -> None:
         pass
 
@@ -139,10 +165,17 @@ class Replan(OpenLoop):
     """Rolling-horizon CABPS re-planning with Layer 1 in the loop (see module docstring)."""
 
     name = "replan"
+    replay_holds = False  # a planned hold is a forecast: board as soon as a slot is free
 
     def __init__(self, index: PlanIndex, times: PassageTimes, options: ReplanOptions) -> None:
         self.index = index
         self.times = times
+        k = len(index.depots)
+        self._k = k
+        # Layer 1's depot → package and package → depot times, as nested lists (hot)
+        self._dg = np.asarray(times.dg, dtype=float).tolist()
+        self._gd = np.asarray(times.gd, dtype=float).tolist()
+        self._dd = np.asarray(times.dd, dtype=float).tolist()
         self.options = options
         self.counters = SearchCounters()
 
@@ -153,6 +186,11 @@ class Replan(OpenLoop):
                 # the first subtask runs as planned; the rest is re-planned anyway
                 u.agenda[1:] = self._longest_first(u.agenda[1:])
 
+    def _round(self, d: int, g: int, back: int) -> float:
+        """Layer 1's time of ``d`` → point ``g`` (a package) → ``back``."""
+        m = g - self._k
+        return self._dg[d][m] + self._gd[m][back]
+
     def _trip(self, job: Job) -> float:
         if job.duration is not None:
             return job.duration
@@ -161,7 +199,7 @@ class Replan(OpenLoop):
         if job.package is None:
             return 0.0
         g = ix.point(job.package)
-        return float(self.times[d, g] + self.times[g, d])
+        return self._round(d, g, d)
 
     def _longest_first(self, agenda: list[Job]) -> list[Job]:
         """Sort each maximal block of round trips from one depot by decreasing duration."""
@@ -217,29 +255,217 @@ class Replan(OpenLoop):
             return None
         engine.replans += 1
         legs = ix.plan_legs(path.legs)
-        return Job(u.depot, job.package, ix.point_id(path.depot_to), legs, release=job.release)
+        not_before = None
+        if self.options.ground_hold:
+            legs, delay = _ground_hold(legs)
+            if delay > 0:
+                not_before = t + delay
+        return Job(
+            u.depot,
+            job.package,
+            ix.point_id(path.depot_to),
+            legs,
+            release=job.release,
+            not_before=not_before,
+        )
+
+    def on_reach(self, engine: Engine, n: int, t: float) -> None:
+        """Re-plan the way back from the package, now, against the current reservations."""
+        if not self.options.reroute_at_package:
+            return
+        ix = self.index
+        space = ix.space
+        u = engine.uavs[n]
+        job = u.cur
+        assert job is not None and job.legs is not None and job.package is not None
+        if space.budget_mode == "per_leg":
+            budget = space.leg_budgets()[1]
+        else:
+            flown = sum(leg.arrive - leg.depart for leg in u.legs_done if isinstance(leg, FlyLeg))
+            budget = max(0.0, space.flight_budget - flown)
+        last = self.options.any_depot_last and not u.agenda
+        goals = list(range(space.n_depots)) if last else [ix.depot_index[job.depot_to]]
+        table = self._reservations(engine, n, t)
+        res = multimodal_search(
+            space, ix.point(job.package), [goals], t, budget, table, counters=self.counters
+        )
+        if res is None:  # pragma: no cover - the planned way back fits the budget
+            return
+        depot = ix.depots[res.stage_ends[-1][0]]
+        legs = ix.plan_legs(res.legs)
+        if depot == job.depot_to and _same_way(legs, job.legs[u.leg_i :]):
+            return  # the same way: keep it (the search is exact under the forecast)
+        job.legs[u.leg_i :] = legs
+        job.depot_to = depot
+        engine.reroutes += 1
+
+    def on_queue(self, engine: Engine, n: int, t: float) -> bool:
+        """Re-plan from the full interchange where UAV ``n`` would queue; fly on if faster."""
+        if not self.options.reroute_queued:
+            return False
+        ix = self.index
+        space = ix.reroute_space
+        u = engine.uavs[n]
+        job = u.cur
+        assert job is not None and job.legs is not None
+        here = job.legs[u.leg_i]
+        assert isinstance(here, RideLeg)
+        reached = math.isfinite(u.reach)
+        flights = [leg.arrive - leg.depart for leg in u.legs_done if isinstance(leg, FlyLeg)]
+        if space.budget_mode == "per_leg" and job.package is not None:
+            k = next(
+                (j for j, leg in enumerate(u.legs_done) if getattr(leg, "to", None) == job.package),
+                None,
+            )
+            flown = (
+                sum(flights)
+                if k is None
+                else sum(
+                    leg.arrive - leg.depart
+                    for leg in u.legs_done[k + 1 :]
+                    if isinstance(leg, FlyLeg)
+                )
+            )
+            budget = space.leg_budgets()[0] - flown
+        else:
+            budget = space.flight_budget - sum(flights)
+        if budget < 0:  # pragma: no cover - the plan's own way keeps the budget
+            return False
+        tail: list[Leg] = []
+        if job.package is not None and not reached:
+            g = ix.point(job.package)
+            if space.budget_mode == "per_leg":
+                stages = [[g]]
+                k = next(
+                    j for j, leg in enumerate(job.legs) if getattr(leg, "to", None) == job.package
+                )
+                tail = job.legs[k + 1 :]  # the way back, re-planned at the package
+            else:
+                stages = [[g], list(range(space.n_depots))]
+        else:
+            last = self.options.any_depot_last and not u.agenda and job.package is not None
+            stages = [list(range(space.n_depots)) if last else [ix.depot_index[job.depot_to]]]
+        table = self._reservations(engine, n, t)
+        res = multimodal_search(
+            space, ix.at_interchange(here.from_), stages, t, budget, table, counters=self.counters
+        )
+        if res is None:
+            return False
+        legs = ix.plan_legs(res.legs)
+        first = next((leg for leg in legs if not isinstance(leg, HoldLeg)), None)
+        if isinstance(first, RideLeg) and first.from_ == here.from_:
+            return False  # queueing here is still the earliest way
+        if not tail:
+            job.depot_to = ix.depots[res.stage_ends[-1][0]]
+        job.legs[u.leg_i :] = legs + tail
+        engine.reroutes += 1
+        return True
+
+    def pick(self, engine: Engine, node: str, queue: list[int]) -> int | None:
+        if not self.options.critical_first or len(queue) < 2:
+            return 0
+        t = engine.now
+        proj = [self._finish(engine, engine.uavs[k], t) for k in queue]
+        return int(np.argmax(proj))  # ties: the first queued
 
     def _reservations(self, engine: Engine, me: int, t: float) -> ReservationTable:
-        """Current occupancy and the other UAVs' remaining rides of their subtask."""
+        """Current occupancy, the queues, and the other UAVs' remaining rides.
+
+        A UAV riding from an interchange occupies it until its expected departure
+        (no earlier than one slot from now); the UAVs queued there board in turn as
+        the slots free (in the order the policy picks) and their later rides are
+        delayed by that queueing; every other remaining ride of a subtask in progress
+        is shifted by its UAV's current delay.
+        """
         ix = self.index
         node_index = {k: j for j, k in enumerate(ix.interchanges)}
         table = ReservationTable(len(ix.interchanges), engine.capacity)
         slot = engine.waits.slot_seconds or 0.0
+        frees: dict[str, list[float]] = {}
         for u in engine.uavs:
-            if u.index == me:
-                continue
             if u.boarded is not None:
                 node, board, _ = u.boarded
-                end = max(board + engine.waits.expected(node), t + slot)
-                table.add(node_index[node], board, end, strict=False)
-            if u.cur is None or not u.cur.legs:
+                end = max(t + _residual(engine.waits, node, t - board), t + slot)
+                frees.setdefault(node, []).append(end)
+                if u.index != me:
+                    table.add(node_index[node], board, end, strict=False)
+        delay: dict[int, float] = {}
+        for node, queue in engine.queues.items():
+            if not queue:
                 continue
-            first = u.leg_i + (1 if u.boarded is not None else 0)
+            ends = sorted(frees.get(node, []))
+            ends = [t] * max(0, engine.capacity - len(ends)) + ends
+            heapq.heapify(ends)
+            for k in self._queue_order(engine, node, queue):
+                b = max(heapq.heappop(ends), t)
+                e = b + engine.waits.expected(node)
+                heapq.heappush(ends, e)
+                if k != me:
+                    table.add(node_index[node], b, e, strict=False)
+                    req = engine.uavs[k].request
+                    delay[k] = b - (t if req is None else max(req[1], t))
+        for u in engine.uavs:
+            if u.index == me or u.cur is None or not u.cur.legs:
+                continue
+            first = u.leg_i + (1 if u.boarded is not None or u.request is not None else 0)
+            extra = delay.get(u.index, 0.0)
             for leg in u.cur.legs[first:]:
                 if isinstance(leg, RideLeg) and leg.depart > leg.board:
-                    b = max(leg.board + u.shift, t)
+                    b = max(leg.board + u.shift + extra, t)
                     table.add(node_index[leg.from_], b, b + (leg.depart - leg.board), strict=False)
         return table
+
+    def _queue_order(self, engine: Engine, node: str, queue: list[int]) -> list[int]:
+        """The order in which the UAVs queued at ``node`` are expected to board."""
+        if not self.options.critical_first:
+            return list(queue)
+        t = engine.now
+        return sorted(queue, key=lambda k: -self._finish(engine, engine.uavs[k], t))
+
+    # ------------------------------------------------------------ projections
+    def _cost(self, prev: int, job: Job) -> float:
+        """Planned duration when the job leaves where it was planned to, else Layer 1's."""
+        ix = self.index
+        if (
+            self.options.planned_durations
+            and job.duration is not None
+            and prev == ix.depot_index[job.depot_from]
+        ):
+            return job.duration
+        d = ix.depot_index[job.depot_to]
+        if job.package is None:
+            return self._dd[prev][d] if prev != d else 0.0
+        return self._round(prev, ix.point(job.package), d)
+
+    def _chain(self, u: Any) -> tuple[int, list[int]]:
+        """Ready depot and the depot before each agenda item."""
+        ix = self.index
+        r = ix.depot_index[u.cur.depot_to if u.cur is not None else u.depot]
+        before = []
+        prev = r
+        for job in u.agenda:
+            before.append(prev)
+            prev = ix.depot_index[job.depot_to]
+        return r, before
+
+    def _finish(self, engine: Engine, u: Any, t: float) -> float:
+        """Projected finish of ``u``: its current subtask, then its agenda.
+
+        A subtask starts no earlier than its package's release.
+        """
+        r, _ = self._chain(u)
+        return self._run(u.projected_ready(t), r, u.agenda)
+
+    def _run(self, ready: float, depot: int, jobs: list[Job]) -> float:
+        """Projected end of ``jobs`` done in turn from ``depot``, free at ``ready``."""
+        ix = self.index
+        f, prev = ready, depot
+        for job in jobs:
+            if job.release is not None and job.release > f:
+                f = job.release
+            f += self._cost(prev, job)
+            prev = ix.depot_index[job.depot_to]
+        return f
 
     # ------------------------------------------------------------ Layer 1 in the loop
     def on_subtask_end(self, engine: Engine, n: int, t: float) -> None:
@@ -254,9 +480,54 @@ class Replan(OpenLoop):
         if self.options.reallocate:
             self.reallocate(engine, t)
 
+    def _trip_from(self, job: Job, depot: str) -> float:
+        """Duration of ``job``'s package as a round trip from ``depot``."""
+        assert job.package is not None
+        if job.duration is not None and depot == job.depot_from == job.depot_to:
+            return job.duration
+        ix = self.index
+        d, g = ix.depot_index[depot], ix.point(job.package)
+        return self._round(d, g, d)
+
+    def _best_swap(
+        self, ua: Any, a: int, finish: list[float]
+    ) -> tuple[float, int, int, int, float, float] | None:
+        """The exchange of two unstarted round trips that most lowers ``max(fa, fb)``.
+
+        ``ua`` (index ``a``) finishes last; a round trip of its agenda and one of
+        another UAV's trade places (each flown from the depot of the one it replaces),
+        which balances finer than moving a whole package. ``None``: no exchange lowers
+        the latest finish by at least 1 s.
+        """
+        best: tuple[float, int, int, int, float, float] | None = None
+        mine = [
+            (i, job, self._cost(p, job))
+            for i, (job, p) in enumerate(zip(ua.agenda, self._chain(ua)[1], strict=True))
+            if job.package is not None and job.depot_from == job.depot_to
+        ]
+        if not mine:
+            return None
+        for b, ub in enumerate(self._engine_uavs):
+            if b == a or not ub.agenda:
+                continue
+            _, before_b = self._chain(ub)
+            for j, (jb, p) in enumerate(zip(ub.agenda, before_b, strict=True)):
+                if jb.package is None or jb.depot_from != jb.depot_to:
+                    continue
+                cb = self._cost(p, jb)
+                for i, ja, ca in mine:
+                    if ja.release is not None or jb.release is not None:
+                        continue  # a release time ties a package to its slot in time
+                    fa = finish[a] - ca + self._trip_from(jb, ja.depot_from)
+                    fb = finish[b] - cb + self._trip_from(ja, jb.depot_from)
+                    val = max(fa, fb)
+                    if val < finish[a] - 1.0 and (best is None or val < best[0]):
+                        best = (val, i, b, j, fa, fb)
+        return best
+
     def reallocate(self, engine: Engine, t: float) -> None:
         """Move unstarted packages from the UAV that finishes last while that helps."""
-        ix, times = self.index, self.times
+        ix = self.index
         # A UAV with no subtask in the plan has no known depot: it stays idle, as planned.
         members = [
             k for k, u in enumerate(engine.uavs) if u.cur is not None or u.depot in ix.depot_index
@@ -264,78 +535,36 @@ class Replan(OpenLoop):
         uavs = [engine.uavs[k] for k in members]
         if not uavs:
             return
-
-        def cost(prev: int, job: Job) -> float:
-            """Planned duration when the job leaves where it was planned to, else Layer 1's."""
-            if (
-                self.options.planned_durations
-                and job.duration is not None
-                and prev == ix.depot_index[job.depot_from]
-            ):
-                return job.duration
-            d = ix.depot_index[job.depot_to]
-            if job.package is None:
-                return float(times[prev, d]) if prev != d else 0.0
-            g = ix.point(job.package)
-            return float(times[prev, g] + times[g, d])
-
-        def chain(u: Any) -> tuple[int, list[int]]:
-            """Ready depot and the depot before each agenda item."""
-            r = ix.depot_index[u.cur.depot_to if u.cur is not None else u.depot]
-            before = []
-            prev = r
-            for job in u.agenda:
-                before.append(prev)
-                prev = ix.depot_index[job.depot_to]
-            return r, before
-
-        finish = []
-        for u in uavs:
-            r, before = chain(u)
-            f = u.projected_ready(t)
-            for job, p in zip(u.agenda, before, strict=True):
-                f += cost(p, job)
-            finish.append(f)
+        self._engine_uavs = uavs
+        ready = [u.projected_ready(t) for u in uavs]
+        start = [self._chain(u)[0] for u in uavs]
+        finish = [self._run(ready[k], start[k], u.agenda) for k, u in enumerate(uavs)]
         woken: set[int] = set()
         for _ in range(4 * sum(len(u.agenda) for u in uavs) + 1):
             a = int(np.argmax(finish))
             ua = uavs[a]
             if not ua.agenda:
                 break
-            _, before_a = chain(ua)
-            best: tuple[float, int, int, int, float, float] | None = None
-            for i, job in enumerate(ua.agenda):
-                if job.package is None:
-                    continue
-                p = before_a[i]
-                removed = finish[a] - cost(p, job)
-                if i + 1 < len(ua.agenda):
-                    nxt = ua.agenda[i + 1]
-                    removed += cost(p, nxt) - cost(ix.depot_index[job.depot_to], nxt)
-                g = ix.point(job.package)
-                for b, ub in enumerate(uavs):
-                    if b == a:
-                        continue
-                    r, before_b = chain(ub)
-                    deps = np.asarray([*before_b, _last(r, ub, ix)], dtype=int)
-                    trip = times[deps, g] + times[g, deps]
-                    j = int(np.argmin(trip))
-                    if not math.isfinite(trip[j]):
-                        continue
-                    fb = finish[b] + float(trip[j])
-                    val = max(removed, fb)
-                    if best is None or val < best[0]:
-                        best = (val, i, b, j, removed, fb)
+            best = self._best_transfer(ua, a, ready, start, finish)
+            swap = self._best_swap(ua, a, finish) if self.options.swaps else None
+            if swap is not None and (best is None or swap[0] < best[0]):
+                _, i, b, j, fa, fb = swap
+                ub = uavs[b]
+                ja, jb = ua.agenda[i], ub.agenda[j]
+                da, db = ja.depot_from, jb.depot_from
+                ua.agenda[i] = _round_trip(jb, da)
+                ub.agenda[j] = _round_trip(ja, db)
+                finish[a], finish[b] = fa, fb
+                engine.moves += 2
+                continue
             if best is None or best[0] >= finish[a] - 1.0:
                 break
             _, i, b, j, fa, fb = best
             job = ua.agenda.pop(i)
             ub = uavs[b]
-            r, before_b = chain(ub)
-            dep = [*before_b, _last(r, ub, ix)][j]
-            ub.agenda.insert(
-                j, Job(ix.depots[dep], job.package, ix.depots[dep], None, release=job.release)
-            )
+            _, before_b = self._chain(ub)
+            dep = [*before_b, _last(start[b], ub, ix)][j]
+            ub.agenda.insert(j, _round_trip(job, ix.depots[dep]))
             finish[a], finish[b] = fa, fb
             engine.moves += 1
             if ub.idle:
@@ -345,6 +574,120 @@ class Replan(OpenLoop):
                 u.agenda[:] = self._longest_first(u.agenda)
         for b in sorted(woken):
             engine.wake(b, t)
+
+    def _best_transfer(
+        self,
+        ua: Any,
+        a: int,
+        ready: list[float],
+        start: list[int],
+        finish: list[float],
+    ) -> tuple[float, int, int, int, float, float] | None:
+        """The move of one of ``ua``'s unstarted packages that most lowers ``max(fa, fb)``.
+
+        The package goes to UAV ``b`` as a round trip from a depot on ``b``'s way, at
+        the position (before its ``j``-th job, or last) where ``b`` ends earliest;
+        both ends are projected with the releases (:meth:`_run`).
+        """
+        ix = self.index
+        uavs = self._engine_uavs
+        ways = []
+        for b, ub in enumerate(uavs):
+            _, before_b = self._chain(ub)
+            deps = [*before_b, _last(start[b], ub, ix)]
+            # no release can hold b up: every insertion adds just its own duration
+            free = all(j.release is None or j.release <= ready[b] for j in ub.agenda)
+            ways.append((deps, free))
+        best: tuple[float, int, int, int, float, float] | None = None
+        for i, job in enumerate(ua.agenda):
+            if job.package is None:
+                continue
+            fa = self._run(ready[a], start[a], ua.agenda[:i] + ua.agenda[i + 1 :])
+            g = ix.point(job.package)
+            for b, ub in enumerate(uavs):
+                if b == a:
+                    continue
+                deps, free = ways[b]
+                trips = [self._round(d, g, d) for d in deps]
+                if free and (job.release is None or job.release <= ready[b]):
+                    j = min(range(len(trips)), key=trips.__getitem__)
+                    if not math.isfinite(trips[j]):
+                        continue
+                    fb = finish[b] + self._cost(deps[j], _round_trip(job, ix.depots[deps[j]]))
+                    val = max(fa, fb)
+                    if best is None or val < best[0]:
+                        best = (val, i, b, j, fa, fb)
+                    continue
+                for j, dep in enumerate(deps):
+                    if not math.isfinite(trips[j]):
+                        continue
+                    moved = _round_trip(job, ix.depots[dep])
+                    fb = self._run(ready[b], start[b], [*ub.agenda[:j], moved, *ub.agenda[j:]])
+                    val = max(fa, fb)
+                    if best is None or val < best[0]:
+                        best = (val, i, b, j, fa, fb)
+        return best
+
+
+def _ground_hold(legs: list[Leg]) -> tuple[list[Leg], float]:
+    """Move a hold before the first ride, reached by flight only, to the depot.
+
+    Returns the legs without that hold, the flights before it later by its length,
+    and the length (0: nothing moved).
+    """
+    k = 0
+    while k < len(legs) and isinstance(legs[k], FlyLeg):
+        k += 1
+    if k == len(legs) or not isinstance(legs[k], HoldLeg):
+        return legs, 0.0
+    hold = legs[k]
+    assert isinstance(hold, HoldLeg)
+    d = hold.end - hold.start
+    if d <= 0:
+        return legs[:k] + legs[k + 1 :], 0.0
+    moved: list[Leg] = []
+    for leg in legs[:k]:
+        assert isinstance(leg, FlyLeg)
+        moved.append(FlyLeg(leg.from_, leg.to, leg.depart + d, leg.arrive + d))
+    return moved + legs[k + 1 :], d
+
+
+def _same_way(a: list[Leg], b: list[Leg]) -> bool:
+    """Whether two leg lists go the same way: same kinds, nodes and routes."""
+
+    def key(x: Leg) -> tuple[str, str, str | None, str | None]:
+        if isinstance(x, HoldLeg):
+            return ("hold", x.at, None, None)
+        if isinstance(x, RideLeg):
+            return ("ride", x.from_, x.to, x.route)
+        return ("fly", x.from_, x.to, None)
+
+    return [key(x) for x in a] == [key(x) for x in b]
+
+
+def _residual(waits: Any, node: str, waited: float) -> float:
+    """Expected remaining wait at ``node`` after ``waited`` s (the wait model's own
+    conditional expectation when it has one, else the expected wait's rest)."""
+    residual = getattr(waits, "residual", None)
+    if residual is not None:
+        return float(residual(node, waited))
+    return max(float(waits.expected(node)) - waited, 0.0)
+
+
+def _round_trip(job: Job, depot: str) -> Job:
+    """``job``'s package as a round trip from ``depot`` (its legs planned when it starts).
+
+    The planned duration is kept when that is the round trip the plan made.
+    """
+    same = depot == job.depot_from == job.depot_to
+    return Job(
+        depot,
+        job.package,
+        depot,
+        None,
+        job.duration if same else None,
+        release=job.release,
+    )
 
 
 def _last(r: int, u: Any, ix: PlanIndex) -> int:

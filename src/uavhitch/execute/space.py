@@ -10,7 +10,8 @@ network. Depots, packages and interchanges are indexed in the order of the plan'
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -33,6 +34,21 @@ class PlanIndex:
     depot_index: dict[str, int] = field(repr=False)
     package_index: dict[str, int] = field(repr=False)
 
+    @cached_property
+    def reroute_space(self) -> SearchSpace:
+        """The search space with one more point on every interchange, after the packages.
+
+        A search that starts at point :meth:`at_interchange` ``(i)`` starts at
+        interchange ``i`` (it reaches it by a flight of 0 s): re-planning from where a
+        UAV waits, mid-subtask.
+        """
+        sp = self.space
+        return replace(sp, package_xy=np.vstack([sp.package_xy, sp.interchange_xy]).reshape(-1, 2))
+
+    def at_interchange(self, node: str) -> int:
+        """The point of :attr:`reroute_space` that lies on interchange ``node``."""
+        return len(self.depots) + len(self.packages) + self.interchanges.index(node)
+
     def point(self, node: str) -> int:
         """Point index (depots first, then packages) of a depot or package id."""
         if node in self.depot_index:
@@ -44,17 +60,23 @@ class PlanIndex:
         n_i = len(self.interchanges)
         if x < n_i:
             return self.interchanges[x]
-        p = x - n_i
-        return self.depots[p] if p < len(self.depots) else self.packages[p - len(self.depots)]
+        return self.point_id(x - n_i)
 
     def point_id(self, p: int) -> str:
-        return self.depots[p] if p < len(self.depots) else self.packages[p - len(self.depots)]
+        """Plan id of point ``p`` (a point of :attr:`reroute_space` on an interchange:
+        that interchange)."""
+        k, m = len(self.depots), len(self.packages)
+        if p < k:
+            return self.depots[p]
+        return self.packages[p - k] if p < k + m else self.interchanges[p - k - m]
 
     def plan_legs(self, legs: tuple[PathLeg, ...]) -> list[Leg]:
         """Convert a search path's legs to plan legs."""
         out: list[Leg] = []
         node: Callable[[int], str] = self.node_id
         for leg in legs:
+            if leg.kind == "fly" and node(leg.a) == node(leg.b):
+                continue  # from a point on an interchange to it (re-routing)
             if leg.kind == "fly":
                 out.append(FlyLeg(node(leg.a), node(leg.b), leg.begin, leg.end))
             elif leg.kind == "hold":

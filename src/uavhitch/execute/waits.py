@@ -94,6 +94,18 @@ class WaitSampler:
         tail = self.survival[-1] * (1.0 - self.tail_accept) / self.tail_accept
         return head + float(tail)
 
+    def expected_from(self, m: int) -> float:
+        """``E[N | N >= m]``: the expected slot count of a wait that lasted ``m`` slots."""
+        s = self.survival
+        L = self.prices.size
+        q = (1.0 - self.tail_accept) / self.tail_accept  # E[extra slots] in the tail
+        if m > L:
+            return m + q  # the tail is geometric: memoryless
+        if s[m] <= 0.0:  # pragma: no cover - alpha = 1 accepts at once
+            return float(m)
+        rest = float(s[m + 1 :].sum()) + float(s[L]) * q
+        return m + rest / float(s[m])
+
     def draw(self, rng: np.random.Generator) -> tuple[int, float]:
         """One wait: ``(N, price paid)``."""
         u = rng.random()
@@ -150,6 +162,18 @@ class StageIWaits:
     def expected(self, node: str) -> float:
         return self.sampler(node).expected_slots() * float(self.pricing.slot_seconds)
 
+    def residual(self, node: str, waited: float) -> float:
+        """Expected remaining wait (s) of a UAV still waiting after ``waited`` seconds.
+
+        Exact for the Stage I wait: still waiting after ``waited`` s means ``N × slot >=
+        waited`` (a vehicle due at this very instant may not have been handled yet), so
+        ``N >= m`` with ``m = ceil(waited / slot)``, and the remaining wait is
+        ``E[N | N >= m] × slot − waited``.
+        """
+        slot = float(self.pricing.slot_seconds)
+        m = max(0, math.ceil(max(waited, 0.0) / slot - 1e-9))
+        return max(self.sampler(node).expected_from(m) * slot - waited, 0.0)
+
     def draw(self, node: str, route: str, t: float, rng: np.random.Generator) -> WaitDraw:
         slots, price = self.sampler(node).draw(rng)
         return WaitDraw(slots * float(self.pricing.slot_seconds), price, slots)
@@ -201,6 +225,10 @@ class FixedWaits:
             return self.waits[node]
         except KeyError:
             raise InvalidInputError(f"interchange {node!r} has no wait") from None
+
+    def residual(self, node: str, waited: float) -> float:
+        """Remaining wait (s) after ``waited`` seconds: the fixed wait's rest."""
+        return max(self.expected(node) - waited, 0.0)
 
     def draw(self, node: str, route: str, t: float, rng: np.random.Generator) -> WaitDraw:
         wait = self.route_waits.get((route, node))
@@ -282,6 +310,13 @@ class TimetableWaits:
 
     def expected(self, node: str) -> float:
         return self.fallback.expected(node)
+
+    def residual(self, node: str, waited: float) -> float:
+        """The fallback's remaining wait (a scheduled ride's is not forecast here)."""
+        residual = getattr(self.fallback, "residual", None)
+        if residual is None:
+            return max(self.fallback.expected(node) - waited, 0.0)
+        return float(residual(node, waited))
 
     def scheduled(self, route: str) -> bool:
         return route in self._window
