@@ -1,14 +1,17 @@
 """Benchmark closed-loop execution (issue 13): policies on the default run, online mode.
 
-Run: ``python benchmarks/bench_execute.py [--runs 200] [--online-seeds 3]`` (prints a
-Markdown table and writes ``benchmarks/results/execute.md``), or
+Run: ``python benchmarks/bench_execute.py [--runs 200] [--online-seeds 3]
+[--ablation-runs 100]`` (prints Markdown tables and writes
+``benchmarks/results/execute.md``), or
 ``python benchmarks/bench_execute.py --verify-runs 5000 [--workers 2]`` for the check
 below (writes ``benchmarks/results/execute_verify.md``).
 
 1. The default run (Coquimbo, 10 UAVs, 5 depots, 100 packages, 60 + 60 network,
    seed 0): ``--runs`` paired executions per policy (same vehicles per run index),
-   every executed run verified; realised makespan overrun against the plan, queueing,
-   paired difference against ``open_loop``, wall clock per executed run.
+   every executed run verified; realised makespan overrun against the plan, queueing
+   at interchanges, ground holds at depots, paired differences against
+   ``open_loop``, wall clock per executed run; optionally ``replan`` with each of its
+   mechanisms off (``--ablation-runs``).
 2. Online mode at 1,000 packages released over 8 h (Poisson, 125 per hour) with 20
    UAVs: the slowest and median re-planning step (wall clock), mean and p95 release
    → delivery against the offline reference that knows every release, over seeds.
@@ -45,6 +48,7 @@ from _machine import cpu_model
 from _machine import nproc as n_cores
 from uavhitch.execute import (
     POLICIES,
+    ReplanOptions,
     StageIWaits,
     TimetableWaits,
     WaitModel,
@@ -65,12 +69,19 @@ GTFS_FEED = ROOT / "tests" / "data" / "gtfs" / "coquimbo.zip"
 GTFS_GRAPH = ROOT / "tests" / "data" / "graphml" / "coquimbo_lonlat.graphml"
 
 
-def bench_policies(runs: int) -> list[str]:
+_NEW = ("reroute_queued", "reroute_at_package", "ground_hold", "swaps", "critical_first")
+
+
+def _default_run():
     net = build_network("coquimbo", n_interchanges=60, n_routes=60, seed=0)
     sc = make_scenario(
         net, n_depots=5, n_packages=100, n_uavs=10, uav=UavParams(15.0, 600.0), seed=0
     )
-    plan = solve(sc).plan
+    return sc, solve(sc).plan
+
+
+def bench_policies(runs: int, ablation_runs: int) -> list[str]:
+    sc, plan = _default_run()
     ctx = execution_context(plan)
     alpha = alpha_by_interchange(sc)
     res, wall = {}, {}
@@ -84,25 +95,82 @@ def bench_policies(runs: int) -> list[str]:
     lines = [
         f"## Policies on the default run ({runs} paired runs, seed 0)",
         "",
-        f"Planned makespan {planned:,.1f} s.",
+        f"Planned makespan {planned:,.1f} s; planned holds "
+        f"{plan.metrics['total_hold_time']:.1f} s.",
         "",
-        "| policy | makespan (s) [95 %] | overrun | queueing (s) | − open_loop (s) [95 %] "
-        "| invalid runs | s per run |",
-        "|---|---|---|---|---|---|---|",
+        "| policy | makespan (s) [95 %] | overrun | queueing at interchanges (s) [95 %] "
+        "| ground holds at depots (s) | makespan − open_loop (s) [95 %] "
+        "| queueing − open_loop (s) [95 %] | invalid runs | s per run |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for p, r in res.items():
-        m, lo, hi = r.mean_ci("makespan")
-        q, _, _ = r.mean_ci("total_queue")
-        d = paired_difference(res["open_loop"], r) if p != "open_loop" else None
-        diff = f"{d[0]:+.1f} [{d[1]:+.1f}, {d[2]:+.1f}]" if d else ""
-        lines.append(
-            f"| {p} | {m:,.1f} [{lo:,.1f}, {hi:,.1f}] | {100 * (m / planned - 1):+.2f} % "
-            f"| {q:,.1f} | {diff} | {r.invalid_runs} | {wall[p]:.3f} |"
-        )
+        lines.append(_row(p, r, res["open_loop"], planned, wall[p]))
     o = res["open_loop"].makespan.mean() - planned
     rp = res["replan"].makespan.mean() - planned
-    lines += ["", f"replan's overrun is {100 * rp / o:.0f} % of open_loop's.", ""]
+    qo = res["open_loop"].total_queue.mean()
+    qr = res["replan"].total_queue.mean()
+    gr = float(np.mean(res["replan"].ground_hold))
+    lines += [
+        "",
+        f"replan's overrun is {100 * rp / o:.0f} % of open_loop's; its queueing at "
+        f"interchanges {100 * qr / qo:.0f} % (with its ground holds counted as queueing, "
+        f"{100 * (qr + gr) / qo:.0f} %).",
+        "",
+    ]
+    if ablation_runs:
+        lines += _ablation(plan, sc, ctx, ablation_runs)
     return lines
+
+
+def _row(name, r, base, planned, wall) -> str:
+    m, lo, hi = r.mean_ci("makespan")
+    q, qlo, qhi = r.mean_ci("total_queue")
+    g = float(np.mean(r.ground_hold)) if r.ground_hold is not None else 0.0
+    if r is base:
+        dm = dq = ""
+    else:
+        d = paired_difference(base, r)
+        e = paired_difference(base, r, "total_queue")
+        dm = f"{d[0]:+.1f} [{d[1]:+.1f}, {d[2]:+.1f}]"
+        dq = f"{e[0]:+.1f} [{e[1]:+.1f}, {e[2]:+.1f}]"
+    return (
+        f"| {name} | {m:,.1f} [{lo:,.1f}, {hi:,.1f}] | {100 * (m / planned - 1):+.2f} % "
+        f"| {q:,.1f} [{qlo:,.1f}, {qhi:,.1f}] | {g:.1f} | {dm} | {dq} | {r.invalid_runs} "
+        f"| {wall:.3f} |"
+    )
+
+
+def _ablation(plan, sc, ctx, runs: int) -> list[str]:
+    """replan with each of this session's mechanisms off, and with all of them off."""
+    alpha = alpha_by_interchange(sc)
+    variants = {"replan (all on)": ReplanOptions()}
+    for name in _NEW:
+        variants[f"without {name}"] = ReplanOptions(**{name: False})
+    variants["without all five"] = ReplanOptions(**dict.fromkeys(_NEW, False))
+    base = simulate_plan(plan, alpha=alpha, pricing=sc.pricing, runs=runs, verify=True)
+    lines = [
+        f"### replan ablation ({runs} paired runs; differences against open_loop)",
+        "",
+        "| variant | makespan (s) [95 %] | overrun | queueing at interchanges (s) [95 %] "
+        "| ground holds at depots (s) | makespan − open_loop (s) [95 %] "
+        "| queueing − open_loop (s) [95 %] | invalid runs | s per run |",
+        "|---|---|---|---|---|---|---|---|---|",
+        _row("open_loop", base, base, plan.makespan, 0.0),
+    ]
+    for name, options in variants.items():
+        t = time.perf_counter()
+        r = simulate_plan(
+            plan,
+            alpha=alpha,
+            pricing=sc.pricing,
+            runs=runs,
+            policy="replan",
+            options=options,
+            context=ctx,
+            verify=True,
+        )
+        lines.append(_row(name, r, base, plan.makespan, (time.perf_counter() - t) / runs))
+    return [*lines, ""]
 
 
 def bench_online(seeds: int) -> list[str]:
@@ -417,6 +485,12 @@ def main() -> int:
     ap.add_argument(
         "--report-only", action="store_true", help="--verify-runs: only report the journal"
     )
+    ap.add_argument(
+        "--ablation-runs",
+        type=int,
+        default=0,
+        help="also run replan with each new mechanism off, this many paired runs (0: skip)",
+    )
     args = ap.parse_args()
     machine = (
         f"Machine: {cpu_model()}, nproc = {n_cores()}, Python {platform.python_version()}, "
@@ -456,11 +530,12 @@ def main() -> int:
         "# Closed-loop execution: benchmark",
         "",
         f"Command: `python benchmarks/bench_execute.py --runs {args.runs} "
-        f"--online-seeds {args.online_seeds}`",
+        f"--online-seeds {args.online_seeds}"
+        + (f" --ablation-runs {args.ablation_runs}`" if args.ablation_runs else "`"),
         "",
         machine,
         "",
-        *bench_policies(args.runs),
+        *bench_policies(args.runs, args.ablation_runs),
         *bench_online(args.online_seeds),
     ]
     OUT.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -82,6 +82,9 @@ class SimulationResult:
     policy: str = "open_loop"
     invalid_runs: int | None = None
     executed: Plan | None = None
+    ground_hold: np.ndarray | None = None
+    """Per run, seconds UAVs waited at a depot before leaving instead of queueing at an
+    interchange (``replan``'s ground holds; 0 for the other policies)."""
 
     @property
     def runs(self) -> int:
@@ -107,6 +110,9 @@ class SimulationResult:
                 "ci95": [_finite(lo), _finite(hi)],
                 "planned": _finite(self.planned.get(name, math.nan)),
             }
+        if self.ground_hold is not None:
+            mean, lo, hi = self.mean_ci("ground_hold")
+            out["ground_hold"] = {"mean": mean, "ci95": [lo, hi], "planned": 0.0}
         if self.invalid_runs is not None:
             out["invalid_runs"] = self.invalid_runs
         return out
@@ -131,6 +137,9 @@ class SimulationResult:
             lines.append(
                 f"  {label:<10} {mean:10.1f}  [{lo:.1f}, {hi:.1f}]   planned {planned:.1f}"
             )
+        if self.ground_hold is not None and self.ground_hold.any():
+            mean, lo, hi = self.mean_ci("ground_hold")
+            lines.append(f"  {'at depots':<10} {mean:10.1f}  [{lo:.1f}, {hi:.1f}]   (ground holds)")
         return "\n".join(lines)
 
 
@@ -275,6 +284,7 @@ def simulate_plan(
                 float(m["total_hold_time"]),
                 float(m["payment"]),
                 float(m["total_wait_time"]) / n_rides if n_rides else math.nan,
+                float(m.get("ground_hold_time", 0.0)),
             )
         )
     cols = np.asarray(rows, dtype=np.float64).T
@@ -291,6 +301,7 @@ def simulate_plan(
         policy=policy,
         invalid_runs=invalid if verify else None,
         executed=first,
+        ground_hold=cols[6],
     )
 
 
