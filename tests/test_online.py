@@ -136,3 +136,28 @@ def test_cli_online(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "--online needs --arrivals" in capsys.readouterr().err
     assert main(["plan", "--arrivals", "poisson:3", "--out", str(out)]) == 2
     assert "--arrivals needs --online" in capsys.readouterr().err
+
+
+def test_replan_waits_for_releases_when_it_balances() -> None:
+    # Layer 1 in the loop projects each UAV's work with the releases: it no longer
+    # moves a package in front of work that is ready (the UAV would stand idle until
+    # the release) nor counts a UAV waiting for a release as free. On this online plan
+    # (100 packages at 60 per hour, 10 UAVs) replan was 894 s [676, 1,113] later than
+    # open loop over these 5 runs before.
+    import uavhitch.scenario as scen
+
+    try:
+        net = scen.build_network("coquimbo", n_interchanges=60, n_routes=60, seed=0)
+    except DataUnavailableError as exc:  # pragma: no cover
+        pytest.skip(f"bundled city unavailable: {exc}")
+    sc = scen.make_scenario(
+        net, n_depots=5, n_packages=100, n_uavs=10, uav=scen.UavParams(15.0, 600.0), seed=0
+    )
+    plan = plan_online(sc, poisson_releases(100, 60.0, seed=0), horizon=1e6).plan
+    waits = StageIWaits(alpha_by_interchange(sc), sc.pricing)
+    ms = {}
+    for policy in ("open_loop", "replan"):
+        runs = [execute_plan(plan, policy=policy, waits=waits, run=r) for r in range(5)]
+        assert all(verify_plan(ex) == [] for ex in runs)
+        ms[policy] = np.mean([ex.makespan for ex in runs])
+    assert ms["replan"] < ms["open_loop"]

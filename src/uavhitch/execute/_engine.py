@@ -6,8 +6,11 @@ policy allows (:meth:`Policy.pick`) and fewer than ``capacity`` UAVs occupy it, 
 draws the realised wait from the wait model, occupies the interchange until a vehicle
 takes it, and rides for the route's vehicle time. A UAV that cannot board waits (a
 ``hold`` in the executed plan: occupying nothing, using no flight). The policy chooses
-each UAV's next subtask and its legs (:meth:`Policy.next_job`) and may react to events.
-Capacity holds by construction, whatever the policy.
+each UAV's next subtask and its legs (:meth:`Policy.next_job`) and may react to events:
+a UAV reaching its package (:meth:`Policy.on_reach`, which may re-plan the way back)
+or a full interchange (:meth:`Policy.on_queue`, which may re-route it from there). A
+subtask with ``not_before`` (a ground hold) waits at its depot until then. Capacity
+holds by construction, whatever the policy.
 
 At equal times a vehicle's departure (freeing a slot) is handled before a UAV's
 request, then late-ride checks, then the policy's periodic tick.

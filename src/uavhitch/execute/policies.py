@@ -9,23 +9,42 @@
   are not replayed: the dependencies replace them. The executed run has the plan's
   precedences whatever the delays; with waits equal to the plan's it is the plan. It
   cannot deadlock: every dependency points to a boarding planned no later.
-* ``replan`` — rolling-horizon re-planning. Each subtask after a UAV's first is
-  re-planned with CABPS (the exact multi-hop search, Algorithm 4) when it starts, from
-  the depot where the UAV is, against the *current* reservations: the UAVs now waiting
-  at interchanges and the remaining rides of every other UAV's subtask in progress,
-  shifted by that UAV's current delay. With ``reallocate`` (default), Layer 1 runs in
-  the loop: every ``interval`` seconds (Δ, default 5 min), whenever a UAV runs out of
-  work, and optionally when a ride is ``late_after`` seconds past its expected wait,
-  the packages no UAV has started are moved between UAVs to lower the projected
-  makespan (the latest projected finish: each UAV's projected end of its current
-  subtask plus its remaining subtasks, at their planned durations where unchanged and
-  Layer 1's passage-time estimates otherwise). A package moves from the UAV that
-  finishes last to the UAV where it ends earliest, as a round trip from a depot on
-  that UAV's way, as long as that lowers the larger of the two finishes. With
-  ``longest_first`` (default) each run of round trips from one depot in a UAV's
-  unstarted work is sequenced longest first, so that the day ends with short subtasks
-  that can still be balanced (on the default run the UAV that finishes last otherwise
-  ends with a 20–25 minute subtask that nothing can move once started).
+* ``replan`` — rolling-horizon re-planning with re-routing mid-subtask.
+
+  - *Paths.* Each subtask after a UAV's first is re-planned with CABPS (the exact
+    multi-hop search, Algorithm 4) when it starts, from the depot where the UAV is,
+    against a forecast of the *current* reservations: a UAV riding from an
+    interchange occupies it for its expected *remaining* wait (for Stage I waits the
+    exact conditional mean given how long it has waited, which is a fresh mean when
+    the wait is geometric), the UAVs queued there board in turn after it, and the
+    remaining rides of every other subtask in progress are shifted by their UAV's
+    current delay (and queueing). A planned hold is a forecast, not a command: a UAV
+    boards as soon as a slot is free. With ``ground_hold`` a hold before the first
+    ride, reached by flight only, is spent at the depot instead (the UAV leaves that
+    much later; ``ground_hold_time`` in the executed run).
+  - *Re-routing mid-subtask.* With ``reroute_queued``, a UAV that reaches a full
+    interchange re-plans the rest of its way *from that interchange* (a search that
+    starts on it, with the flight budget it has left) and flies on — to another
+    interchange or straight to its goal — when that is expected to arrive earlier
+    than queueing. With ``reroute_at_package`` the way back is re-planned when the
+    UAV reaches its package, from there and then; with ``any_depot_last`` a UAV with
+    no further work returns to whichever depot it reaches earliest.
+  - *Boarding order.* With ``critical_first`` the UAV queued at a full interchange
+    that is projected to finish last boards first (the makespan is the latest
+    finish); otherwise FCFS.
+  - *Layer 1 in the loop* (``reallocate``, default): every ``interval`` seconds (Δ,
+    default 5 min), whenever a UAV runs out of work, and optionally when a ride is
+    ``late_after`` seconds past its expected wait, the packages no UAV has started
+    are moved between UAVs to lower the projected makespan (the latest projected
+    finish: each UAV's projected end of its current subtask plus its remaining
+    subtasks, at their planned durations where unchanged and Layer 1's passage-time
+    estimates otherwise, none starting before its package's release). A package
+    moves from the UAV that finishes last to the UAV and position where it ends
+    earliest, as a round trip from a depot on that UAV's way, or (``swaps``) two
+    round trips trade places between the last UAV and another, as long as that
+    lowers the larger of the two finishes. With ``longest_first`` (default) each run
+    of round trips from one depot in a UAV's unstarted work is sequenced longest
+    first, so that the day ends with short subtasks that can still be balanced.
 
 Policies are registered by name in :data:`POLICIES`; each run gets a fresh instance.
 """
@@ -500,10 +519,10 @@ class Replan(OpenLoop):
         the latest finish by at least 1 s.
         """
         best: tuple[float, int, int, int, float, float] | None = None
-        mine = [
+        mine = [  # a release time ties a package to its slot in time: never swapped
             (i, job, self._cost(p, job))
             for i, (job, p) in enumerate(zip(ua.agenda, self._chain(ua)[1], strict=True))
-            if job.package is not None and job.depot_from == job.depot_to
+            if job.package is not None and job.depot_from == job.depot_to and job.release is None
         ]
         if not mine:
             return None
@@ -512,12 +531,10 @@ class Replan(OpenLoop):
                 continue
             _, before_b = self._chain(ub)
             for j, (jb, p) in enumerate(zip(ub.agenda, before_b, strict=True)):
-                if jb.package is None or jb.depot_from != jb.depot_to:
+                if jb.package is None or jb.depot_from != jb.depot_to or jb.release is not None:
                     continue
                 cb = self._cost(p, jb)
                 for i, ja, ca in mine:
-                    if ja.release is not None or jb.release is not None:
-                        continue  # a release time ties a package to its slot in time
                     fa = finish[a] - ca + self._trip_from(jb, ja.depot_from)
                     fb = finish[b] - cb + self._trip_from(ja, jb.depot_from)
                     val = max(fa, fb)
@@ -599,34 +616,79 @@ class Replan(OpenLoop):
             free = all(j.release is None or j.release <= ready[b] for j in ub.agenda)
             ways.append((deps, free))
         best: tuple[float, int, int, int, float, float] | None = None
+        profiles: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         for i, job in enumerate(ua.agenda):
             if job.package is None:
                 continue
             fa = self._run(ready[a], start[a], ua.agenda[:i] + ua.agenda[i + 1 :])
+            if best is not None and fa >= best[0]:
+                continue
             g = ix.point(job.package)
+            # the plan's own duration when the package stays the round trip it was
+            home = (
+                ix.depot_index[job.depot_from]
+                if self.options.planned_durations
+                and job.duration is not None
+                and job.depot_from == job.depot_to
+                else -1
+            )
+            planned = math.inf if job.duration is None else job.duration
             for b, ub in enumerate(uavs):
-                if b == a:
+                if b == a or (best is not None and finish[b] >= best[0]):
                     continue
                 deps, free = ways[b]
-                trips = [self._round(d, g, d) for d in deps]
+                est = [self._round(d, g, d) for d in deps]  # Layer 1's round trips
                 if free and (job.release is None or job.release <= ready[b]):
-                    j = min(range(len(trips)), key=trips.__getitem__)
-                    if not math.isfinite(trips[j]):
+                    # the depot with the shortest estimate; its projected duration
+                    j = min(range(len(est)), key=est.__getitem__)
+                    if not math.isfinite(est[j]):
                         continue
-                    fb = finish[b] + self._cost(deps[j], _round_trip(job, ix.depots[deps[j]]))
+                    fb = finish[b] + (planned if deps[j] == home else est[j])
                     val = max(fa, fb)
                     if best is None or val < best[0]:
                         best = (val, i, b, j, fa, fb)
                     continue
-                for j, dep in enumerate(deps):
-                    if not math.isfinite(trips[j]):
-                        continue
-                    moved = _round_trip(job, ix.depots[dep])
-                    fb = self._run(ready[b], start[b], [*ub.agenda[:j], moved, *ub.agenda[j:]])
-                    val = max(fa, fb)
-                    if best is None or val < best[0]:
-                        best = (val, i, b, j, fa, fb)
+                prof = profiles.get(b)
+                if prof is None:
+                    prof = profiles[b] = self._profile(ready[b], deps, ub.agenda)
+                pf, sa, sb, dep_arr = prof
+                r_new = -math.inf if job.release is None else job.release
+                cost = np.asarray(est)
+                if home >= 0:
+                    cost[dep_arr == home] = planned
+                ends = np.maximum(np.maximum(pf, r_new) + cost + sa, sb)
+                ends[~np.isfinite(cost)] = math.inf
+                j = int(np.argmin(ends))  # the first position where b ends earliest
+                fb = float(ends[j])
+                if not math.isfinite(fb):
+                    continue
+                val = max(fa, fb)
+                if best is None or val < best[0]:
+                    best = (val, i, b, j, fa, fb)
         return best
+
+    def _profile(
+        self, ready: float, deps: list[int], jobs: list[Job]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What inserting a round trip anywhere in ``jobs`` does to their end, in O(1).
+
+        ``pf[j]``: projected end of the first ``j`` jobs (from ``ready``). The jobs
+        from ``j`` on, started at ``x``, end at ``max(x + sa[j], sb[j])`` (each job is
+        ``x -> max(x, release) + cost``, and such maps compose to that form). A round
+        trip inserted before job ``j`` returns to the depot job ``j`` leaves from, so
+        the costs of the others do not change. The last array is ``deps``.
+        """
+        costs = [self._cost(d, job) for d, job in zip(deps, jobs, strict=False)]
+        rel = [-math.inf if job.release is None else job.release for job in jobs]
+        pf = [ready]
+        for c, r in zip(costs, rel, strict=True):
+            pf.append(max(pf[-1], r) + c)
+        n = len(jobs)
+        sa, sb = [0.0] * (n + 1), [-math.inf] * (n + 1)
+        for k in range(n - 1, -1, -1):
+            sa[k] = costs[k] + sa[k + 1]
+            sb[k] = max(rel[k] + costs[k] + sa[k + 1], sb[k + 1])
+        return np.asarray(pf), np.asarray(sa), np.asarray(sb), np.asarray(deps)
 
 
 def _ground_hold(legs: list[Leg]) -> tuple[list[Leg], float]:
