@@ -264,7 +264,7 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ),
     (
         "audit-plan-dense-transit",
-        ["plan", "--interchanges", "1000", "--routes", "1000", "--packages", "500"],
+        ["plan", "--interchanges", "1226", "--routes", "2000", "--packages", "500"],
         2,
         "Layer 1's passage-time estimate would take minutes",
     ),

@@ -56,8 +56,8 @@ def test_seed_range() -> None:
 
 def test_transit_work_counts_package_addresses() -> None:
     """Parcels at one address count once in the transit work (the estimate runs per
-    address): 100,000 parcels on 15,500 addresses pass, as many distinct ones do not."""
+    address): 200,000 parcels on 15,500 addresses pass, as many distinct ones do not."""
     kw = {"planner": "cabps", "n_uavs": 10_000, "n_interchanges": 134, "n_routes": 62}
-    lim.check_run_time(n_points=100_050, n_addresses=15_550, **kw)  # type: ignore[arg-type]
-    with pytest.raises(InvalidInputError, match=r"package addresses = 8\.3e"):
-        lim.check_run_time(n_points=100_050, **kw)  # type: ignore[arg-type]
+    lim.check_run_time(n_points=200_050, n_addresses=15_550, **kw)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match=r"package addresses = 1\.7e\+09"):
+        lim.check_run_time(n_points=200_050, **kw)  # type: ignore[arg-type]

@@ -88,10 +88,12 @@ MAX_CBS_UAVS = 50
 #: Layer 1's passage-time estimate and Layer 2's ride searches grow with
 #: interchanges × routes × (K + package addresses) (the estimate runs per distinct
 #: package position since issue 12; parcels at one address share it). 1,226 × 1,000 ×
-#: 505 = 6.2e8 took 3 min 41 s; refused above 2e8 (about a minute here;
-#: ``UAVHITCH_NO_TIME_LIMITS=1`` lifts it). 100,000 parcels on the 15,492-node
-#: ``coquimbo-full`` (15,500 addresses, 134 interchanges, 62 routes, K = 50) are 1.3e8.
-MAX_TRANSIT_WORK = 2e8
+#: 505 = 6.2e8 took 3 min 41 s with the one-label-at-a-time estimate and about 35 s
+#: since its label searches run whole time buckets (issue 12, item 5: BENCHMARKS.md,
+#: dense transit); refused above 1e9 (``UAVHITCH_NO_TIME_LIMITS=1`` lifts it). 100,000
+#: parcels on the 15,492-node ``coquimbo-full`` (15,500 addresses, 134 interchanges, 62
+#: routes, K = 50) are 1.3e8.
+MAX_TRANSIT_WORK = 1e9
 
 
 def time_limits_off() -> bool:
@@ -128,7 +130,7 @@ def check_run_time(
         raise InvalidInputError(
             f"{n_interchanges:,} interchanges × {n_routes:,} routes × {points:,} depots and "
             f"package addresses = {work:.2g} > {MAX_TRANSIT_WORK:.0e}: Layer 1's passage-time "
-            "estimate would take minutes (6.2e8 took 3 min 41 s); use fewer interchanges "
+            "estimate would take minutes (6.2e8 took about 35 s); use fewer interchanges "
             "or routes, or set UAVHITCH_NO_TIME_LIMITS=1 to run anyway"
         )
 
