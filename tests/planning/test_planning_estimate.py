@@ -168,6 +168,24 @@ def test_bundled_city_equals_former_implementation() -> None:
         assert np.array_equal(estimate_passage_times(space), reference_passage_times(space))
 
 
+def test_dense_transit_on_the_bundled_city_equals_former_implementation() -> None:
+    """Dense transit (400 of the 1,226 road nodes interchanges, 300 routes): the bucketed
+    searches give the former per-point searches' numbers bit for bit."""
+    import uavhitch.scenario as scen
+
+    try:
+        net = scen.build_network("coquimbo", n_interchanges=400, n_routes=300, seed=0)
+    except DataUnavailableError as exc:  # pragma: no cover
+        pytest.skip(f"bundled city unavailable: {exc}")
+    scenario = scen.make_scenario(net, n_depots=2, n_packages=30, n_uavs=5, seed=2)
+    space = SearchSpace.from_scenario(scenario)
+    times = estimate_passage_times(space)
+    assert np.array_equal(times, reference_passage_times(space))
+    # rides matter here: some package is reached faster than by flying alone
+    direct = estimate_passage_times(space, max_rides=0)
+    assert (times < direct).any() and (times <= direct).all()
+
+
 def test_blocks_and_several_budgets() -> None:
     space = random_space(11, n_interchanges=12, n_routes=6, n_depots=3, n_packages=20)
     blocks = passage_times(space)
