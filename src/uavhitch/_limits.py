@@ -91,7 +91,7 @@ MAX_CBS_UAVS = 50
 #: 505 = 6.2e8 took 3 min 41 s with the one-label-at-a-time estimate and about 35 s
 #: since its label searches run whole time buckets (issue 12, item 5: BENCHMARKS.md,
 #: dense transit); refused above 1e9 (``UAVHITCH_NO_TIME_LIMITS=1`` lifts it). 100,000
-#: parcels on the 15,492-node ``coquimbo-full`` (15,500 addresses, 134 interchanges, 62
+#: parcels on the 15,492-node ``coquimbo-full`` (15,423 addresses, 134 interchanges, 62
 #: routes, K = 50) are 1.3e8.
 MAX_TRANSIT_WORK = 1e9
 

@@ -490,6 +490,9 @@ class _Checker:
         self, obj: Mapping[str, Any], key: str, where: str, *, required: bool = True
     ) -> float | None:
         """A finite number field, or None after reporting why it is not one."""
+        value = obj.get(key)
+        if type(value) is float and value - value == 0.0:  # the common case: finite float
+            return value
         if key not in obj:
             if required:
                 self.add(f"{where}: '{key}' is missing")
@@ -508,6 +511,9 @@ class _Checker:
         return x
 
     def string(self, obj: Mapping[str, Any], key: str, where: str) -> str | None:
+        value = obj.get(key)
+        if type(value) is str:  # the common case
+            return value
         if key not in obj:
             self.add(f"{where}: '{key}' is missing")
             return None
