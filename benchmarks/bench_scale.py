@@ -130,6 +130,7 @@ def measure(city: str, m: int, k: int, runs: int, tmp: Path) -> dict:
 def estimate_ratio(city: str, m: int, k: int) -> tuple[float, float]:
     """Seconds of the former and the current estimate on one space (same process)."""
     sys.path.insert(0, str(ROOT / "tests" / "planning"))
+    sys.path.insert(0, str(ROOT / "src"))
     import numpy as np
     from _estimate_reference import reference_passage_times
 
@@ -178,9 +179,18 @@ def main() -> int:
     compare = [tuple(int(x) for x in c.split("x")) for c in args.compare.split(",") if c]
     tmp = Path(tempfile.mkdtemp(prefix="uavhitch-scale-"))
     os.environ["PYTHONPATH"] = str(ROOT / "src")
-    rows = [measure(args.city, m, DEPOTS.get(m, 30), args.runs, tmp) for m in sizes]
-    side = [measure(args.city, m, k, args.runs, tmp) for m, k in compare]
     t_old, t_new = estimate_ratio(args.city, args.ratio_size, 10)
+    partial = args.out.with_suffix(".partial.json")
+    partial.parent.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    side: list[dict] = []
+    for m in sizes:
+        rows.append(measure(args.city, m, DEPOTS.get(m, 30), args.runs, tmp))
+        partial.write_text(json.dumps({"rows": rows}, indent=1), encoding="utf-8")
+    for m, k in compare:
+        side.append(measure(args.city, m, k, args.runs, tmp))
+        partial.write_text(json.dumps({"rows": rows, "compare": side}, indent=1), "utf-8")
+    partial.unlink(missing_ok=True)
     head = (
         "| M | K | N | wall median (s) | runs (s) | wall / probe | scenario | estimate | "
         "allocation | planning | verify + write | peak RSS (MB) | delivered | makespan (s) "
@@ -275,7 +285,7 @@ def main() -> int:
         fig.savefig(args.out.with_suffix(".png"), dpi=120)
     except ImportError:  # pragma: no cover
         pass
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out}", flush=True)
     return 0
 
 
