@@ -31,6 +31,7 @@ import itertools
 import json
 import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -87,13 +88,16 @@ def run_plan(city: str, m: int, k: int, out_dir: Path) -> dict:
     ]
     load = os.getloadavg()[0]
     base = probe()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
     summary = json.loads(proc.stdout)
-    summary.update(wall_s=wall, probe_s=base, load=load, command=" ".join(cmd[1:]))
+    summary.update(wall_s=wall, cpu_s=cpu, probe_s=base, load=load, command=" ".join(cmd[1:]))
     out.unlink(missing_ok=True)
     return summary
 
@@ -109,6 +113,7 @@ def measure(city: str, m: int, k: int, runs: int, tmp: Path) -> dict:
         "walls": walls,
         "wall": statistics.median(walls),
         "ratio": statistics.median(r["wall_s"] / r["probe_s"] for r in res),
+        "cpu": statistics.median(r["cpu_s"] for r in res),
         "probe": statistics.median(r["probe_s"] for r in res),
         "loads": [r["load"] for r in res],
         "stages": {
@@ -158,7 +163,7 @@ def _row(r: dict) -> str:
     return (
         f"| {r['m']:,} | {r['k']} | {r['n']:,} | {r['wall']:.1f} | "
         + ", ".join(f"{w:.1f}" for w in r["walls"])
-        + f" | {r['ratio']:.0f} | {s['scenario']:.1f} | {s['estimate']:.1f} | "
+        + f" | {r['cpu']:.1f} | {r['ratio']:.0f} | {s['scenario']:.1f} | {s['estimate']:.1f} | "
         f"{s['allocation']:.1f} | {s['planning']:.1f} | "
         f"{s['total'] - s['scenario'] - s['solve']:.1f} | {r['rss']:,.0f} | "
         f"{mr['delivered']:,} | {mr['makespan_s']:,.0f} | {mr['makespan_s'] / lb:.2f} | "
@@ -192,16 +197,19 @@ def main() -> int:
         partial.write_text(json.dumps({"rows": rows, "compare": side}, indent=1), "utf-8")
     partial.unlink(missing_ok=True)
     head = (
-        "| M | K | N | wall median (s) | runs (s) | wall / probe | scenario | estimate | "
+        "| M | K | N | wall median (s) | runs (s) | CPU median (s) | wall / probe | scenario | "
+        "estimate | "
         "allocation | planning | verify + write | peak RSS (MB) | delivered | makespan (s) "
         "| / Layer 1 bound | rides | load before runs |"
     )
-    rule = "|" + "---|" * 17
+    rule = "|" + "---|" * 18
     lines = [
         "# City-day scale (`python benchmarks/bench_scale.py`)",
         "",
         f"Machine: {cpu_model()}, {nproc()} cores, Python {sys.version.split()[0]}; shared "
         "with other jobs while measuring (the load average before each run is given; "
+        "CPU is the user + system time of the plan process, which the load inflates far "
+        "less than the wall time; "
         "`wall / probe` divides each run's wall time by a fixed CPU-bound probe timed "
         "just before it in the same process, a ratio that the load distorts less).",
         "",
@@ -216,12 +224,15 @@ def main() -> int:
     ]
     if len(rows) >= 2:
         lines += ["", "Growth per ×10 in M (M log M gives ≤ 13):", ""]
-        lines += ["| from → to | wall | wall / probe | estimate | allocation | planning |"]
-        lines += ["|---|---|---|---|---|---|"]
+        lines += [
+            "| from → to | wall | CPU | wall / probe | estimate | allocation | planning |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for a, b in itertools.pairwise(rows):
             sa, sb = a["stages"], b["stages"]
             lines.append(
                 f"| {a['m']:,} → {b['m']:,} | × {b['wall'] / a['wall']:.1f} | "
+                f"× {b['cpu'] / a['cpu']:.1f} | "
                 f"× {b['ratio'] / a['ratio']:.1f} | × {sb['estimate'] / sa['estimate']:.1f} | "
                 f"× {sb['allocation'] / sa['allocation']:.1f} | "
                 f"× {sb['planning'] / sa['planning']:.1f} |"
@@ -233,8 +244,8 @@ def main() -> int:
         "MergeSplitTours is Stanford's published time (not re-run here, other machine).",
         "",
         "| M × K | paper Table 1 (allocation) | MergeSplitTours | uavhitch allocation "
-        "| uavhitch whole plan (median wall) |",
-        "|---|---|---|---|---|",
+        "| uavhitch whole plan (median wall) | (median CPU) |",
+        "|---|---|---|---|---|---|",
     ]
     for r in side + [r for r in rows if r["m"] >= 100_000]:
         key = (r["m"], r["k"])
@@ -247,7 +258,7 @@ def main() -> int:
         mst = MERGE_SPLIT_TOURS.get(key)
         lines.append(
             f"| {r['m']:,} × {r['k']} | {p_txt} | {f'{mst:,.0f}' if mst else '—'} | "
-            f"{r['stages']['allocation']:.2f} | {r['wall']:.1f} |"
+            f"{r['stages']['allocation']:.2f} | {r['wall']:.1f} | {r['cpu']:.1f} |"
         )
     lines += [
         "",

@@ -716,6 +716,29 @@ def _scalar(v: Any) -> str | None:
     raise _Unusual
 
 
+_FLAT = frozenset({str, float, int, bool, type(None)})
+_FLAT_ENCODERS: dict[str, Any] = {}
+
+
+def _no_default(value: Any) -> Any:
+    raise _Unusual
+
+
+def _flat_encoder(inner: str) -> Any:
+    """``json``'s C encoder writing a dict of scalars with the items separated by
+    ``,`` + ``inner`` (the newline and indentation of their level): the bytes of
+    ``json.dumps(indent=1)`` for it, minus the first and last line breaks."""
+    enc = _FLAT_ENCODERS.get(inner)
+    if enc is None:
+        make = json.encoder.c_make_encoder  # type: ignore[attr-defined]
+        if make is None:  # pragma: no cover - CPython always has the C encoder
+            raise _Unusual
+        enc = _FLAT_ENCODERS[inner] = make(
+            None, _no_default, _escape, None, ": ", "," + inner, False, False, False
+        )
+    return enc
+
+
 def _write_indented(value: Any, nl: str, out: list[str]) -> None:
     """Append the ``indent=1`` JSON text of ``value``; ``nl`` is the newline and the
     indentation of its level."""
@@ -728,6 +751,11 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
             out.append("{}")
             return
         inner = nl + " "
+        if all(type(v) in _FLAT for v in value.values()):
+            # a dict of scalars (a leg, a node): the C encoder with this level's separator
+            text = "".join(_flat_encoder(inner)(value, 0))
+            out.append("{" + inner + text[1:-1] + nl + "}")
+            return
         parts = []
         for k, v in value.items():
             if type(k) is not str:
