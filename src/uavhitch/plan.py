@@ -753,8 +753,8 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
         inner = nl + " "
         if all(type(v) in _FLAT for v in value.values()):
             # a dict of scalars (a leg, a node): the C encoder with this level's separator
-            text = "".join(_flat_encoder(inner)(value, 0))
-            out.append("{" + inner + text[1:-1] + nl + "}")
+            flat = "".join(_flat_encoder(inner)(value, 0))
+            out.append("{" + inner + flat[1:-1] + nl + "}")
             return
         parts = []
         for k, v in value.items():
