@@ -8,7 +8,6 @@ import json
 import logging
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -81,9 +80,12 @@ def test_cached_load_equals_cold_load(tmp_path, monkeypatch, helsinki):
     monkeypatch.setenv("UAVHITCH_CACHE", str(tmp_path))
     first = load_city("helsinki")
     assert len(list(tmp_path.glob("city-helsinki-*.pickle"))) == 1
-    start = time.perf_counter()
+
+    def no_rebuild(*args, **kwargs):
+        raise AssertionError("the second load rebuilt the city instead of reading the cache")
+
+    monkeypatch.setattr(cities, "city_from_payload", no_rebuild)
     second = load_city("helsinki")
-    assert time.perf_counter() - start < 1.0
     assert nx.utils.graphs_equal(first.road, helsinki.road)
     assert nx.utils.graphs_equal(second.road, helsinki.road)
     assert second.source == helsinki.source

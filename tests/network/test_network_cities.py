@@ -3,7 +3,6 @@ import importlib.util
 import json
 import pickle
 import struct
-import time
 
 import networkx as nx
 import numpy as np
@@ -97,15 +96,19 @@ def test_unknown_city():
         load_city("atlantis")
 
 
-def test_cache_second_load_is_fast_and_equal(tmp_path, monkeypatch):
+def test_cache_second_load_reads_the_entry_and_is_equal(tmp_path, monkeypatch):
     monkeypatch.setenv("UAVHITCH_CACHE", str(tmp_path))
     assert cache_dir() == tmp_path
     first = load_city("coquimbo")
     entries = list(tmp_path.glob("city-coquimbo-*.pickle"))
     assert len(entries) == 1
-    start = time.perf_counter()
+
+    # the second load must come from the cache entry, never from the bundled file
+    def no_rebuild(*args, **kwargs):
+        raise AssertionError("the second load rebuilt the city instead of reading the cache")
+
+    monkeypatch.setattr(cities, "city_from_payload", no_rebuild)
     second = load_city("coquimbo")
-    assert time.perf_counter() - start < 1.0
     assert nx.utils.graphs_equal(first.road, second.road)
     assert second.bus_patterns == first.bus_patterns
 
