@@ -161,3 +161,21 @@ def test_replan_waits_for_releases_when_it_balances() -> None:
         assert all(verify_plan(ex) == [] for ex in runs)
         ms[policy] = np.mean([ex.makespan for ex in runs])
     assert ms["replan"] < ms["open_loop"]
+
+
+def test_scenario_release_times_are_the_default(scenario) -> None:
+    import dataclasses
+
+    rel = poisson_releases(30, 20.0, seed=5)
+    own = dataclasses.replace(scenario, package_release=rel)
+    explicit = plan_online(scenario, rel, horizon=1e6)
+    assert plan_online(own, horizon=1e6).plan.to_json() == explicit.plan.to_json()
+    assert (
+        plan_offline(own, horizon=1e6).plan.to_json()
+        == plan_offline(scenario, rel, horizon=1e6).plan.to_json()
+    )
+    # explicit times win over the scenario's own
+    later = rel + 600.0
+    assert plan_online(own, later, horizon=1e6).plan.to_json() != explicit.plan.to_json()
+    with pytest.raises(InvalidInputError, match="needs release times"):
+        plan_online(scenario, horizon=1e6)

@@ -134,7 +134,7 @@ class OnlineResult:
 
 def plan_online(
     scenario: Any,
-    releases: Sequence[float] | np.ndarray,
+    releases: Sequence[float] | np.ndarray | None = None,
     *,
     horizon: float,
     step: float = 300.0,
@@ -148,7 +148,9 @@ def plan_online(
         A :class:`uavhitch.scenario.Scenario`; package ``g`` is released at
         ``releases[g]``.
     releases
-        ``(M,)`` release times (s, >= 0).
+        ``(M,)`` release times (s, >= 0); ``None`` takes the scenario's own
+        (``scenario.package_release``, from a CSV ``release`` column or
+        ``[packages] release``).
     horizon
         Packages released after it are reported, not planned.
     step
@@ -157,18 +159,47 @@ def plan_online(
         ``"cabps"`` (multi-hop), ``"single_hop"`` or ``"direct"``: the ride limit of
         the exact search.
     """
-    return _plan(scenario, releases, horizon=horizon, step=step, planner=planner, online=True)
+    return _plan(
+        scenario,
+        _releases(scenario, releases),
+        horizon=horizon,
+        step=step,
+        planner=planner,
+        online=True,
+    )
 
 
 def plan_offline(
     scenario: Any,
-    releases: Sequence[float] | np.ndarray,
+    releases: Sequence[float] | np.ndarray | None = None,
     *,
     horizon: float,
     planner: str = "cabps",
 ) -> OnlineResult:
-    """The reference that knows every release in advance (see module docstring)."""
-    return _plan(scenario, releases, horizon=horizon, step=math.inf, planner=planner, online=False)
+    """The reference that knows every release in advance (see module docstring).
+
+    ``releases`` as for :func:`plan_online` (``None``: the scenario's own).
+    """
+    return _plan(
+        scenario,
+        _releases(scenario, releases),
+        horizon=horizon,
+        step=math.inf,
+        planner=planner,
+        online=False,
+    )
+
+
+def _releases(scenario: Any, releases: Sequence[float] | np.ndarray | None) -> Any:
+    if releases is not None:
+        return releases
+    own = getattr(scenario, "package_release", None)
+    if own is None:
+        raise InvalidInputError(
+            "online planning needs release times: pass releases=, or give the scenario"
+            " a CSV 'release' column or [packages] release"
+        )
+    return own
 
 
 _RIDES = {"direct": 0, "single_hop": 1, "cabps": None}
