@@ -187,6 +187,7 @@ def main() -> int:
     ):
         lines += part()
         print("\n".join(lines), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines), encoding="utf-8")
     return 0
 
