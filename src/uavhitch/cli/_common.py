@@ -8,6 +8,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from uavhitch import _limits as lim
 from uavhitch._io import check_output_path
 from uavhitch.errors import InvalidInputError
 from uavhitch.types import BUS_TIMES, BUS_WAITS
@@ -128,3 +129,15 @@ def transit_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "bus_wait": args.bus_wait,
         "max_bus_snap_m": args.max_bus_snap_m,
     }
+
+
+def check_network_arguments(args: argparse.Namespace) -> None:
+    """Refuse out-of-range ``--interchanges`` and ``--routes`` (``network`` and ``plan``)."""
+    lim.check_count("--interchanges", args.interchanges, minimum=1)
+    lim.check_count(
+        "--routes",
+        args.routes,
+        minimum=0,
+        maximum=lim.MAX_ROUTES,
+        why="generating routes grows about quadratically: 10,000 take 32 s here",
+    )

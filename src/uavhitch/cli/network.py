@@ -10,6 +10,7 @@ from uavhitch import _limits as lim
 from uavhitch.cli._common import (
     add_transit_arguments,
     check_input_file,
+    check_network_arguments,
     check_plot_path,
     transit_kwargs,
 )
@@ -50,14 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from uavhitch.scenario import build_network
 
     check_plot_path(args.plot, inputs=(args.graphml, args.osm))
-    lim.check_count("--interchanges", args.interchanges, minimum=1)
-    lim.check_count(
-        "--routes",
-        args.routes,
-        minimum=0,
-        maximum=lim.MAX_ROUTES,
-        why="generating routes grows about quadratically: 10,000 take 32 s here",
-    )
+    check_network_arguments(args)
     lim.check_seed(args.seed, "--seed")
     for path in (args.graphml, args.osm):
         check_input_file(path)

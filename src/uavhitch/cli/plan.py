@@ -21,6 +21,7 @@ from uavhitch.cli._common import (
     add_transit_arguments,
     check_distinct,
     check_input_file,
+    check_network_arguments,
     check_plot_path,
     transit_kwargs,
 )
@@ -294,14 +295,7 @@ def _check_args(args: argparse.Namespace) -> None:
             )
     from uavhitch import _limits as lim
 
-    lim.check_count("--interchanges", args.interchanges, minimum=1)
-    lim.check_count(
-        "--routes",
-        args.routes,
-        minimum=0,
-        maximum=lim.MAX_ROUTES,
-        why="generating routes grows about quadratically: 10,000 take 32 s here",
-    )
+    check_network_arguments(args)
     lim.check_count("--uavs", args.uavs, minimum=1, maximum=lim.MAX_UAVS, why="one tour per UAV")
     lim.check_count("--depots", args.depots, minimum=1)
     lim.check_count("--packages", args.packages, minimum=1)
