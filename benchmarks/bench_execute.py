@@ -51,7 +51,7 @@ from uavhitch.execute import (
     ReplanOptions,
     StageIWaits,
     TimetableWaits,
-    WaitModel,
+    WaitSource,
     execute_plan,
     execution_context,
 )
@@ -249,7 +249,7 @@ _VERIFY_POLICIES = ("ordered", "replan")
 
 
 @functools.cache
-def _verify_setup(index: int) -> tuple[Any, Any, WaitModel, Any]:
+def _verify_setup(index: int) -> tuple[Any, Any, WaitSource, Any]:
     """Scenario, plan, wait model and execution context (built once per process)."""
     sc_def = VERIFY_SCENARIOS[index]
     net_kw = dict(sc_def.network)
@@ -268,7 +268,7 @@ def _verify_setup(index: int) -> tuple[Any, Any, WaitModel, Any]:
     )
     plan = solve(sc).plan
     stage1 = StageIWaits(alpha_by_interchange(sc), sc.pricing)
-    waits: WaitModel = stage1
+    waits: WaitSource = stage1
     if any(r.departures is not None for r in plan.routes.values()):
         waits = TimetableWaits(plan, stage1)
     return sc, plan, waits, execution_context(plan)

@@ -39,8 +39,8 @@ from uavhitch.execute import (
     ReplanOptions,
     StageIWaits,
     TimetableWaits,
-    WaitModel,
     WaitSampler,
+    WaitSource,
     execute_plan,
     execution_context,
 )
@@ -195,7 +195,7 @@ def simulate_plan(
     seed: int = 0,
     policy: str = "open_loop",
     options: ReplanOptions | None = None,
-    waits: WaitModel | None = None,
+    waits: WaitSource | None = None,
     context: ExecutionContext | None = None,
     verify: bool = False,
 ) -> SimulationResult:

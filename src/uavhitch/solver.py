@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from uavhitch.allocation import Allocation, AllocationMethod, UnservableError, allocate
-from uavhitch.errors import InvalidInputError
+from uavhitch.errors import InvalidInputError, InvalidScenarioError
 from uavhitch.feedback import FeedbackReport, improve_plan
 from uavhitch.geometry import add_geometry
 from uavhitch.passage import PassageTimes
@@ -377,6 +377,12 @@ def solve(
     ------
     InvalidInputError
         An unknown planner, allocation method or estimate.
+    InvalidScenarioError
+        The scenario gives its packages release times (``scenario.package_release``):
+        this plan starts every subtask at t = 0 and would pick packages up before they
+        exist. Plan it with :func:`uavhitch.online.plan_online` (rolling horizon) or
+        :func:`uavhitch.online.plan_offline` (every release known in advance), or drop
+        the times (``dataclasses.replace(scenario, package_release=None)``).
 
     Notes
     -----
@@ -391,6 +397,13 @@ def solve(
     if estimate not in ESTIMATES:
         raise InvalidInputError(
             f"unknown estimate {estimate!r}; known: {', '.join(sorted(ESTIMATES))}"
+        )
+    if scenario.package_release is not None:
+        raise InvalidScenarioError(
+            "packages.release: the scenario gives its packages release times, which "
+            "solve() does not honour (it starts every subtask at t = 0); plan it with "
+            "uavhitch.online.plan_online or plan_offline, or drop the times with "
+            "dataclasses.replace(scenario, package_release=None)"
         )
     spec = resolve_planner(planner)
 

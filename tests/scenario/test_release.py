@@ -240,6 +240,19 @@ def test_make_scenario_checks_releases(nodes) -> None:
     assert s.package_release is not None and not s.package_release.flags.writeable
 
 
+def test_solve_refuses_release_times_it_would_ignore() -> None:
+    import dataclasses
+
+    from uavhitch import solve
+
+    net = build_network("coquimbo", n_interchanges=10, n_routes=3)
+    s = make_scenario(net, n_depots=1, n_packages=3, n_uavs=1, package_release=[5, 0, 1])
+    with pytest.raises(InvalidScenarioError, match="plan_online or plan_offline"):
+        solve(s)
+    plan = solve(dataclasses.replace(s, package_release=None)).plan
+    assert verify_plan(plan) == [] and plan.delivered + len(plan.failed) == 3
+
+
 # ------------------------------------------------------------------ plan --online
 
 

@@ -40,8 +40,8 @@ from uavhitch.execute.waits import (
     StageIWaits,
     TimetableWaits,
     WaitDraw,
-    WaitModel,
     WaitSampler,
+    WaitSource,
 )
 from uavhitch.passage import PassageTimes
 from uavhitch.plan import Plan
@@ -55,8 +55,8 @@ __all__ = [
     "StageIWaits",
     "TimetableWaits",
     "WaitDraw",
-    "WaitModel",
     "WaitSampler",
+    "WaitSource",
     "execute_plan",
     "execution_context",
     "space_from_plan",
@@ -91,7 +91,7 @@ def execute_plan(
     plan: Plan,
     *,
     policy: str = "open_loop",
-    waits: WaitModel,
+    waits: WaitSource,
     seed: int = 0,
     run: int = 0,
     options: ReplanOptions | None = None,

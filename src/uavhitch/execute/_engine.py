@@ -26,7 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from uavhitch.execute.waits import WaitModel
+from uavhitch.execute.waits import WaitSource
 from uavhitch.geometry import carry_geometry
 from uavhitch.plan import Failure, FlyLeg, HoldLeg, Leg, Plan, RideLeg, Subtask, UavSchedule
 
@@ -126,7 +126,7 @@ class Engine:
         self,
         plan: Plan,
         policy: Policy,
-        waits: WaitModel,
+        waits: WaitSource,
         *,
         seed: int,
         run: int,

@@ -37,8 +37,8 @@ __all__ = [
     "StageIWaits",
     "TimetableWaits",
     "WaitDraw",
-    "WaitModel",
     "WaitSampler",
+    "WaitSource",
     "alpha_from_wait",
 ]
 
@@ -52,7 +52,7 @@ class WaitDraw:
     slots: int | None = None
 
 
-class WaitModel(Protocol):
+class WaitSource(Protocol):
     """Draws realised waits (see module docstring)."""
 
     def draw(self, node: str, route: str, t: float, rng: np.random.Generator) -> WaitDraw:
@@ -291,7 +291,7 @@ class TimetableWaits:
     ``fallback`` (e.g. :class:`StageIWaits`).
     """
 
-    def __init__(self, plan: Plan, fallback: WaitModel) -> None:
+    def __init__(self, plan: Plan, fallback: WaitSource) -> None:
         from uavhitch.network.timetable import stop_departures
 
         self.fallback = fallback
