@@ -8,6 +8,8 @@ the COO matrix of least duplicates (``tests/planning/_space_reference.py``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from _space_reference import reference_bounds, reference_rides
 from hypothesis import given, settings
@@ -101,3 +103,95 @@ def test_ties_go_to_the_first_route() -> None:
     assert faster.ride_dt[pair].tolist() == [99.0]
     # three pairs of route a, one of them replaced: still three edges
     assert faster.ride_from.size == 3
+
+
+def _reference_to_point(lb: np.ndarray, col: np.ndarray, reverse: bool) -> np.ndarray:
+    """The former per-target bound: ``min(col, min_j lb[i, j] + col[j])`` over the
+    all-pairs matrix (reversed: ``min_j col[j] + lb[j, i]``)."""
+    if reverse:
+        return np.minimum(col, (col[:, None] + lb).min(axis=0))
+    return np.minimum(col, (lb + col[None, :]).min(axis=1))
+
+
+def _assert_close(ours: np.ndarray, ref: np.ndarray) -> None:
+    assert ours.shape == ref.shape
+    assert np.array_equal(np.isinf(ours), np.isinf(ref))
+    fin = np.isfinite(ref)
+    assert np.allclose(ours[fin], ref[fin], rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_i=st.integers(2, 16),
+    n_routes=st.integers(0, 9),
+    timetable=st.booleans(),
+    grid=st.booleans(),
+    fast=st.booleans(),
+)
+def test_per_target_bounds_equal_the_all_pairs_ones(
+    seed: int, n_i: int, n_routes: int, timetable: bool, grid: bool, fast: bool
+) -> None:
+    """The per-target bounds (a Dijkstra over the interchanges that rides faster than
+    flight join; over the ride graph's components for the flight) equal the former
+    ones from the two all-pairs Dijkstras, to rounding, for every point, both ways,
+    and for a goal of several points (the estimate's nearest-target flight)."""
+    space = _space(seed, n_i, n_routes, timetable=timetable, grid=grid)
+    if fast:  # slow UAVs: many rides beat the straight flight
+        space = SearchSpace(
+            depot_xy=space.depot_xy,
+            package_xy=space.package_xy,
+            interchange_xy=space.interchange_xy,
+            wait=space.wait,
+            routes=space.routes,
+            uav_speed=1.0,
+            flight_budget=400.0,
+        )
+    lb_t, lb_f = reference_bounds(space)
+    for p in range(space.n_points):
+        col = space.fly_pi[p]
+        for reverse in (False, True):
+            ht, hf = space.lb_to_point(p, reverse=reverse)
+            _assert_close(ht, _reference_to_point(lb_t, col, reverse))
+            _assert_close(hf, _reference_to_point(lb_f, col, reverse))
+            # consistent with every flight and ride (the A* heuristic), up to rounding
+            assert (ht[:, None] <= space.fly_ii + ht[None, :] + 1e-9).all()
+            a, b = space.ride_from, space.ride_to
+            if reverse:
+                a, b = b, a
+            assert (ht[a] <= space.ride_wait + space.ride_dt + ht[b] + 1e-9).all()
+    nearest = space.fly_pi.min(axis=0)
+    for reverse in (False, True):
+        _assert_close(
+            space.flight_bound(nearest, reverse=reverse),
+            _reference_to_point(lb_f, nearest, reverse),
+        )
+        _assert_close(
+            space.time_bound(nearest, reverse=reverse),
+            _reference_to_point(lb_t, nearest, reverse),
+        )
+
+
+def test_per_target_bounds_on_a_known_line() -> None:
+    """Three interchanges on a line, one fast ride 0 -> 2 (60 s for 2 km, the flight
+    takes 200 s at 10 m/s): the time bound from 0 to a package beside 2 takes it,
+    the flight bound counts only the last hop, and the reversed bounds (from the
+    package back) cannot use it."""
+    space = SearchSpace(
+        depot_xy=np.array([[0.0, 100.0]]),
+        package_xy=np.array([[2000.0, 100.0]]),
+        interchange_xy=np.array([[0.0, 0.0], [1000.0, 0.0], [2000.0, 0.0]]),
+        wait=np.array([10.0, 10.0, 10.0]),
+        routes=(SpaceRoute("fast", (0, 2), np.array([0.0, 50.0])),),
+        uav_speed=10.0,
+        flight_budget=1000.0,
+    )
+    g = space.package_point(0)
+    ht, hf = space.lb_to_point(g)
+    from_1 = math.hypot(1000.0, 100.0) / 10.0  # straight: faster than 100 s + the ride
+    assert ht.tolist() == [10.0 + 50.0 + 10.0, from_1, 10.0]
+    assert hf.tolist() == [10.0, from_1, 10.0]
+    rt, rf = space.lb_to_point(g, reverse=True)  # from g to each interchange
+    flights = space.fly_pi[g].tolist()
+    assert rt.tolist() == flights
+    assert rf.tolist() == flights

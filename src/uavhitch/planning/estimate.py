@@ -238,8 +238,8 @@ class _Targets:
         # least flight from each interchange to any target: its nearest target
         nearest, _ = tree.query(space.interchange_xy)
         near_fly = np.asarray(nearest, dtype=float) / v
-        self.hfl = (space.lb_flight_ii + near_fly[None, :]).min(axis=1)
-        self.hfl_rev = (space.lb_flight_ii.T + near_fly[None, :]).min(axis=1)
+        self.hfl = space.flight_bound(near_fly)
+        self.hfl_rev = space.flight_bound(near_fly, reverse=True)
 
     @property
     def offset(self) -> float:
@@ -566,8 +566,7 @@ def _bucket_one(
     hfl = tg.hfl_rev if reverse else tg.hfl
     row0 = space.fly_pi[start]
     # the targets that the static least flight (rides free) leaves in reach: waited for
-    lbf = space.lb_flight_ii.T if reverse else space.lb_flight_ii
-    reach_at = (row0[:, None] + lbf).min(axis=0)
+    reach_at = space.flight_bound(row0, reverse=not reverse)
     key, offset = tg.key(), tg.offset
     wanted = [np.isfinite(b) for b in best]
     for lim, want in zip(limits, wanted, strict=True):

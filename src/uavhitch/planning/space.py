@@ -18,7 +18,11 @@ A :class:`SearchSpace` is built from plain arrays (``SearchSpace(...)``) or from
 :class:`uavhitch.scenario.Scenario` (:meth:`SearchSpace.from_scenario`, the only place
 that touches the scenario's attributes). Static lower bounds used by the searches
 (time and flight from any interchange to any point, ignoring occupancy and budgets)
-are computed once per space and cached per target point.
+are computed per target point, on first use, and cached: a Dijkstra over the
+interchanges joined by rides faster than the straight flight (time) and over the
+strongly connected components of the ride graph (flight, rides free), never the
+former two all-pairs Dijkstras over the complete ``I × I`` flight graph (8-12 s at
+1,226 interchanges; :attr:`SearchSpace.lb_time_ii` still gives them, on demand).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.types import BUDGET_MODES, BudgetMode
@@ -161,10 +165,6 @@ class SearchSpace:
     """(E,) reversed ride edges: wait at the boarding stop + vehicle time"""
     rev_start: np.ndarray = field(init=False, repr=False)
     """(I+1,) CSR offsets of the reversed ride edges per alighting stop"""
-    lb_time_ii: np.ndarray = field(init=False, repr=False)
-    """(I, I) static shortest times (flights + rides with waits)"""
-    lb_flight_ii: np.ndarray = field(init=False, repr=False)
-    """(I, I) least flight between interchanges (rides free)"""
 
     def __post_init__(self) -> None:
         problems: list[str] = []
@@ -343,19 +343,76 @@ class SearchSpace:
         object.__setattr__(self, "rev_to", e_from[rev])
         object.__setattr__(self, "rev_cost", (e_wait + e_dt)[rev] if keys else e_dt)
         object.__setattr__(self, "rev_start", np.searchsorted(e_to[rev], np.arange(n_i + 1)))
-        # all-pairs static lower bounds among interchanges: flights between every pair
-        # (the diagonal and co-located pairs are explicit zeros, which csgraph keeps),
-        # each lowered to the fastest ride between them where there is one
-        if n_i:
-            ride_time = e_dt + e_wait
-            lb_t = dijkstra(_complete_csr(self.fly_ii, e_from, e_to, ride_time), directed=True)
-            lb_f = dijkstra(
-                _complete_csr(self.fly_ii, e_from, e_to, np.zeros(e_dt.size)), directed=True
-            )
-        else:
-            lb_t = lb_f = np.zeros((0, 0))
-        object.__setattr__(self, "lb_time_ii", lb_t)
-        object.__setattr__(self, "lb_flight_ii", lb_f)
+
+    @property
+    def lb_time_ii(self) -> np.ndarray:
+        """``(I, I)`` static shortest times between interchanges (flights + rides with waits).
+
+        All pairs, computed on first use (two seconds and 12 MB at 1,226 interchanges);
+        the searches do not use it (they use :meth:`lb_to_point`, per target), it is
+        kept for analysis and for the tests that check the per-target bounds against it.
+        """
+        hit = self._cache.get("lb_time_ii")
+        if hit is None:
+            hit = self._cache["lb_time_ii"] = self._all_pairs(self.ride_dt + self.ride_wait)
+        return hit
+
+    @property
+    def lb_flight_ii(self) -> np.ndarray:
+        """``(I, I)`` least flight between interchanges (rides free); all pairs, on first
+        use, as :attr:`lb_time_ii` (not used by the searches)."""
+        hit = self._cache.get("lb_flight_ii")
+        if hit is None:
+            hit = self._cache["lb_flight_ii"] = self._all_pairs(np.zeros(self.ride_dt.size))
+        return hit
+
+    def _all_pairs(self, ride_cost: np.ndarray) -> np.ndarray:
+        # flights between every pair (the diagonal and co-located pairs are explicit
+        # zeros, which csgraph keeps), each lowered to the fastest ride between them
+        if not self.n_interchanges:
+            return np.zeros((0, 0))
+        graph = _complete_csr(self.fly_ii, self.ride_from, self.ride_to, ride_cost)
+        return dijkstra(graph, directed=True)
+
+    def _bounds(self) -> _StaticBounds:
+        hit = self._cache.get("bounds")
+        if hit is None:
+            hit = self._cache["bounds"] = _StaticBounds(self)
+        return hit
+
+    def flight_bound(self, finish: np.ndarray, *, reverse: bool = False) -> np.ndarray:
+        """Least flight from every interchange to a goal, rides free (a static bound).
+
+        ``finish[x]`` is the flight from interchange ``x`` to the goal (e.g. a column of
+        :attr:`fly_pi`, or the flight to the nearest of several points); the result at
+        ``i`` is the least ``flight(i ⇝ x) + finish[x]`` over every interchange ``x`` and
+        every way ``i ⇝ x`` of flights and rides, rides counting 0. ``reverse``: in the
+        reversed graph (rides backwards: from the goal to every interchange).
+
+        Computed per call on the condensation of the ride graph (rides are free, so an
+        interchange reaches its whole strongly connected component and every component
+        downstream at no flight; between components the closest pair of interchanges
+        flies): a Dijkstra over components, not interchanges. Equal to
+        ``min_x lb_flight_ii[i, x] + finish[x]`` up to rounding (tested).
+        """
+        return self._bounds().flight(np.asarray(finish, dtype=float), reverse)
+
+    def time_bound(self, finish: np.ndarray, *, reverse: bool = False) -> np.ndarray:
+        """Shortest static time from every interchange to a goal (flights and rides with
+        their waits, no occupancy, no budget).
+
+        ``finish[x]``: the flight time from interchange ``x`` to the goal; it must obey
+        the triangle inequality with the flights (``finish[i] <= fly_ii[i, x] +
+        finish[x]``), as a flight to a point or to the nearest of several points does.
+        ``reverse``: in the reversed graph.
+
+        Only the rides faster than the straight flight between their two stops can
+        shorten a way (any other ride is replaced by that flight, and consecutive
+        flights by one), so a Dijkstra runs over the interchanges those rides join, and
+        every interchange then flies to the best of them or straight to the goal. Equal
+        to ``min_x lb_time_ii[i, x] + finish[x]`` up to rounding (tested).
+        """
+        return self._bounds().time(np.asarray(finish, dtype=float), reverse)
 
     def rides_from(self, i: int) -> slice:
         """Slice of the ride-edge arrays whose boarding interchange is ``i``."""
@@ -374,14 +431,12 @@ class SearchSpace:
         if hit is None:
             col = self.fly_pi[p]
             if not self.n_interchanges:
-                ht = hf = np.zeros(0)
-            elif reverse:
-                ht = np.minimum(col, (col[:, None] + self.lb_time_ii).min(axis=0))
-                hf = np.minimum(col, (col[:, None] + self.lb_flight_ii).min(axis=0))
+                hit = (np.zeros(0), np.zeros(0))
             else:
-                ht = np.minimum(col, (self.lb_time_ii + col[None, :]).min(axis=1))
-                hf = np.minimum(col, (self.lb_flight_ii + col[None, :]).min(axis=1))
-            hit = (ht, hf)
+                hit = (
+                    self.time_bound(col, reverse=reverse),
+                    self.flight_bound(col, reverse=reverse),
+                )
             self._cache[key] = hit
         return hit
 
@@ -506,6 +561,79 @@ def _complete_csr(
     indices = np.tile(np.arange(n, dtype=np.int32), n)
     indptr = np.arange(0, n * n + 1, n, dtype=np.int64)
     return sp.csr_matrix((data.ravel(), indices, indptr), shape=(n, n))
+
+
+class _StaticBounds:
+    """The small graphs behind :meth:`SearchSpace.time_bound` and
+    :meth:`SearchSpace.flight_bound` (built once per space, on first use).
+
+    Each is a complete graph in CSR form with one extra node 0, the goal: its edges to
+    the other nodes carry a call's ``finish`` values, written in place before the
+    Dijkstra from node 0 runs on the transposed direction (distances *to* the goal).
+    """
+
+    def __init__(self, space: SearchSpace) -> None:
+        n_i = space.n_interchanges
+        fly = space.fly_ii
+        e_from, e_to = space.ride_from, space.ride_to
+        ride_time = space.ride_dt + space.ride_wait
+        # time: the rides faster than flying between their stops, over the stops they join
+        useful = ride_time < fly[e_from, e_to] if e_from.size else np.zeros(0, dtype=bool)
+        nodes = np.unique(np.concatenate([e_from[useful], e_to[useful]]))
+        local = np.full(n_i, -1, dtype=np.int64)
+        local[nodes] = np.arange(nodes.size)
+        dense = fly[np.ix_(nodes, nodes)]
+        if useful.any():
+            a, b = local[e_from[useful]], local[e_to[useful]]
+            dense[a, b] = np.minimum(dense[a, b], ride_time[useful])
+        self.t_nodes = nodes
+        self.t_fly = fly[:, nodes]
+        # reverse=False: distances to the goal in the graph = from it in the transpose
+        self.t_graph = {False: _goal_csr(dense.T), True: _goal_csr(dense)}
+        # flight: rides free, so the strongly connected components of the ride graph
+        if e_from.size:
+            rides = sp.csr_matrix((np.ones(e_from.size), (e_from, e_to)), shape=(n_i, n_i))
+            n_c, comp = connected_components(rides, directed=True, connection="strong")
+        else:
+            n_c, comp = n_i, np.arange(n_i)
+        comp = np.asarray(comp, dtype=np.int64)
+        order = np.argsort(comp, kind="stable")
+        cut = np.searchsorted(comp[order], np.arange(n_c))
+        closest = np.minimum.reduceat(fly[order], cut, axis=0)[:, order] if n_i else fly
+        closest = np.minimum.reduceat(closest, cut, axis=1) if n_i else closest
+        if e_from.size:  # a ride from one component to another: free
+            closest[comp[e_from], comp[e_to]] = 0.0
+        self.f_comp, self.f_order, self.f_cut = comp, order, cut
+        self.f_graph = {False: _goal_csr(closest.T), True: _goal_csr(closest)}
+
+    @staticmethod
+    def _to_goal(graph: sp.csr_matrix, finish: np.ndarray) -> np.ndarray:
+        graph.data[: finish.size] = finish  # node 0's edges: the first row
+        return dijkstra(graph, directed=True, indices=0)[1:]
+
+    def time(self, finish: np.ndarray, reverse: bool) -> np.ndarray:
+        if self.t_nodes.size == 0:
+            return finish.copy()
+        via = self._to_goal(self.t_graph[reverse], finish[self.t_nodes])
+        return np.minimum(finish, (self.t_fly + via[None, :]).min(axis=1))
+
+    def flight(self, finish: np.ndarray, reverse: bool) -> np.ndarray:
+        if finish.size == 0:
+            return finish.copy()
+        per_comp = np.minimum.reduceat(finish[self.f_order], self.f_cut)
+        return self._to_goal(self.f_graph[reverse], per_comp)[self.f_comp]
+
+
+def _goal_csr(dense: np.ndarray) -> sp.csr_matrix:
+    """The complete graph ``dense`` (every entry an edge, zeros included) on nodes
+    ``1..n``, and node 0 with an edge to each of them (weights set per call)."""
+    n = dense.shape[0]
+    data = np.concatenate([np.zeros(n), dense.ravel()])
+    indices = np.concatenate(
+        [np.arange(1, n + 1, dtype=np.int32), np.tile(np.arange(1, n + 1, dtype=np.int32), n)]
+    )
+    indptr = np.concatenate([[0], n + n * np.arange(n + 1, dtype=np.int64)])
+    return sp.csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
 
 
 def route_positions(routes: Sequence[SpaceRoute]) -> list[dict[int, int]]:
