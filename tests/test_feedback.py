@@ -184,7 +184,7 @@ def test_never_worse_always_valid_and_deterministic(
     assert len(best.plan.failed) + best.plan.delivered == space.n_packages
     assert 0 <= report.rounds <= 6 and report.accepted <= report.rounds
     assert best.plan.to_json() == again.plan.to_json()
-    if report.accepted == 0:
+    if report.accepted == 0 and (report.rides is None or report.rides.status != "applied"):
         assert best is first
 
 

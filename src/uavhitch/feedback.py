@@ -43,6 +43,7 @@ the paper's two layers; it is not in the paper.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import logging
 import math
@@ -51,7 +52,9 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
+from uavhitch.allocation import UnservableError, allocate
 from uavhitch.errors import InvalidInputError
 from uavhitch.passage import PassageTimes
 from uavhitch.planning import (
@@ -66,6 +69,7 @@ from uavhitch.planning import (
 )
 from uavhitch.planning.pipeline import build_plan
 from uavhitch.planning.reservations import ReservationTable
+from uavhitch.rides import RideStageReport, schedule_rides
 from uavhitch.verify import verify_plan
 
 __all__ = ["DEFAULT_IMPROVE_ROUNDS", "FeedbackReport", "improve_plan"]
@@ -88,6 +92,11 @@ _PER_DEPOT = 2
 _BLOCKERS = 12
 """UAVs re-planned after ``c`` by the priority move."""
 _EPS = 1e-9
+_RIDE_ITERATIONS_PER_ROUND = 40
+"""Iterations of the ride schedule's search (:func:`uavhitch.rides.schedule_rides`) per
+round of the feedback."""
+_RIDE_MAX_ITERATIONS = 20_000
+"""At most this many in all (a ``seconds`` budget alone makes the rounds unlimited)."""
 
 Row = tuple[int, int | None, int]
 """``(depot_from, package or None, depot_to)``: package ``0..M-1``, depots ``0..K-1``."""
@@ -116,6 +125,9 @@ class FeedbackReport:
         Total holding time at full interchanges before and after, seconds.
     seconds
         Wall-clock seconds spent (never part of the plan).
+    rides
+        What the ride stage did (:class:`uavhitch.rides.RideStageReport`), ``None``
+        when it did not run (``rounds = 0`` or no time left).
     stopped
         ``"rounds"`` (the iteration budget), ``"seconds"`` (the wall-clock budget),
         ``"converged"`` (no neighbourhood improves) or ``"unverified"`` (the final plan
@@ -132,9 +144,10 @@ class FeedbackReport:
     hold_after: float
     seconds: float
     stopped: str
+    rides: RideStageReport | None = None
 
-    def to_dict(self) -> dict[str, float | int | str]:
-        """The report as a JSON-ready dict."""
+    def to_dict(self) -> dict[str, object]:
+        """The report as a JSON-ready dict (``rides``: the ride stage's, or ``None``)."""
         return {
             "rounds": self.rounds,
             "accepted": self.accepted,
@@ -146,6 +159,7 @@ class FeedbackReport:
             "hold_after_s": self.hold_after,
             "seconds": self.seconds,
             "stopped": self.stopped,
+            "rides": None if self.rides is None else self.rides.to_dict(),
         }
 
 
@@ -617,6 +631,16 @@ def improve_plan(
     stopped = "rounds"
     it = 0
     deadline = math.inf if seconds is None else t_start + seconds
+    ride_report: RideStageReport | None = None
+    applied = False
+    if rounds and time.perf_counter() < deadline:
+        # the ride stage: half of a wall-clock budget at most
+        ride_deadline = math.inf if seconds is None else t_start + seconds / 2
+        iterations = min(rounds * _RIDE_ITERATIONS_PER_ROUND, _RIDE_MAX_ITERATIONS)
+        staged, ride_report = _ride_stage(search, iterations, ride_deadline, first_key)
+        if staged is not None:
+            search = staged
+            applied = True
     while it < rounds:
         if time.perf_counter() >= deadline:
             stopped = "seconds"
@@ -649,7 +673,7 @@ def improve_plan(
             stopped = "converged"
             break
     makespan_before = first_key[1]
-    if not accepted:
+    if not accepted and not applied:
         report = FeedbackReport(
             it,
             0,
@@ -661,6 +685,7 @@ def improve_plan(
             hold_before,
             time.perf_counter() - t_start,
             stopped,
+            ride_report,
         )
         return result, report
     final = _result(search, space, result, planner, payment)
@@ -682,6 +707,7 @@ def improve_plan(
             hold_before,
             time.perf_counter() - t_start,
             "unverified",
+            ride_report,
         )
         return result, report
     moved = _moved(rows_of, [u.rows for u in search.uavs])
@@ -696,6 +722,7 @@ def improve_plan(
         hold_after=sum(u.hold for u in search.uavs),
         seconds=time.perf_counter() - t_start,
         stopped=stopped,
+        rides=ride_report,
     )
     logger.info(
         "feedback: makespan %.1f s -> %.1f s in %d rounds (%d moves, %d evaluations, %.2f s)",
@@ -707,6 +734,219 @@ def improve_plan(
         report.seconds,
     )
     return final, report
+
+
+def _ride_stage(
+    search: _Search,
+    iterations: int,
+    deadline: float,
+    first_key: tuple[int, float, float],
+) -> tuple[_Search | None, RideStageReport]:
+    """The ride stage: the ride subtasks' schedule optimised on dedicated UAVs, the
+    flight-only packages re-allocated around it; the new state if it is better.
+
+    1. The ride packages are those whose subtask rides a vehicle in the plan.
+    2. :func:`uavhitch.rides.schedule_rides` schedules them, one per UAV (UAVs
+       ``0..R-1``), from ``t = 0``.
+    3. Layer 1 (:func:`uavhitch.allocation.allocate`, ``mct``) allocates every other
+       package of the tours to the other ``N - R`` UAVs; then, while it lowers the
+       estimated latest end, the last package of the latest flight-only tour moves to
+       the ride UAV where it would end earliest after its ride.
+    4. Every UAV is planned with the plan's planner: each ride UAV against the rides
+       of all the others (its ride can only end earlier than in the schedule), then
+       the other UAVs against all of them.
+
+    The state is returned only when its key (failures, makespan, squared ends) is
+    lower than ``first_key`` and it does not end later (more deliveries at a later end
+    are not taken: the feedback never ends later).
+    """
+    t0 = time.perf_counter()
+    space, times, old = search.space, search.times, search.uavs
+    n_uavs = len(old)
+    ride_pkgs = sorted(
+        {
+            p.request.package
+            for u in old
+            for p in u.paths
+            if p.request.package is not None and any(leg.kind == "ride" for leg in p.legs)
+        }
+    )
+    n_rides = len(ride_pkgs)
+
+    def report(status: str, reason: str, **kw: float | int) -> RideStageReport:
+        return RideStageReport(
+            status,
+            reason,
+            n_rides,
+            makespan_before=first_key[1],
+            seconds=time.perf_counter() - t0,
+            **kw,  # type: ignore[arg-type]
+        )
+
+    if not n_rides:
+        return None, report("skipped", "no subtask rides a vehicle")
+    if n_rides >= n_uavs:
+        return None, report(
+            "skipped", f"{n_rides} ride packages for {n_uavs} UAVs: one UAV each leaves none"
+        )
+    sched = schedule_rides(
+        space,
+        ride_pkgs,
+        times,
+        planner=search.planner,
+        options=search.options,
+        counters=search.counters,
+        iterations=iterations,
+        deadline=deadline,
+    )
+    if sched is None:
+        return None, report("not better", "a ride package has no path on a UAV of its own")
+    found = {
+        "iterations": sched.iterations,
+        "accepted": sched.accepted,
+        "ride_makespan_first": sched.first_makespan,
+        "ride_makespan": sched.makespan,
+    }
+    ride_set = set(ride_pkgs)
+    others = sorted(g for u in old for _, g, _ in u.rows if g is not None and g not in ride_set)
+    k = space.n_depots
+    n_fly = n_uavs - n_rides
+    fly_tours: list[list[Row]] = [[] for _ in range(n_fly)]
+    if others:
+        try:
+            alloc = allocate(
+                _flight_times(space, times, others),
+                list(range(k)),
+                list(range(k, k + len(others))),
+                n_fly,
+                seed=0,
+            )
+        except (UnservableError, InvalidInputError) as exc:
+            return None, report("not better", f"Layer 1 cannot allocate the others: {exc}", **found)
+        if alloc.excluded_reasons:
+            return None, report(
+                "not better",
+                f"Layer 1 leaves {len(alloc.excluded_reasons)} of the others out",
+                **found,
+            )
+        fly_tours = [
+            [(int(d), None if g is None else others[int(g) - k], int(d2)) for d, g, d2 in tour]
+            for tour in alloc.tours
+        ]
+    ride_rows: list[list[Row]] = [
+        [(p.request.depot_from, g, p.depot_to)] for g, p in zip(ride_pkgs, sched.paths, strict=True)
+    ]
+    filled = _fill(search, [p.end for p in sched.paths], ride_rows, fly_tours)
+    occ = [p.occupancy for p in sched.paths]
+    new: list[_Uav] = []
+    for a, rows in enumerate(ride_rows):
+        table = ReservationTable(space.n_interchanges, space.capacity)
+        for b, o in enumerate(occ):
+            if b != a:
+                for i, s, e in o:
+                    table.add(i, s, e, strict=False)  # conflict-free together
+        got = search.plan_uav(a, rows, table)
+        assert got is not None  # no limit
+        occ[a] = got.occupancy
+        new.append(got)
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    for o in occ:
+        for i, s, e in o:
+            table.add(i, s, e, strict=False)
+    for v, rows in enumerate(fly_tours):
+        got = search.plan_uav(n_rides + v, rows, table)
+        assert got is not None
+        new.append(got)
+    n_failed = sum(len(u.failed) for u in new)
+    staged = _Search(space, times, search.planner, search.options, search.counters, new, n_failed)
+    key = staged.key()
+    found["filled"] = filled
+    found["makespan_after"] = key[1]
+    if not _better(key, first_key) or key[1] > first_key[1] * (1 + _EPS) + _EPS:
+        # better means fewer failures, or as many and an earlier end; never a later end
+        return None, report("not better", "its plan is not better than the first", **found)
+    logger.info(
+        "feedback: ride stage: %d ride packages end at %.1f s (from %.1f s); plan %.1f s -> %.1f s",
+        n_rides,
+        sched.makespan,
+        sched.first_makespan,
+        first_key[1],
+        key[1],
+    )
+    return staged, report("applied", "", **found)
+
+
+def _flight_times(space: SearchSpace, times: PassageTimes, packages: list[int]) -> PassageTimes:
+    """Layer 1's passage times of ``packages`` (in that order), kept only where the
+    estimate is the straight flight.
+
+    A flight-only package allocated to a depot that only a ride connects it to would
+    queue behind the ride schedule; a package with no flown round trip at all keeps
+    its estimates.
+    """
+    cols = np.asarray(packages, dtype=np.int64)
+    dg = np.asarray(times.dg)[:, cols]
+    gd = np.asarray(times.gd)[cols, :]
+    fly = cdist(space.depot_xy, space.package_xy[cols]) / space.uav_speed
+
+    def flown(est: np.ndarray, f: np.ndarray) -> np.ndarray:
+        return np.isfinite(est) & (np.abs(est - f) <= 1e-9 * np.maximum(1.0, f))
+
+    dg_f = np.where(flown(dg, fly), dg, np.inf)
+    gd_f = np.where(flown(gd, fly.T), gd, np.inf)
+    none = ~(np.isfinite(dg_f).any(axis=0) & np.isfinite(gd_f).any(axis=1))
+    dg_f[:, none] = dg[:, none]
+    gd_f[none, :] = gd[none, :]
+    return PassageTimes(np.asarray(times.dd), dg_f, gd_f)
+
+
+def _fill(
+    search: _Search,
+    ride_end: list[float],
+    ride_rows: list[list[Row]],
+    fly_tours: list[list[Row]],
+) -> int:
+    """Move flight-only packages onto the ride UAVs after their ride (in place).
+
+    While it lowers the estimated latest end of the flight-only tours (Layer 1's
+    passage times), the last package of the latest tour goes to the end of the ride
+    UAV where it would end earliest (out from where that UAV is, back to the
+    package's nearest depot). Returns the number of packages moved.
+    """
+    t = search.times
+    dg, gd = np.asarray(t.dg), np.asarray(t.gd)
+    est = [search._tour_cost(rows) for rows in fly_tours]
+    heap = [(-e, v) for v, e in enumerate(est) if fly_tours[v]]
+    heapq.heapify(heap)
+    at = np.asarray([rows[-1][2] for rows in ride_rows], dtype=np.int64)
+    ends = np.asarray(ride_end, dtype=float)
+    moved = 0
+    while heap:
+        neg, v = heapq.heappop(heap)
+        tour = fly_tours[v]
+        while tour and tour[-1][1] is None:  # a trailing reposition serves nothing
+            est[v] -= search._row_cost(tour.pop())
+        if not tour:
+            continue
+        if -neg != est[v]:
+            heapq.heappush(heap, (-est[v], v))
+            continue
+        row = tour[-1]
+        g = row[1]
+        assert g is not None
+        back = int(np.argmin(gd[g]))
+        cost = ends + dg[at, g] + gd[g, back]
+        a = int(np.argmin(cost))
+        if not cost[a] < est[v] - _EPS * max(1.0, est[v]):
+            break  # the latest tour cannot end earlier this way
+        ride_rows[a].append((int(at[a]), g, back))
+        ends[a] = cost[a]
+        at[a] = back
+        tour.pop()
+        est[v] -= search._row_cost(row)
+        heapq.heappush(heap, (-est[v], v))
+        moved += 1
+    return moved
 
 
 def _round_of(message: str) -> int:

@@ -273,8 +273,23 @@ def _feedback_line(report: FeedbackReport | None) -> list[str]:
     return [
         f"feedback    makespan {report.makespan_before:,.1f} s -> {report.makespan_after:,.1f} s"
         f" in {report.rounds} rounds ({report.accepted} moves, {report.moved_packages}"
-        f" packages moved, stopped: {report.stopped}, {report.seconds:.2f} s)"
+        f" packages moved, stopped: {report.stopped}, {report.seconds:.2f} s)",
+        *_rides_line(report),
     ]
+
+
+def _rides_line(report: FeedbackReport) -> list[str]:
+    r = report.rides
+    if r is None:
+        return []
+    if r.status == "skipped":
+        return [f"  rides     stage skipped: {r.reason}"]
+    line = (
+        f"  rides     {r.ride_packages} ride packages on UAVs of their own: rides end at"
+        f" {r.ride_makespan_first:,.1f} s -> {r.ride_makespan:,.1f} s ({r.iterations}"
+        f" iterations); plan {r.makespan_after:,.1f} s, {r.status}"
+    )
+    return [line]
 
 
 def _fmt(value: Any, unit: str = "", digits: int = 1) -> str:

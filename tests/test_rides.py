@@ -1,0 +1,190 @@
+"""``uavhitch.rides`` and the ride stage of :func:`uavhitch.feedback.improve_plan`."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uavhitch.feedback import improve_plan
+from uavhitch.planning import (
+    SearchSpace,
+    SpaceRoute,
+    passage_times,
+    plan_tours,
+    resolve_planner,
+)
+from uavhitch.planning.reservations import ReservationTable
+from uavhitch.rides import schedule_rides
+from uavhitch.verify import verify_plan
+
+sys.path.insert(0, str(Path(__file__).parent / "planning"))
+from _planning_synth import random_space, random_tours
+
+CABPS = resolve_planner("cabps")
+V = 15.0
+W = 60.0
+
+
+def two_corridors() -> SearchSpace:
+    """Depot d0 at the origin; two corridors east, W = 60 s everywhere, capacity 1.
+
+    * i0 (100 m from d0) <-> i1 (10,000, -1,000), 200 s each way;
+    * i2 (1,800 m from d0) <-> i3 (10,000, 1,500), 200 s each way.
+
+    g0 = B at (10,000, 1,000): 2,000 m from i1, 500 m from i3 (either corridor; i0's is
+    13.3 s faster each way). g1 = A at (10,000, -3,000): 2,000 m from i1, 4,500 m from
+    i3 (only i0/i1: the other corridor needs 120 + 300 s of flight on a leg of at most
+    300 s). g2, g3: 1,500 m from d0, flown. A leg flies at most 300 s (4,500 m).
+    """
+    return SearchSpace(
+        depot_xy=np.array([[0.0, 0.0]]),
+        package_xy=np.array(
+            [[10_000.0, 1_000.0], [10_000.0, -3_000.0], [0.0, 1_500.0], [0.0, -1_500.0]]
+        ),
+        interchange_xy=np.array(
+            [[100.0, 0.0], [10_000.0, -1_000.0], [0.0, 1_800.0], [10_000.0, 1_500.0]]
+        ),
+        wait=np.full(4, W),
+        routes=(
+            SpaceRoute("a", (0, 1), np.array([0.0, 200.0])),
+            SpaceRoute("a-back", (1, 0), np.array([0.0, 200.0])),
+            SpaceRoute("b", (2, 3), np.array([0.0, 200.0])),
+            SpaceRoute("b-back", (3, 2), np.array([0.0, 200.0])),
+        ),
+        uav_speed=V,
+        flight_budget=600.0,
+        budget_mode="per_leg",
+        capacity=1,
+        n_uavs=3,
+    )
+
+
+#: B (u0) before A (u1) in round 0 (same start, lower UAV), the flown ones on u2.
+TOURS = [[(0, 1, 0)], [(0, 2, 0)], [(0, 3, 0), (0, 4, 0)]]
+
+#: The optimum: B flies the second corridor both ways, 120 + W + 200 + 33.3 s out and
+#: as much back (see the proof in the test).
+OPTIMUM = 2 * (1_800 / V + W + 200.0 + 500 / V)
+
+
+def test_the_stage_reaches_the_proven_optimum_that_greedy_misses() -> None:
+    """Algorithm 1 plans B first: B takes i0 (13.3 s faster), A holds W behind it and
+    ends at 860 s. The optimum is 826.7 s, and no plan does better:
+
+    * A must board at i0 going out and at i1 coming back (its only ways), 800 s alone.
+    * B through i0 going out: both occupy i0 for W from 6.7 s at the earliest, so the
+      second boards at 66.7 s or later and ends at 66.7 + 793.3 = 860 s or later.
+    * B out through i2, back through i1: B reaches i1 at 546.7 s at the earliest, A at
+      533.3 s; whoever boards second ends at 593.3 + 266.7 = 860 s or later.
+    * B both ways through the second corridor: B alone takes 826.7 s (= OPTIMUM).
+    """
+    space = two_corridors()
+    times = passage_times(space)
+    first = plan_tours(space, TOURS, planner=CABPS)
+    assert verify_plan(first.plan) == []
+    assert first.plan.metrics["makespan"] == pytest.approx(860.0)
+
+    best, report = improve_plan(space, TOURS, first, times, planner=CABPS, rounds=2)
+
+    assert verify_plan(best.plan) == []
+    assert best.plan.delivered == 4
+    assert best.plan.metrics["makespan"] == pytest.approx(OPTIMUM)
+    assert report.rides is not None and report.rides.status == "applied"
+    assert report.rides.ride_packages == 2
+    assert report.rides.ride_makespan_first == pytest.approx(860.0)
+    assert report.rides.ride_makespan == pytest.approx(OPTIMUM)
+    d = report.to_dict()["rides"]
+    assert isinstance(d, dict) and d["status"] == "applied"
+    # B rides the second corridor both ways
+    (b,) = [s for u in best.plan.uavs for s in u.subtasks if s.package == "g0"]
+    assert [leg.route for leg in b.legs if leg.kind == "ride"] == ["b", "b-back"]
+
+
+def test_schedule_rides_alone_is_conflict_free_deterministic_and_optimal() -> None:
+    space = two_corridors()
+    times = passage_times(space)
+    one = schedule_rides(space, [0, 1], times, planner=CABPS, iterations=30)
+    two = schedule_rides(space, [0, 1], times, planner=CABPS, iterations=30)
+    assert one is not None and two is not None
+    assert one.first_makespan == pytest.approx(860.0)
+    assert one.makespan == pytest.approx(OPTIMUM)
+    assert one.accepted >= 1 and one.iterations == 30
+    assert [p.legs for p in one.paths] == [p.legs for p in two.paths]
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    for p in one.paths:  # strict: raises on any overlap at an interchange
+        table.add_all(p.occupancy)
+    assert [p.request.package for p in one.paths] == [0, 1]
+    assert all(p.request.start == 0.0 for p in one.paths)
+
+
+def test_the_stage_is_skipped_without_spare_uavs_or_rides() -> None:
+    space = two_corridors()
+    times = passage_times(space)
+    # two UAVs, two ride packages: no UAV left for the flown ones
+    tours = [[(0, 1, 0), (0, 3, 0)], [(0, 2, 0), (0, 4, 0)]]
+    first = plan_tours(space, tours, planner=CABPS)
+    _, report = improve_plan(space, tours, first, times, planner=CABPS, rounds=1)
+    assert report.rides is not None and report.rides.status == "skipped"
+    assert "2 ride packages for 2 UAVs" in report.rides.reason
+    # direct flight: nothing rides
+    direct = resolve_planner("direct")
+    first = plan_tours(space, [[(0, 3, 0)], [(0, 4, 0)], []], planner=direct)
+    _, report = improve_plan(space, [[(0, 3, 0)], [(0, 4, 0)], []], first, times, planner=direct)
+    assert report.rides is not None and report.rides.status == "skipped"
+    # no rounds: no stage
+    first = plan_tours(space, TOURS, planner=CABPS)
+    same, report = improve_plan(space, TOURS, first, times, planner=CABPS, rounds=0)
+    assert same is first and report.rides is None
+
+
+def _delivered(plan) -> set[str]:
+    return {s.package for u in plan.uavs for s in u.subtasks if s.package is not None}
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 10_000),
+    n_packages=st.integers(3, 10),
+    n_uavs=st.integers(3, 8),
+    capacity=st.sampled_from([1, 1, 2]),
+    mode=st.sampled_from(["per_leg", "round_trip"]),
+    planner=st.sampled_from(["cabps", "cabps", "single_hop", "direct"]),
+)
+def test_the_stage_never_worsens_and_is_deterministic(
+    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str, planner: str
+) -> None:
+    """With spare UAVs (the stage runs): never later, never fewer packages, verifies,
+    the same bytes twice."""
+    spec = resolve_planner(planner)
+    space = random_space(
+        seed,
+        n_packages=n_packages,
+        n_uavs=n_uavs,
+        capacity=capacity,
+        mode=mode,
+        budget=420.0,
+        wait=(60.0, 200.0),
+    )
+    tours = random_tours(seed, space, n_uavs)
+    times = passage_times(space)
+    first = plan_tours(space, tours, planner=spec)
+    best, report = improve_plan(space, tours, first, times, planner=spec, rounds=2)
+    again, _ = improve_plan(space, tours, first, times, planner=spec, rounds=2)
+
+    assert verify_plan(best.plan) == []
+    m0, m1 = first.plan.metrics["makespan"], best.plan.metrics["makespan"]
+    assert m1 <= m0 + 1e-9
+    assert _delivered(first.plan) <= _delivered(best.plan)
+    assert len(best.plan.failed) + best.plan.delivered == space.n_packages
+    assert best.plan.to_json() == again.plan.to_json()
+    assert report.rides is not None
+    assert report.rides.status in {"applied", "not better", "skipped"}
+    if report.rides.status == "applied":
+        assert report.rides.makespan_after <= m0 + 1e-9
+    if planner == "direct":
+        assert report.rides.status == "skipped"
