@@ -33,7 +33,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
     ("scenario", "geometry", "export"),  # a problem; a plan's map; GIS exports
     ("allocation", "planning", "viewer"),  # Layer 1; Layer 2; the HTML viewer
-    ("rides",),  # the ride subtasks' joint schedule (LNS on dedicated UAVs)
+    # the ride subtasks' joint schedule (LNS on dedicated UAVs); the capacity lower
+    # bound on the makespan (time-window LP)
+    ("rides", "congestion"),
     ("feedback",),  # Layer 1 <-> Layer 2 feedback: re-allocation around realised holds
     ("solver", "plotting"),  # solve(): Stage I → Layer 1 → Layer 2; figures
     ("execute", "online"),  # closed-loop execution (replan calls Layer 1/2); rolling horizon

@@ -1,0 +1,777 @@
+"""A lower bound on the optimal makespan that accounts for interchange capacity.
+
+Layer 1's lower bound (:mod:`uavhitch.allocation.bounds`: the flow bound ``total / N``
+and the longest round trip) ignores the capacity C̄ of the interchanges, so where many
+packages can only be reached with a ride it says little: the plans queue at a few
+interchanges, and nobody knows how far they are from the optimum. This module proves
+more, with a time-window LP relaxation binary-searched on the makespan ``T``.
+
+Forced boardings
+----------------
+A leg is *forced* to board when no flight-only way exists: in ``per_leg`` mode the out
+leg of package ``g`` boards at least once iff ``min_d fly(d, g) > T̄/2`` (a straight
+flight is the shortest flight-only way), likewise the back leg (flights are symmetric,
+so a package forces both or neither); in ``round_trip`` mode a package with
+``min_d fly(d, g) + min_d' fly(g, d') > T̄`` boards at least once on one of its legs
+(one demand whose options are the boardings of both legs). Only the packages that the
+plan must deliver count (by default those with a finite round trip in Layer 1's
+estimate: the others fail in every plan).
+
+The first boarding of a leg
+---------------------------
+The first boarding of a forced leg is reached by pure flight: from a depot at
+``t >= 0`` (out leg), from the package (back leg). For each candidate interchange
+``i`` and wait class ``w`` (the waits of the routes that board at ``i``: ``W_i`` for
+crowdsourced routes, the timetable wait of a scheduled route at that stop), the option
+has
+
+* the earliest time ``a`` the UAV can be at ``i``: out, ``min_d fly(d, i)``; back, a
+  lower bound on the arrival at ``g`` (``min_d dg[d, g]`` of Layer 1's estimate, the
+  exact uncongested shortest time within the leg budget: a lower bound on any real
+  out leg, holds only add) plus ``fly(g, i)``;
+* a lower bound ``rem`` on the time from departing ``i`` to the end of the round trip:
+  the least vehicle time of a ride of the class from ``i`` to a stop ``k``, plus the
+  static shortest time from ``k`` (flights and rides with their waits, no budgets:
+  ``SearchSpace.lb_time_ii``) to ``g`` and Layer 1's least back leg (out), or to the
+  nearest depot (back);
+* the flight budget as a filter: the flight to ``i`` plus the least flight from the
+  ride's end ``k`` to the leg's end (rides free, ``SearchSpace.lb_flight_ii``) must fit
+  the leg's budget (``round_trip``: the battery less the least flight of the other
+  leg), with the verifier's tolerance on the budget (``1e-6`` relative).
+
+A boarding occupies ``i`` during ``[board, depart)`` with ``depart - board >= w``
+(plan rule 6), so ``[board, board + w)`` lies inside the window ``[a, T - rem]``.
+
+The LP
+------
+For a given ``T``, with the breakpoints of every interchange's timeline at all window
+ends there: variables ``x[leg, option, k] >= 0``, the fraction of the leg's first
+boarding done at the option's interchange in its elementary interval ``k``;
+``sum x = 1`` per forced leg; per interchange and interval
+``sum w x <= C̄ len_k``; per variable ``w x <= len_k`` (one UAV). Any plan with
+makespan ``<= T`` gives a feasible point (the part of each first boarding's occupancy
+in each interval, over ``w``), so an infeasible LP proves that no such plan exists. The
+LP is solved as a maximum fractional assignment (``maximise sum x`` with ``sum x <= 1``
+per leg, by HiGHS through :func:`scipy.optimize.linprog`); infeasibility is accepted
+only with a verified certificate: HiGHS's dual values, clipped to a dual-feasible point
+whose objective (an upper bound on ``sum x`` by weak duality, recomputed here in
+floating point) is below the number of forced legs. Legs with the same options are
+merged (a multiplicity instead of copies). The search runs from the smallest ``T`` at
+which every forced leg has a usable window up to a feasible ``T`` (``upper``, or
+doubling) and returns the largest ``T`` proven infeasible, to ``tol`` seconds; the
+bound is ``max(Layer 1's bound, that T)``.
+
+What is relaxed (all keep the bound valid): later boardings of a leg, waits
+before boarding and holds, the budget beyond the filters above, the sequence of a
+UAV's subtasks (their windows are those of a UAV that does nothing else), the
+contiguity of a boarding (the LP may split it over intervals and interchanges).
+The bound holds for plans that satisfy the rules of docs/plan-format.md; the
+verifier's tolerances (``1e-6``) on waits and overlaps can move it by microseconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from uavhitch.errors import InvalidInputError
+from uavhitch.passage import PassageTimes
+from uavhitch.planning.space import SearchSpace
+
+__all__ = ["SOLVERS", "CongestionBound", "congestion_bound"]
+
+logger = logging.getLogger(__name__)
+
+#: Relative and absolute tolerance on the flight budget (the verifier's defaults): a
+#: leg whose flight exceeds the budget by less is accepted by ``uavhitch verify``.
+_BUDGET_TOL = 1e-6
+#: A maximum assignment short of the forced legs by less than this (relative) counts
+#: as feasible.
+_FEASIBLE_RTOL = 1e-9
+#: Scale of the max-flow capacities (integers): ``2**20`` units per forced leg.
+_SCALE = 1 << 20
+#: The LP solvers: OR-Tools max flow (default) and HiGHS.
+SOLVERS = ("flow", "lp")
+#: Packages handled at once when the options are built, and the most entries of the
+#: ``(packages, I, I)`` temporary.
+_CHUNK = 256
+_CHUNK_ENTRIES = 1 << 23
+
+
+@dataclass(frozen=True)
+class CongestionBound:
+    """Result of :func:`congestion_bound`.
+
+    Attributes
+    ----------
+    bound_s
+        The lower bound on the optimal makespan: ``max(layer1_bound_s, lp_bound_s)``.
+    layer1_bound_s
+        Layer 1's lower bound (flow bound and longest round trip) it was combined with.
+    lp_bound_s
+        The largest makespan the capacity LP proved infeasible (0 without forced legs).
+    lp_feasible_s
+        The smallest makespan tried at which the LP was feasible (``lp_bound_s`` +
+        at most ``tol``; ``inf`` if none was tried): the relaxation proves nothing above it.
+    forced_legs
+        Forced demands: legs in ``per_leg`` mode, packages in ``round_trip`` mode.
+    forced_packages
+        Packages with a forced boarding.
+    demand
+        Per interchange (index), the forced demands that may make their first boarding
+        there (at any makespan).
+    load
+        Per interchange, the LP's boardings (fractional) at ``lp_feasible_s``.
+    binding
+        Interchanges whose capacity appears in the infeasibility certificate at
+        ``lp_bound_s``, most binding first.
+    lp_solves
+        LPs solved.
+    seconds
+        Wall-clock seconds of the whole computation.
+    """
+
+    bound_s: float
+    layer1_bound_s: float
+    lp_bound_s: float
+    lp_feasible_s: float
+    forced_legs: int
+    forced_packages: int
+    demand: Mapping[int, int] = field(default_factory=dict)
+    load: Mapping[int, float] = field(default_factory=dict)
+    binding: tuple[int, ...] = ()
+    lp_solves: int = 0
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready numbers (interchanges as ``"i<index>"``)."""
+        return {
+            "bound_s": self.bound_s,
+            "layer1_bound_s": self.layer1_bound_s,
+            "lp_bound_s": self.lp_bound_s,
+            "lp_feasible_s": self.lp_feasible_s if math.isfinite(self.lp_feasible_s) else None,
+            "forced_legs": self.forced_legs,
+            "forced_packages": self.forced_packages,
+            "demand": {f"i{i}": n for i, n in self.demand.items()},
+            "load": {f"i{i}": round(v, 6) for i, v in self.load.items()},
+            "binding": [f"i{i}" for i in self.binding],
+            "lp_solves": self.lp_solves,
+            "seconds": self.seconds,
+        }
+
+    def summary(self) -> str:
+        """One line: the bound and where it comes from."""
+        source = "capacity LP" if self.lp_bound_s > self.layer1_bound_s else "Layer 1"
+        where = ", ".join(f"i{i}" for i in self.binding[:6]) or "none"
+        return (
+            f"congestion lower bound {self.bound_s:,.1f} s ({source}; Layer 1 "
+            f"{self.layer1_bound_s:,.1f} s, LP {self.lp_bound_s:,.1f} s; "
+            f"{self.forced_legs} forced boardings of {self.forced_packages} packages, "
+            f"binding {where}; {self.lp_solves} LPs, {self.seconds:.2f} s)"
+        )
+
+
+@dataclass(frozen=True)
+class _Options:
+    """Every (demand, first-boarding option), demands merged by identical options."""
+
+    demand: np.ndarray  # (O,) merged demand index
+    inter: np.ndarray  # (O,) interchange
+    wait: np.ndarray  # (O,) occupancy w > 0
+    lo: np.ndarray  # (O,) earliest boarding
+    rem: np.ndarray  # (O,) least time from departing to the end of the round trip
+    mult: np.ndarray  # (D,) legs per merged demand
+    n_legs: int
+    n_packages: int
+    demand_per_inter: dict[int, int]
+
+
+def _limit(budget: float) -> float:
+    return budget + _BUDGET_TOL * max(1.0, budget)
+
+
+def _check_number(name: str, value: object, *, positive: bool = False) -> float:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not math.isfinite(float(value))
+        or float(value) < 0
+        or (positive and float(value) <= 0)
+    ):
+        need = "> 0" if positive else ">= 0"
+        raise InvalidInputError(f"{name} must be a finite number {need}, got {value!r}")
+    return float(value)
+
+
+def congestion_bound(
+    space: SearchSpace,
+    times: PassageTimes | None = None,
+    *,
+    packages: Sequence[int] | np.ndarray | None = None,
+    layer1_bound: float | None = None,
+    upper: float | None = None,
+    tol: float = 1.0,
+    solver: str = "flow",
+) -> CongestionBound:
+    """A lower bound on the makespan of every plan that delivers ``packages``.
+
+    Parameters
+    ----------
+    space
+        The search space (positions, waits, routes, budget, capacity C̄, fleet N).
+    times
+        Uncongested shortest passage times that are *lower bounds* on real legs:
+        :func:`uavhitch.planning.passage_times` of ``space`` (its default leg budget:
+        T̄/2 per leg, the whole T̄ in ``round_trip`` mode). Do not pass
+        :func:`uavhitch.solver.passage_times` in ``round_trip`` mode (its half-battery
+        legs are not lower bounds). ``None``: computed here.
+    packages
+        Package indices that the plans must deliver (distinct). ``None``: every package
+        with a finite round trip in ``times`` (the others fail in every plan).
+    layer1_bound
+        Layer 1's lower bound for these packages (``Allocation.lower_bound`` of an
+        allocation on valid lower-bound times); ``None``: computed here
+        (:func:`uavhitch.allocation.allocate` on ``times``).
+    upper
+        A makespan at which the search starts its upper end (e.g. a plan's makespan);
+        ``None``: found by doubling.
+    tol
+        Seconds: the binary search stops when the infeasible and feasible makespans
+        are this close.
+    solver
+        ``"flow"`` (default): the LP as a maximum flow (OR-Tools, exact integers; each
+        interchange's options occupy it for its least wait, which is the LP itself
+        unless routes of different waits board there); ``"lp"``: the LP with each
+        option's own wait, by HiGHS (slower: minutes at 10,000 packages).
+
+    Returns
+    -------
+    CongestionBound
+
+    Raises
+    ------
+    InvalidInputError
+        A ``tol``, ``upper`` or ``layer1_bound`` that is not a finite number (``tol``
+        > 0, the others >= 0), ``upper`` below ``layer1_bound``, ``times`` of other
+        dimensions than ``space``, bad package indices.
+
+    Examples
+    --------
+    Three packages beyond the reach of flight alone, each served only through one
+    interchange that holds one UAV at a time (wait 100 s): the three boardings queue.
+
+    >>> import numpy as np
+    >>> from uavhitch.planning import SearchSpace, SpaceRoute
+    >>> space = SearchSpace(
+    ...     depot_xy=[[0.0, 0.0]], package_xy=[[900.0, 0.0]] * 3,
+    ...     interchange_xy=[[100.0, 0.0], [800.0, 0.0]], wait=[100.0, 100.0],
+    ...     routes=[SpaceRoute("r", (0, 1), np.array([0.0, 70.0])),
+    ...             SpaceRoute("s", (1, 0), np.array([0.0, 70.0]))],
+    ...     uav_speed=10.0, flight_budget=40.0, n_uavs=3)
+    >>> b = congestion_bound(space, tol=0.01)
+    >>> b.forced_legs, round(b.bound_s, 1)
+    (6, 580.0)
+    """
+    t0 = time.perf_counter()
+    if solver not in SOLVERS:
+        raise InvalidInputError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+    tol = _check_number("tol", tol, positive=True)
+    if upper is not None:
+        upper = _check_number("upper", upper)
+    if layer1_bound is not None:
+        layer1_bound = _check_number("layer1_bound", layer1_bound)
+    if upper is not None and layer1_bound is not None and upper < layer1_bound:
+        raise InvalidInputError(
+            f"upper = {upper} s is below layer1_bound = {layer1_bound} s: a plan's makespan "
+            "cannot be below a lower bound (wrong plan or wrong bound?)"
+        )
+    k, m = space.n_depots, space.n_packages
+    if times is None:
+        from uavhitch.planning.estimate import passage_times
+
+        times = passage_times(space)
+    elif not isinstance(times, PassageTimes):
+        raise InvalidInputError(f"times must be a PassageTimes, got {type(times).__name__}")
+    elif times.dg.shape != (k, m) or times.gd.shape != (m, k):
+        raise InvalidInputError(
+            f"times are for {times.n_depots} depots and {times.n_packages} packages, the space "
+            f"has {k} and {m}"
+        )
+    arrive = times.dg.min(axis=0) if k else np.full(m, math.inf)
+    back = times.gd.min(axis=1) if k else np.full(m, math.inf)
+    if packages is None:
+        must = np.flatnonzero(np.isfinite(arrive) & np.isfinite(back))
+    else:
+        must = _check_packages(packages, m)
+        bad = must[~(np.isfinite(arrive[must]) & np.isfinite(back[must]))]
+        if bad.size:
+            raise InvalidInputError(
+                f"package {int(bad[0])} has no finite round trip in times: no plan delivers it"
+            )
+    if layer1_bound is None:
+        layer1_bound = _layer1_bound(space, times, must)
+    opts = _options(space, arrive, back, must)
+    logger.info(
+        "congestion bound: %d forced demands of %d packages, %d options (%d merged demands)",
+        opts.n_legs,
+        opts.n_packages,
+        opts.lo.size,
+        opts.mult.size,
+    )
+    lp = _LP(opts, space.capacity, solver)
+    if opts.mult.size == 0:
+        return CongestionBound(
+            bound_s=float(layer1_bound),
+            layer1_bound_s=float(layer1_bound),
+            lp_bound_s=0.0,
+            lp_feasible_s=math.inf,
+            forced_legs=0,
+            forced_packages=0,
+            seconds=time.perf_counter() - t0,
+        )
+    # below t_min some demand has no usable window at all
+    t_min = _least_makespan(opts)
+    lo_t = t_min
+    cert: tuple[int, ...] = ()
+    first = lp.solve(t_min)
+    if first.feasible:
+        hi_t, hi_res = t_min, first
+    else:
+        lo_t, cert = t_min, first.binding
+        hi_t = max(upper if upper is not None else 0.0, float(layer1_bound), t_min + tol)
+        hi_res = lp.solve(hi_t)
+        while not hi_res.feasible:
+            if upper is not None and hi_t == upper:
+                logger.warning(
+                    "congestion bound: the LP is infeasible at upper = %.3f s (a plan that "
+                    "does not deliver these packages?); searching higher",
+                    upper,
+                )
+            if hi_res.proven:
+                lo_t, cert = hi_t, hi_res.binding
+            hi_t = 2.0 * hi_t
+            hi_res = lp.solve(hi_t)
+        while hi_t - lo_t > tol:
+            mid = 0.5 * (lo_t + hi_t)
+            res = lp.solve(mid)
+            if res.feasible:
+                hi_t, hi_res = mid, res
+            elif res.proven:
+                lo_t, cert = mid, res.binding
+            else:  # the solver says no, the certificate does not confirm it: treat as yes
+                logger.warning("congestion bound: unconfirmed infeasibility at %.3f s", mid)
+                hi_t, hi_res = mid, res
+    bound = max(float(layer1_bound), lo_t)
+    out = CongestionBound(
+        bound_s=bound,
+        layer1_bound_s=float(layer1_bound),
+        lp_bound_s=lo_t,
+        lp_feasible_s=hi_t,
+        forced_legs=opts.n_legs,
+        forced_packages=opts.n_packages,
+        demand=dict(sorted(opts.demand_per_inter.items())),
+        load=hi_res.load,
+        binding=tuple(cert),
+        lp_solves=lp.solves,
+        seconds=time.perf_counter() - t0,
+    )
+    logger.info("%s", out.summary())
+    return out
+
+
+def _check_packages(packages: Sequence[int] | np.ndarray, m: int) -> np.ndarray:
+    arr = np.asarray(packages)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+        raise InvalidInputError("packages must be a 1-D sequence of package indices (integers)")
+    arr = arr.astype(np.int64)
+    if (arr < 0).any() or (arr >= m).any():
+        raise InvalidInputError(
+            f"package indices must lie in [0, {m}), got {arr.min()}..{arr.max()}"
+        )
+    if np.unique(arr).size != arr.size:
+        raise InvalidInputError("packages must be distinct")
+    return np.sort(arr)
+
+
+def _layer1_bound(space: SearchSpace, times: PassageTimes, must: np.ndarray) -> float:
+    """Layer 1's lower bound on ``times`` for the packages ``must`` (0 if none)."""
+    if must.size == 0:
+        return 0.0
+    from uavhitch.allocation import allocate
+
+    k = space.n_depots
+    alloc = allocate(times, list(range(k)), (k + must).tolist(), space.n_uavs)
+    if alloc.unreachable:  # packages Layer 1 cannot serve: no bound is claimed for them
+        trips = times.dg.min(axis=0)[must] + times.gd.min(axis=1)[must]
+        return float(trips.max())
+    return float(alloc.lower_bound)
+
+
+def _ride_pairs(space: SearchSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every ride of every route: (from, to, vehicle time, wait at the boarding stop)."""
+    parts = []
+    for r in space.routes:
+        stops = np.asarray(r.stops, dtype=np.int64)
+        pa, pb = np.triu_indices(stops.size, 1)
+        w = r.wait if r.wait is not None else space.wait[stops]
+        parts.append((stops[pa], stops[pb], r.times[pb] - r.times[pa], np.asarray(w)[pa]))
+    if not parts:
+        z = np.zeros(0)
+        return z.astype(np.int64), z.astype(np.int64), z, z
+    f, t, dt, w = (np.concatenate(c) for c in zip(*parts, strict=True))
+    return f, t, dt.astype(float), w.astype(float)
+
+
+def _options(
+    space: SearchSpace, arrive: np.ndarray, back: np.ndarray, must: np.ndarray
+) -> _Options:
+    """The forced demands and their first-boarding options (module docstring)."""
+    k = space.n_depots
+    n_i = space.n_interchanges
+    e_from, e_to, e_dt, e_wait = _ride_pairs(space)
+    empty = _Options(
+        *(np.zeros(0, dtype=np.int64),) * 2,
+        *(np.zeros(0),) * 3,
+        np.zeros(0, dtype=np.int64),
+        0,
+        0,
+        {},
+    )
+    if must.size == 0 or n_i == 0 or e_from.size == 0:
+        return empty
+    # wait classes: one per (boarding interchange, wait); a zero wait occupies nothing
+    keep = e_wait > 0
+    e_from, e_to, e_dt, e_wait = e_from[keep], e_to[keep], e_dt[keep], e_wait[keep]
+    if e_from.size == 0:
+        return empty
+    cls_key, e_cls = np.unique(np.stack([e_from, e_wait], axis=1), axis=0, return_inverse=True)
+    e_cls = e_cls.reshape(-1)
+    c_inter = cls_key[:, 0].astype(np.int64)
+    c_wait = cls_key[:, 1]
+    n_c = c_inter.size
+    per_leg = space.budget_mode == "per_leg"
+    whole = space.flight_budget
+    fd = space.fly_pi[:k].min(axis=0)  # (I,) least flight from a depot
+    lbt, lbf = space.lb_time_ii, space.lb_flight_ii
+    lbt_dep = (lbt + fd[None, :]).min(axis=1)  # (I,) static time to the nearest depot
+    lbf_dep = (lbf + fd[None, :]).min(axis=1)  # (I,) least flight to a depot, rides free
+    # straight flight from each package to its nearest depot
+    from scipy.spatial import cKDTree
+
+    dist, _ = cKDTree(space.depot_xy).query(space.package_xy[must])
+    near = np.asarray(dist, dtype=float) / space.uav_speed
+    lim_forced = _limit(whole / 2.0) if per_leg else _limit(whole)
+    forced_pkgs = must[(near > lim_forced) if per_leg else (2.0 * near > lim_forced)]
+    d_list: list[int] = []
+    o_dem: list[np.ndarray] = []
+    o_cls: list[np.ndarray] = []
+    o_lo: list[np.ndarray] = []
+    o_rem: list[np.ndarray] = []
+    n_dem = 0
+    chunk = max(1, min(_CHUNK, _CHUNK_ENTRIES // max(1, n_i * n_i)))
+    for c0 in range(0, forced_pkgs.size, chunk):
+        g = forced_pkgs[c0 : c0 + chunk]
+        fg = space.fly_pi[k + g]  # (P, I) flights package <-> interchange
+        lbt_g = (lbt[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) static time i -> g
+        lbf_g = (lbf[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) least flight i -> g
+        near_g = near[np.searchsorted(must, g)]
+        if per_leg:
+            b_out = np.full(g.size, _limit(whole / 2.0))
+            b_back = b_out.copy()
+        else:
+            f_out = np.minimum(near_g, (fd[None, :] + lbf_g).min(axis=1))
+            f_back = np.minimum(near_g, (fg + lbf_dep[None, :]).min(axis=1))
+            b_out = np.full(g.size, _limit(whole)) - f_back
+            b_back = np.full(g.size, _limit(whole)) - f_out
+        # out: depot -> i by flight, ride e from i to e_to, then on to g
+        ok = fd[e_from][None, :] + lbf_g[:, e_to] <= b_out[:, None]
+        val = np.where(ok, e_dt[None, :] + lbt_g[:, e_to], math.inf)
+        rem_out = np.full((g.size, n_c), math.inf)
+        np.minimum.at(rem_out.T, e_cls, val.T)
+        rem_out += back[g][:, None]
+        lo_out = np.broadcast_to(fd[c_inter][None, :], rem_out.shape)
+        # back: g -> i by flight, ride e, then on to the nearest depot
+        ok = fg[:, e_from] + lbf_dep[e_to][None, :] <= b_back[:, None]
+        val = np.where(ok, (e_dt + lbt_dep[e_to])[None, :], math.inf)
+        rem_back = np.full((g.size, n_c), math.inf)
+        np.minimum.at(rem_back.T, e_cls, val.T)
+        lo_back = arrive[g][:, None] + fg[:, c_inter]
+        sides = [(lo_out, rem_out), (lo_back, rem_back)]
+        for p in range(g.size):
+            groups = [sides] if not per_leg else [[sides[0]], [sides[1]]]
+            for group in groups:
+                cls_all, lo_all, rem_all = [], [], []
+                for lo_s, rem_s in group:
+                    sel = np.flatnonzero(np.isfinite(rem_s[p]))
+                    cls_all.append(sel)
+                    lo_all.append(lo_s[p, sel])
+                    rem_all.append(rem_s[p, sel])
+                cls_cat = np.concatenate(cls_all)
+                if cls_cat.size == 0:
+                    # a leg with a finite estimate always has an option (a defect if not):
+                    # dropping the demand keeps the bound valid
+                    logger.warning("congestion bound: package %d has no boarding option", g[p])
+                    continue
+                o_dem.append(np.full(cls_cat.size, n_dem, dtype=np.int64))
+                o_cls.append(cls_cat)
+                o_lo.append(np.concatenate(lo_all))
+                o_rem.append(np.concatenate(rem_all))
+                d_list.append(int(g[p]))
+                n_dem += 1
+    if n_dem == 0:
+        return empty
+    dem = np.concatenate(o_dem)
+    cls = np.concatenate(o_cls)
+    lo = np.concatenate(o_lo)
+    rem = np.concatenate(o_rem)
+    # merge demands with identical options (same interchange, wait class, times)
+    starts = np.searchsorted(dem, np.arange(n_dem + 1))
+    index: dict[bytes, int] = {}
+    new_id = np.empty(n_dem, dtype=np.int64)
+    first_of: list[int] = []
+    for d in range(n_dem):
+        a, z = int(starts[d]), int(starts[d + 1])
+        key = cls[a:z].tobytes() + lo[a:z].tobytes() + rem[a:z].tobytes()
+        j = index.setdefault(key, len(index))
+        if j == len(first_of):
+            first_of.append(d)
+        new_id[d] = j
+    mult = np.bincount(new_id, minlength=len(first_of)).astype(np.int64)
+    take = np.isin(dem, np.asarray(first_of))
+    merged_dem = new_id[dem[take]]
+    per_inter: dict[int, int] = {}
+    inter_all = c_inter[cls]
+    for i in np.unique(inter_all).tolist():
+        per_inter[int(i)] = int(np.unique(dem[inter_all == i]).size)
+    return _Options(
+        demand=merged_dem,
+        inter=c_inter[cls[take]],
+        wait=c_wait[cls[take]],
+        lo=lo[take],
+        rem=rem[take],
+        mult=mult,
+        n_legs=n_dem,
+        n_packages=int(np.unique(np.asarray(d_list)).size),
+        demand_per_inter=per_inter,
+    )
+
+
+def _least_makespan(opts: _Options) -> float:
+    """The least ``T`` at which every demand has a usable window (below it, none)."""
+    need = opts.lo + opts.wait + opts.rem
+    best = np.full(opts.mult.size, math.inf)
+    np.minimum.at(best, opts.demand, need)
+    return float(best.max())
+
+
+@dataclass(frozen=True)
+class _Result:
+    feasible: bool
+    proven: bool  # infeasibility proven (flow: exact integers; LP: a checked certificate)
+    load: dict[int, float]
+    binding: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The LP's variables at one makespan: (option, elementary interval) pairs."""
+
+    owner: np.ndarray  # (V,) option (index into the usable options)
+    j: np.ndarray  # (V,) elementary interval
+    dem: np.ndarray  # (U,) merged demand of each usable option
+    inter: np.ndarray  # (U,) interchange of each usable option
+    wait: np.ndarray  # (U,) occupancy of each usable option
+    length: np.ndarray  # (J,) interval lengths (0 at each interchange's last breakpoint)
+    inter_of: np.ndarray  # (J,) interchange of each interval
+    w_of: np.ndarray  # (J,) occupancy at the interval's interchange (least wait there)
+
+
+class _LP:
+    """The capacity LP of the module docstring at a given makespan ``T``.
+
+    ``solver="flow"``: the LP is a bipartite transportation problem once every option
+    at an interchange occupies it equally long; with each interchange's least wait as
+    the occupancy of all its options (equal to the LP when no interchange has routes
+    of different waits, a relaxation otherwise) it is a maximum flow, source → demand
+    (capacity: its legs) → (interchange, interval) (``legs · len / w``) → sink
+    (``C̄ · len / w``), solved by OR-Tools' ``SimpleMaxFlow`` on integers (capacities
+    scaled by ``2**20`` and rounded *up*: a relaxation, so a flow short of the demand is
+    an exact proof). ``solver="lp"``: the LP itself with each option's own wait, by
+    HiGHS (:func:`scipy.optimize.linprog`), infeasibility accepted with a checked dual
+    certificate.
+    """
+
+    def __init__(self, opts: _Options, capacity: int, solver: str) -> None:
+        self.o = opts
+        self.cap = float(capacity)
+        self.solver = solver
+        self.solves = 0
+        if solver == "flow" and opts.wait.size:
+            least = np.full(int(opts.inter.max()) + 1, math.inf)
+            np.minimum.at(least, opts.inter, opts.wait)
+            self.wait = least[opts.inter]
+        else:
+            self.wait = opts.wait
+
+    def model(self, t: float) -> _Model | None:
+        """The variables at ``t``; ``None`` when a demand has no usable window."""
+        o = self.o
+        hi = t - o.rem
+        use = np.flatnonzero(hi - o.lo >= self.wait)
+        if np.unique(o.demand[use]).size < o.mult.size:
+            return None
+        inter, lo, hi = o.inter[use], o.lo[use], hi[use]
+        # breakpoints per interchange: the window ends there, sorted by (interchange, time)
+        pts_i = np.concatenate([inter, inter])
+        pts_t = np.concatenate([lo, hi])
+        order = np.lexsort((pts_t, pts_i))
+        pi, pt = pts_i[order], pts_t[order]
+        first = np.ones(pi.size, dtype=bool)
+        first[1:] = (pi[1:] != pi[:-1]) | (pt[1:] != pt[:-1])
+        bi, bt = pi[first], pt[first]
+        j0 = _locate(bi, bt, inter, lo)
+        j1 = _locate(bi, bt, inter, hi)
+        length = np.zeros(bi.size)  # interval j = [bt[j], bt[j + 1]) (same interchange)
+        same = bi[1:] == bi[:-1]
+        length[:-1] = np.where(same, bt[1:] - bt[:-1], 0.0)
+        span = j1 - j0
+        owner = np.repeat(np.arange(use.size), span)
+        offs = np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span)
+        wait = self.wait[use]
+        least = np.full(int(bi.max()) + 1, math.inf)
+        np.minimum.at(least, inter, wait)
+        return _Model(owner, j0[owner] + offs, o.demand[use], inter, wait, length, bi, least[bi])
+
+    def solve(self, t: float) -> _Result:
+        self.solves += 1
+        mdl = self.model(t)
+        if mdl is None:
+            return _Result(False, True, {}, ())
+        return self._flow(t, mdl) if self.solver == "flow" else self._highs(t, mdl)
+
+    def _flow(self, t: float, mdl: _Model) -> _Result:
+        from ortools.graph.python import max_flow
+
+        o = self.o
+        n_dem, n_int = o.mult.size, mdl.length.size
+        total = int(o.mult.sum()) * _SCALE
+        big = total + 1  # more than any flow: a larger capacity changes nothing
+        # one arc per (demand, interval): options of a demand at one interchange share
+        # intervals (their union is what the demand may use there)
+        pair = np.unique(mdl.dem[mdl.owner] * n_int + mdl.j)
+        p_dem, p_j = np.divmod(pair, n_int)
+        w = mdl.w_of
+
+        def up(x: np.ndarray) -> np.ndarray:
+            return np.minimum(np.ceil(x * _SCALE), big).astype(np.int64)
+
+        # nodes: source, sink, demands, intervals
+        src, snk = 0, 1
+        dem_node = 2 + np.arange(n_dem)
+        int_node = 2 + n_dem + np.arange(n_int)
+        ints = np.flatnonzero(mdl.length > 0)
+        tails = np.concatenate([np.full(n_dem, src), dem_node[p_dem], int_node[ints]])
+        heads = np.concatenate([dem_node, int_node[p_j], np.full(ints.size, snk)])
+        caps = np.concatenate(
+            [
+                o.mult.astype(np.int64) * _SCALE,
+                up(o.mult[p_dem] * mdl.length[p_j] / w[p_j]),
+                up(self.cap * mdl.length[ints] / w[ints]),
+            ]
+        )
+        smf = max_flow.SimpleMaxFlow()
+        smf.add_arcs_with_capacity(tails, heads, caps)
+        status = smf.solve(src, snk)
+        if status != smf.OPTIMAL:  # never expected (capacities fit in 64 bits)
+            logger.warning("congestion max flow at T = %.3f s: status %s", t, status)
+            return _Result(True, False, {}, ())
+        flows = np.asarray(smf.flows(np.arange(n_dem, n_dem + pair.size)), dtype=float)
+        per_i = np.bincount(mdl.inter_of[p_j], weights=flows / _SCALE)
+        load = {int(i): float(per_i[i]) for i in np.flatnonzero(per_i > 1e-9)}
+        value = int(smf.optimal_flow())
+        logger.debug(
+            "congestion max flow at T = %.3f s: %d arcs, %d of %d", t, caps.size, value, total
+        )
+        if value >= total:
+            return _Result(True, False, load, ())
+        # the interchanges of the min cut's arcs (beyond the demands) are the binding ones
+        side = np.zeros(2 + n_dem + n_int, dtype=bool)
+        side[np.asarray(smf.get_source_side_min_cut(), dtype=np.int64)] = True
+        cut = side[tails] & ~side[heads] & (tails >= 2 + n_dem)
+        node_inter = np.concatenate([np.full(2 + n_dem, -1), mdl.inter_of])
+        where = node_inter[tails[cut]]
+        contrib = np.bincount(where, weights=caps[cut].astype(float))
+        binding = tuple(int(i) for i in np.argsort(-contrib, kind="stable") if contrib[i] > 0)
+        return _Result(False, True, load, binding)
+
+    def _highs(self, t: float, mdl: _Model) -> _Result:
+        o = self.o
+        n_dem, n_int = o.mult.size, mdl.length.size
+        total = float(o.mult.sum())
+        owner, j = mdl.owner, mdl.j
+        dem = mdl.dem[owner]
+        n_var = j.size
+        wv = mdl.wait[owner]
+        ub = o.mult[dem] * mdl.length[j] / wv
+        var = np.arange(n_var)
+        rows = np.concatenate([dem, n_dem + j])
+        cols = np.concatenate([var, var])
+        vals = np.concatenate([np.ones(n_var), wv])
+        a_ub = sp.csr_matrix((vals, (rows, cols)), shape=(n_dem + n_int, n_var))
+        b_ub = np.concatenate([o.mult.astype(float), self.cap * mdl.length])
+        res = linprog(
+            -np.ones(n_var),
+            A_ub=a_ub,
+            b_ub=b_ub,
+            bounds=np.stack([np.zeros(n_var), ub], axis=1),
+            method="highs",
+        )
+        if res.status != 0:  # never expected (x = 0 is feasible, the objective bounded)
+            logger.warning("congestion LP at T = %.3f s: %s", t, res.message)
+            return _Result(True, False, {}, ())
+        x = np.asarray(res.x)
+        per_i = np.bincount(mdl.inter[owner], weights=x)
+        load = {int(i): float(per_i[i]) for i in np.flatnonzero(per_i > 1e-9)}
+        if -float(res.fun) >= total * (1.0 - _FEASIBLE_RTOL):
+            return _Result(True, False, load, ())
+        # certificate: HiGHS's duals clipped to >= 0 and completed on the bounds, a
+        # dual-feasible point: sum x <= b.y + ub.s with s = max(0, 1 - A^T y)
+        y = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0)
+        s = np.maximum(1.0 - a_ub.T @ y, 0.0)
+        dual = float(np.dot(b_ub, y) + np.dot(ub, s))
+        proven = dual < total * (1.0 - _FEASIBLE_RTOL)
+        logger.debug(
+            "congestion LP at T = %.3f s: %d variables, max %.6f of %.0f (dual %.6f)",
+            t,
+            n_var,
+            -res.fun,
+            total,
+            dual,
+        )
+        per_row = b_ub * y
+        contrib = np.bincount(mdl.inter_of, weights=per_row[n_dem:])
+        binding = tuple(
+            int(i) for i in np.argsort(-contrib, kind="stable") if contrib[i] > 1e-9 * total
+        )
+        return _Result(False, proven, load, binding)
+
+
+def _locate(bi: np.ndarray, bt: np.ndarray, inter: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Index of each ``(inter, t)`` among the breakpoints ``(bi, bt)`` (sorted, present)."""
+    start = np.searchsorted(bi, inter, side="left")
+    end = np.searchsorted(bi, inter, side="right")
+    out = np.empty(inter.size, dtype=np.int64)
+    for i in np.unique(inter).tolist():
+        sel = np.flatnonzero(inter == i)
+        a, z = int(start[sel[0]]), int(end[sel[0]])
+        out[sel] = a + np.searchsorted(bt[a:z], t[sel])
+    return out

@@ -1,0 +1,287 @@
+"""``uavhitch.congestion``: the capacity lower bound on the makespan (time-window LP)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uavhitch.congestion import CongestionBound, congestion_bound
+from uavhitch.errors import InvalidInputError
+from uavhitch.feedback import improve_plan
+from uavhitch.passage import PassageTimes
+from uavhitch.planning import (
+    PlannerOptions,
+    SearchSpace,
+    SpaceRoute,
+    passage_times,
+    plan_tours,
+    resolve_planner,
+)
+from uavhitch.verify import verify_plan
+
+sys.path.insert(0, str(Path(__file__).parent / "planning"))
+from _planning_synth import random_tours
+
+#: The queue of the hand-built case: depot d0 at the origin, interchange i0 100 m east
+#: (10 s of flight), i1 800 m east, a vehicle each way between them in 70 s, W = 100 s
+#: at both; every package 900 m east (90 s of flight > the 20 s a leg may fly), so each
+#: leg flies 10 s to an interchange, boards (100 s), rides 70 s and flies 10 s: 190 s
+#: per leg. With capacity C and k packages on k UAVs the out boardings at i0 queue:
+#: the last departs i0 at 10 + ceil(k / C) * 100 and needs 70 + 10 + 190 s more, so the
+#: optimum is 10 + ceil(k / C) * W + 270, and CABPS reaches it. The LP is preemptive
+#: (it may split a boarding over time and interchanges): it proves 10 + k / C * W + 270,
+#: the optimum when C divides k.
+W = 100.0
+CABPS = resolve_planner("cabps")
+
+
+def queue_space(k: int, capacity: int = 1) -> SearchSpace:
+    return SearchSpace(
+        depot_xy=np.array([[0.0, 0.0]]),
+        package_xy=np.array([[900.0, 0.0]] * k),
+        interchange_xy=np.array([[100.0, 0.0], [800.0, 0.0]]),
+        wait=np.array([W, W]),
+        routes=(
+            SpaceRoute("out", (0, 1), np.array([0.0, 70.0])),
+            SpaceRoute("back", (1, 0), np.array([0.0, 70.0])),
+        ),
+        uav_speed=10.0,
+        flight_budget=40.0,
+        capacity=capacity,
+        n_uavs=k,
+    )
+
+
+@pytest.mark.parametrize(("k", "capacity"), [(1, 1), (4, 1), (5, 2), (6, 3)])
+def test_tight_on_a_queue_with_a_known_optimum(k: int, capacity: int) -> None:
+    space = queue_space(k, capacity)
+    optimum = 10.0 + math.ceil(k / capacity) * W + 270.0
+    result = plan_tours(space, [[(0, 1 + g, 0)] for g in range(k)], planner="cabps")
+    assert verify_plan(result.plan) == []
+    assert result.plan.delivered == k
+    assert result.plan.metrics["makespan"] == pytest.approx(optimum)
+    b = congestion_bound(space, tol=1e-3)
+    assert b.forced_legs == 2 * k and b.forced_packages == k
+    relaxed = 10.0 + k / capacity * W + 270.0
+    assert relaxed - 1e-3 <= b.bound_s <= relaxed <= optimum
+    if k % capacity == 0:
+        assert b.bound_s == pytest.approx(optimum, abs=1e-3)
+    assert b.lp_bound_s == b.bound_s and b.lp_feasible_s - b.lp_bound_s <= 1e-3
+    assert b.layer1_bound_s == pytest.approx(380.0)  # one round trip: 190 s each way
+    assert b.demand == {0: k, 1: k}
+    if k > capacity:
+        assert b.binding[0] in (0, 1)
+    # the HiGHS LP is the same relaxation here (one wait per interchange)
+    lp = congestion_bound(space, tol=1e-3, solver="lp")
+    assert lp.bound_s == pytest.approx(b.bound_s, abs=2e-3)
+
+
+def test_round_trip_mode_one_demand_per_package() -> None:
+    """Round trip: one boarding on either leg (the union of both legs' options); here
+    the out boardings queue at i0 and the back boardings at i1, so the optimum of the
+    per-leg case is also feasible and the bound is below it, above Layer 1's."""
+    space = SearchSpace(**{**_fields(queue_space(4)), "budget_mode": "round_trip"})
+    result = plan_tours(space, [[(0, 1 + g, 0)] for g in range(4)], planner="cabps")
+    assert verify_plan(result.plan) == []
+    b = congestion_bound(space, tol=1e-3)
+    assert b.forced_legs == 4 and b.forced_packages == 4
+    assert b.layer1_bound_s <= b.bound_s <= result.plan.metrics["makespan"] + 1e-9
+    assert b.bound_s > b.layer1_bound_s
+
+
+def far_space(
+    seed: int, *, n_packages: int, n_uavs: int, capacity: int = 1, mode: str = "per_leg"
+) -> SearchSpace:
+    """A random congested instance: depots in one corner, most packages 4-8 km away
+    (a leg may fly 2,250 m), a few interchanges near each side joined by routes both
+    ways, waits 40-150 s; some packages near the depots (flown without a ride)."""
+    rng = np.random.default_rng(seed)
+    near_d = rng.uniform(0, 2500, (3, 2))
+    near_g = rng.uniform([4500, 0], [8000, 3000], (3, 2))
+    inter = np.vstack([near_d, near_g, rng.uniform(0, 8000, (2, 2))])
+    routes = []
+    for r in range(4):
+        a, b = int(rng.integers(0, 3)), int(rng.integers(3, 6))
+        stops = [a, 6 + r % 2, b] if rng.random() < 0.4 else [a, b]
+        if r % 2:
+            stops = stops[::-1]
+        legs = np.linalg.norm(np.diff(inter[stops], axis=0), axis=1)
+        dt = legs / (15.0 * rng.uniform(0.8, 2.0, legs.size)) + 1.0
+        routes.append(SpaceRoute(f"r{r}", tuple(stops), np.concatenate([[0.0], np.cumsum(dt)])))
+    far = rng.random(n_packages) < 0.75
+    pkg = np.where(
+        far[:, None],
+        rng.uniform([4500, 0], [8000, 3000], (n_packages, 2)),
+        rng.uniform(0, 2500, (n_packages, 2)),
+    )
+    return SearchSpace(
+        depot_xy=rng.uniform(0, 2000, (2, 2)),
+        package_xy=pkg,
+        interchange_xy=inter,
+        wait=rng.uniform(40.0, 150.0, inter.shape[0]),
+        routes=tuple(routes),
+        uav_speed=15.0,
+        flight_budget=300.0,
+        budget_mode=mode,  # type: ignore[arg-type]
+        capacity=capacity,
+        n_uavs=n_uavs,
+    )
+
+
+def _fields(space: SearchSpace) -> dict:
+    names = [
+        "depot_xy",
+        "package_xy",
+        "interchange_xy",
+        "wait",
+        "routes",
+        "uav_speed",
+        "flight_budget",
+        "budget_mode",
+        "capacity",
+        "n_uavs",
+    ]
+    return {n: getattr(space, n) for n in names}
+
+
+def test_no_forced_leg_gives_layer1s_bound() -> None:
+    space = SearchSpace(**{**_fields(queue_space(3)), "flight_budget": 400.0})
+    b = congestion_bound(space)
+    assert b.forced_legs == 0 and b.lp_bound_s == 0.0 and b.lp_solves == 0
+    assert b.bound_s == b.layer1_bound_s == pytest.approx(180.0)  # 90 s each way
+    assert "Layer 1" in b.summary()
+
+
+def test_scheduled_waits_the_flow_is_a_relaxation_of_the_lp() -> None:
+    """A timetable wait (route ``fast``: 30 s at i0) below W_i: the LP gives each
+    option its route's wait, the flow every option at an interchange its least wait.
+    The optimum by hand: out boardings at i0 every 30 s, the UAVs reach i1 at 130, 160,
+    190, 220 s and queue there for the back route (W = 100): the last boards at
+    130 + 3 * 100 and ends 100 + 80 s later, at 610 s."""
+    base = _fields(queue_space(4))
+    fast = SpaceRoute("fast", (0, 1), np.array([0.0, 70.0]), wait=np.array([30.0, 30.0]))
+    space = SearchSpace(**{**base, "routes": (*base["routes"], fast)})
+    flow = congestion_bound(space, tol=1e-3)
+    lp = congestion_bound(space, tol=1e-3, solver="lp")
+    assert flow.bound_s <= lp.bound_s + 2e-3
+    assert 610.0 - 1e-3 <= lp.bound_s <= 610.0
+    assert lp.binding == (1,)
+
+
+def test_packages_restrict_the_demand_and_the_result_is_deterministic() -> None:
+    space = queue_space(4)
+    two = congestion_bound(space, packages=[1, 3], tol=1e-3)
+    assert two.forced_packages == 2
+    assert two.bound_s == pytest.approx(10.0 + 2 * W + 270.0, abs=1e-3)
+    assert congestion_bound(space, packages=[1, 3], tol=1e-3).bound_s == two.bound_s
+    d = two.to_dict()
+    assert d["forced_legs"] == 4 and d["demand"] == {"i0": 2, "i1": 2}
+    assert set(d) >= {"bound_s", "layer1_bound_s", "lp_bound_s", "binding", "seconds"}
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 10_000),
+    n_packages=st.integers(2, 8),
+    n_uavs=st.integers(1, 3),
+    capacity=st.sampled_from([1, 1, 2]),
+    mode=st.sampled_from(["per_leg", "round_trip"]),
+    planner=st.sampled_from(["cabps", "single_hop", "cbs"]),
+)
+def test_never_above_a_verified_plan(
+    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str, planner: str
+) -> None:
+    """Validity: on random congested instances (:func:`far_space`) the bound is never
+    above the makespan of a verified plan that delivers the same packages, from any
+    planner and after the feedback; never below Layer 1's bound; the flow and the HiGHS
+    LP agree."""
+    space = far_space(seed, n_packages=n_packages, n_uavs=n_uavs, capacity=capacity, mode=mode)
+    spec = resolve_planner(planner)
+    options = PlannerOptions(cbs_max_nodes=200, cbs_time_limit=60.0)
+    tours = random_tours(seed, space, n_uavs)
+    times = passage_times(space)
+    first = plan_tours(space, tours, planner=spec, options=options)
+    best, _ = improve_plan(space, tours, first, times, planner=spec, options=options, rounds=3)
+    for result in (first, best):
+        plan = result.plan
+        assert verify_plan(plan) == []
+        delivered = sorted(
+            int(s.package[1:]) for u in plan.uavs for s in u.subtasks if s.package is not None
+        )
+        b = congestion_bound(space, times, packages=delivered, upper=plan.metrics["makespan"])
+        assert b.bound_s <= plan.metrics["makespan"] + 1e-6
+        assert b.bound_s >= b.layer1_bound_s
+    lp = congestion_bound(space, times, packages=delivered, solver="lp")
+    assert abs(lp.lp_bound_s - b.lp_bound_s) <= 2.0  # both within tol = 1 s of one threshold
+
+
+def test_proves_more_than_layer1_on_random_congested_instances() -> None:
+    """The property test above must not pass vacuously: on these seeds the capacity LP
+    is above Layer 1's bound (and still below the feedback's verified plan)."""
+    stronger = 0
+    for seed in range(8):
+        space = far_space(seed, n_packages=8, n_uavs=3)
+        times = passage_times(space)
+        tours = random_tours(seed, space, 3)
+        first = plan_tours(space, tours, planner=CABPS)
+        best, _ = improve_plan(space, tours, first, times, planner=CABPS, rounds=5)
+        delivered = sorted(
+            int(s.package[1:]) for u in best.plan.uavs for s in u.subtasks if s.package is not None
+        )
+        b = congestion_bound(space, times, packages=delivered)
+        assert b.bound_s <= best.plan.metrics["makespan"] + 1e-6
+        stronger += b.lp_bound_s > b.layer1_bound_s + 1.0
+    assert stronger >= 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"tol": 0.0}, "tol must be a finite number > 0"),
+        ({"tol": math.nan}, "tol must be a finite number > 0"),
+        ({"upper": math.nan}, "upper must be a finite number"),
+        ({"upper": -1.0}, "upper must be a finite number"),
+        ({"layer1_bound": math.inf}, "layer1_bound must be a finite number"),
+        ({"upper": 100.0, "layer1_bound": 200.0}, "upper = 100.0 s is below layer1_bound"),
+        ({"packages": [0, 0]}, "distinct"),
+        ({"packages": [7]}, r"lie in \[0, 3\)"),
+        ({"packages": [0.5]}, "integers"),
+        ({"solver": "simplex"}, "solver must be one of flow, lp"),
+        ({"times": "fast"}, "times must be a PassageTimes"),
+    ],
+)
+def test_broken_inputs(kwargs: dict, match: str) -> None:
+    space = queue_space(3)
+    times = kwargs.pop("times", None)
+    with pytest.raises(InvalidInputError, match=match):
+        congestion_bound(space, times, **kwargs)  # type: ignore[arg-type]
+
+
+def test_times_must_match_and_be_finite_for_the_packages() -> None:
+    space = queue_space(3)
+    other = passage_times(queue_space(2))
+    with pytest.raises(InvalidInputError, match="times are for 1 depots and 2 packages"):
+        congestion_bound(space, other)
+    t = passage_times(space)
+    gd = np.array(t.gd)
+    gd[1] = math.inf
+    with pytest.raises(InvalidInputError, match="package 1 has no finite round trip"):
+        congestion_bound(space, PassageTimes(t.dd, t.dg, gd), packages=[0, 1])
+    # by default such a package is left out (it fails in every plan)
+    b = congestion_bound(space, PassageTimes(t.dd, t.dg, gd), tol=1e-3)
+    assert b.forced_packages == 2
+
+
+def test_result_type() -> None:
+    b = congestion_bound(queue_space(2), tol=0.5)
+    assert isinstance(b, CongestionBound)
+    with pytest.raises(AttributeError):
+        b.bound_s = 0.0  # type: ignore[misc]
+    assert b.lp_solves >= 2 and b.seconds >= 0.0
+    assert "congestion lower bound" in b.summary()
