@@ -214,6 +214,7 @@ class _Targets:
         self.hfl_rev = np.full(n_i, math.inf)
         self.space, self.limit = space, limit
         self._flights: dict[bool, _Ranges] = {}
+        self._cache: dict[tuple[str, bool], np.ndarray | None] = {}
         self._key: np.ndarray | None = None
         if n_i == 0 or n_t == 0:
             return
@@ -240,6 +241,15 @@ class _Targets:
         near_fly = np.asarray(nearest, dtype=float) / v
         self.hfl = space.flight_bound(near_fly)
         self.hfl_rev = space.flight_bound(near_fly, reverse=True)
+
+    def time_bounds(self, reverse: bool) -> np.ndarray | None:
+        """``(I, targets)`` static shortest times from each interchange to each target
+        (``reverse``: in the reversed graph), or ``None`` where they would cost too
+        much (:meth:`SearchSpace.time_bounds_to_points`). Cached."""
+        key = ("lbt", reverse)
+        if key not in self._cache:
+            self._cache[key] = self.space.time_bounds_to_points(self.points, reverse=reverse)
+        return self._cache[key]
 
     @property
     def offset(self) -> float:
@@ -617,8 +627,24 @@ def _bucket_one(
             return parts[0]
         return tuple(np.concatenate(c) for c in zip(*parts, strict=True))  # type: ignore[return-value]
 
+    lbt = tg.time_bounds(reverse)
+
+    def need_now() -> np.ndarray:
+        # per interchange, the time before which a label there may still improve a
+        # wanted target: max_q best[q] - lbt[:, q] (a label at or after it cannot)
+        if lbt is None:
+            return np.full(n_i, horizon)
+        out = np.full(n_i, -math.inf)
+        for b, w in zip(best, wanted, strict=True):
+            if w.any():
+                bw = b[w]
+                tol = 1e-7 * np.maximum(1.0, np.abs(bw))  # for the bounds' rounding
+                np.maximum(out, (bw + tol - lbt[:, w]).max(axis=1), out=out)
+        return out
+
     horizon = horizon_now()
-    nd0 = np.flatnonzero((row0 + hfl <= limit) & (row0 < horizon) & (degree > 0))
+    need = need_now()
+    nd0 = np.flatnonzero((row0 + hfl <= limit) & (row0 < need) & (degree > 0))
     add(pool_f, nd0, 0.0 + row0[nd0], 0.0 + row0[nd0], 0)
     while pool_r or pool_f:
         k = min(min(pool_r, default=2**62), min(pool_f, default=2**62))
@@ -626,7 +652,7 @@ def _bucket_one(
             break
         # 1. the ride arrivals of the bucket: last hop, then flights on
         rn, rt, rf = take(pool_r, k)
-        keep = (rt < horizon) & (rf < minf[rn])
+        keep = (rt < need[rn]) & (rf < minf[rn])
         rn, rt, rf = rn[keep], rt[keep], rf[keep]
         if rn.size:
             order = np.lexsort((rf, rt, rn))
@@ -643,11 +669,11 @@ def _bucket_one(
                 _hop_beyond(tg, rn, rt, rf, prev, lim, b)
             np.minimum.at(hop_f, rn, rf)
             fw, ft_, ff_ = flights.fly_many(rn, rt, rf, limit)
-            ok = (ff_ + hfl[fw] <= limit) & (ft_ < horizon) & (ff_ < minf[fw])
+            ok = (ff_ + hfl[fw] <= limit) & (ft_ < need[fw]) & (ff_ < minf[fw])
             add(pool_f, fw[ok], ft_[ok], ff_[ok], k)
         # 2. the flight arrivals of the bucket, against its ride arrivals too
         fn, ft, ff = take(pool_f, k)
-        keep = (ft < horizon) & (ff < minf[fn])
+        keep = (ft < need[fn]) & (ff < minf[fn])
         fn, ft, ff = fn[keep], ft[keep], ff[keep]
         if fn.size:
             alln = np.concatenate([rn, fn])
@@ -673,9 +699,10 @@ def _bucket_one(
             if e_dt is not None:
                 ts = ts + e_dt[edge]
             fs = bf[owner]
-            ok = (fs + hfl[dest] <= limit) & (ts < horizon) & (fs < minf[dest])
+            ok = (fs + hfl[dest] <= limit) & (ts < need[dest]) & (fs < minf[dest])
             add(pool_r, dest[ok], ts[ok], fs[ok], k + 1)
         horizon = horizon_now()
+        need = need_now()
     if counters is not None:
         counters.labels_pushed += pushed
         counters.labels_expanded += expanded

@@ -418,6 +418,21 @@ class SearchSpace:
         """Slice of the ride-edge arrays whose boarding interchange is ``i``."""
         return slice(int(self.ride_start[i]), int(self.ride_start[i + 1]))
 
+    def time_bounds_to_points(
+        self, points: np.ndarray, *, reverse: bool = False, max_work: float = 2e9
+    ) -> np.ndarray | None:
+        """``(I, len(points))``: :meth:`time_bound` to each point of ``points`` at once.
+
+        The same ways as :meth:`time_bound` (up to rounding), vectorised over the
+        points: ``interchanges × points × N`` operations, ``N`` the interchanges that
+        rides faster than flight join. ``None`` when that exceeds ``max_work``.
+        """
+        pts = np.asarray(points, dtype=np.int64).reshape(-1)
+        finish = self.fly_pi[pts].T  # (I, P): flight from each interchange to each point
+        if not self.n_interchanges or pts.size == 0:
+            return np.array(finish, dtype=float)
+        return self._bounds().time_many(finish, reverse, max_work)
+
     def lb_to_point(self, p: int, *, reverse: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Static ``(time, flight)`` lower bounds from every interchange to point ``p``.
 
@@ -588,6 +603,8 @@ class _StaticBounds:
             dense[a, b] = np.minimum(dense[a, b], ride_time[useful])
         self.t_nodes = nodes
         self.t_fly = fly[:, nodes]
+        self.t_dense = dense
+        self.t_pairs: np.ndarray | None = None
         # reverse=False: distances to the goal in the graph = from it in the transpose
         self.t_graph = {False: _goal_csr(dense.T), True: _goal_csr(dense)}
         # flight: rides free, so the strongly connected components of the ride graph
@@ -616,6 +633,28 @@ class _StaticBounds:
             return finish.copy()
         via = self._to_goal(self.t_graph[reverse], finish[self.t_nodes])
         return np.minimum(finish, (self.t_fly + via[None, :]).min(axis=1))
+
+    def time_many(self, finish: np.ndarray, reverse: bool, max_work: float) -> np.ndarray | None:
+        """:meth:`time` for each column of ``finish`` (``(I, P)``)."""
+        n = self.t_nodes.size
+        if n == 0:
+            return np.array(finish, dtype=float)
+        if float(n) * finish.size > max_work:
+            return None
+        if self.t_pairs is None:  # shortest times among the N interchanges
+            self.t_pairs = dijkstra(
+                _complete_csr(self.t_dense, np.zeros(0, np.int64), np.zeros(0, np.int64), []),
+                directed=True,
+            )
+        pairs = self.t_pairs.T if reverse else self.t_pairs
+        end = finish[self.t_nodes]  # (N, P)
+        via = end.copy()  # from each of the N to each point: rides, then one flight
+        for b in range(n):
+            np.minimum(via, pairs[:, b, None] + end[b][None, :], out=via)
+        out = np.array(finish, dtype=float)
+        for a in range(n):
+            np.minimum(out, self.t_fly[:, a, None] + via[a][None, :], out=out)
+        return out
 
     def flight(self, finish: np.ndarray, reverse: bool) -> np.ndarray:
         if finish.size == 0:
