@@ -223,14 +223,18 @@ def test_bad_max_rides_and_budgets() -> None:
     budget=st.floats(150.0, 900.0),
     co_located=st.booleans(),
     short_waits=st.booleans(),
+    fast=st.booleans(),
+    bounds=st.booleans(),
 )
 def test_bucket_search_equals_the_rounds_of_rides(
-    seed, n_i, n_routes, budget, co_located, short_waits
+    seed, n_i, n_routes, budget, co_located, short_waits, fast, bounds
 ) -> None:
     """The bucketed search (unlimited rides, a whole time bucket at a time, stopping at
     the last arrival) gives the arrivals of the rounds of rides bit for bit, forward and
     reversed, for two flight limits at once, to packages and to depots; with co-located
-    packages and with waits short against the flights (many buckets)."""
+    packages, with waits short against the flights (many buckets), with vehicles faster
+    than the UAV (rides shorten the static time bounds that prune labels no target can
+    use) and without those bounds (``bounds=False``: the horizon alone)."""
     from uavhitch.planning import estimate as est
 
     space = random_space(
@@ -241,7 +245,7 @@ def test_bucket_search_equals_the_rounds_of_rides(
         n_packages=12,
         budget=budget,
         size=8000.0,
-        vehicle=(1.0, 3.0),
+        vehicle=(3.0, 8.0) if fast else (1.0, 3.0),
         wait=(1.0, 10.0) if short_waits else (20.0, 200.0),
         max_stops=8,
     )
@@ -267,6 +271,8 @@ def test_bucket_search_equals_the_rounds_of_rides(
     ):
         tg = est._Targets(space, points, max(lims))
         for reverse in (False, True):
+            if not bounds:  # as when the bounds would cost too much
+                tg._cache[("lbt", reverse)] = None
             ours = est._bucket_search(space, starts, lims, None, reverse, tg, None)
             theirs = est._label_search(space, starts, lims, None, reverse, tg, None)
             for a, b in zip(ours, theirs, strict=True):

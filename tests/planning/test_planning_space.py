@@ -160,6 +160,15 @@ def test_per_target_bounds_equal_the_all_pairs_ones(
             if reverse:
                 a, b = b, a
             assert (ht[a] <= space.ride_wait + space.ride_dt + ht[b] + 1e-9).all()
+    # every point at once (the estimate's pruning bounds): the same, to rounding
+    for reverse in (False, True):
+        many = space.time_bounds_to_points(np.arange(space.n_points), reverse=reverse)
+        assert many is not None
+        for p in range(space.n_points):
+            _assert_close(many[:, p], space.lb_to_point(p, reverse=reverse)[0])
+    assert space.time_bounds_to_points(np.arange(space.n_points), max_work=0.0) is None or (
+        space._bounds().t_nodes.size == 0
+    )
     nearest = space.fly_pi.min(axis=0)
     for reverse in (False, True):
         _assert_close(

@@ -127,6 +127,8 @@ class ReservationTable:
                     s = hi
             return s
         ends = self._ends[i]
+        if not forbidden and (not ends or ends[-1] <= t):
+            return t  # every reservation here has ended by t
         cands = [t, *ends[bisect.bisect_right(ends, t) :]]
         cands += sorted(hi for lo, hi in forbidden if hi > t)
         cands.sort()

@@ -673,11 +673,19 @@ class _MultimodalSearch:
         )
         n_r = 1 if max_rides is None else max_rides + 1
         shape = (self.n_stages + 1, n_r, self.n_i + self.points.size)
-        self.popped_flight = np.full(shape, math.inf)
-        self.fastest_time = np.full(shape, math.inf)
-        self.fastest_flight = np.full(shape, math.inf)
-        self.leanest_time = np.full(shape, math.inf)
-        self.leanest_flight = np.full(shape, math.inf)
+        # the five arrays are views of one, so that a push reads all five at its nodes
+        # in one indexing operation
+        self.state = np.full((5, *shape), math.inf)
+        self.popped_flight = self.state[0]
+        self.fastest_time = self.state[1]
+        self.fastest_flight = self.state[2]
+        self.leanest_time = self.state[3]
+        self.leanest_flight = self.state[4]
+        self.ride_slices = [
+            (int(a), int(b)) for a, b in itertools.pairwise(space.ride_start.tolist())
+        ]
+        self.uniform_l: list[bool] = space.uniform_wait.tolist()
+        self.wait_l: list[float] = space.wait.tolist()
         self.all_interchanges = np.arange(self.n_i, dtype=np.int64)
         self.edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
         # Alg. 4, lines 1 and 3: an empty priority queue Q, then push the start d
@@ -709,7 +717,11 @@ class _MultimodalSearch:
 
         Alg. 4, line 10 (the flight limit, here with the static least flight still
         needed to the goal) and line 14 (push into ``Q``), less the dominated labels.
+        ``nodes`` are distinct.
         """
+        if rides == 0:
+            self._push0(stage, nodes, times, flights, parent, kind, edges, board)
+            return
         popped = self.popped_flight[stage]
         least = popped[: rides + 1, nodes].min(axis=0) if rides else popped[0, nodes]
         fastest_t = self.fastest_time[stage, rides]
@@ -739,6 +751,65 @@ class _MultimodalSearch:
                 ff.tolist(),
                 repeat(stage, n),
                 repeat(rides, n),
+                nd.tolist(),
+                repeat(parent, n),
+                repeat(kind, n),
+                repeat(-1, n) if edges is None else edges[idx].tolist(),
+                repeat(board, n),
+                strict=True,
+            )
+        )
+        heap, heappush = self.heap, heapq.heappush
+        for entry in zip(keys, tt_l, range(base, base + n), strict=True):
+            heappush(heap, entry)
+        self.pushed += n
+
+    def _push0(
+        self,
+        stage: int,
+        nodes: np.ndarray,
+        times: np.ndarray,
+        flights: np.ndarray,
+        parent: int,
+        kind: int,
+        edges: np.ndarray | None,
+        board: float,
+    ) -> None:
+        """:meth:`push` with no ride count (``rides == 0``): the same tests and updates,
+        with the five state arrays read at ``nodes`` at once."""
+        st = self.state[:, stage, 0]
+        here = st[:, nodes]  # popped flight, fastest (t, f), leanest (t, f)
+        ok = flights + self.to_goal_f[stage, nodes] <= self.limit
+        ok &= flights < here[0]
+        ok &= (here[1] > times) | (here[2] > flights)
+        ok &= (here[3] > times) | (here[4] > flights)
+        idx = ok.nonzero()[0]
+        n = idx.size
+        if n == 0:
+            return
+        if n == nodes.size:
+            nd, tt, ff = nodes, times, flights
+        else:
+            nd, tt, ff, here = nodes[idx], times[idx], flights[idx], here[:, idx]
+        faster = tt < here[1]
+        if faster.any():
+            at = nd[faster]
+            st[1, at] = tt[faster]
+            st[2, at] = ff[faster]
+        leaner = ff < here[4]
+        if leaner.any():
+            at = nd[leaner]
+            st[3, at] = tt[leaner]
+            st[4, at] = ff[leaner]
+        keys = (tt + self.to_goal_t[stage, nd]).tolist()
+        tt_l = tt.tolist()
+        base = len(self.labels)
+        self.labels.extend(  # the fields of _Label, in order
+            zip(
+                tt_l,
+                ff.tolist(),
+                repeat(stage, n),
+                repeat(0, n),
                 nd.tolist(),
                 repeat(parent, n),
                 repeat(kind, n),
@@ -796,14 +867,15 @@ class _MultimodalSearch:
                     s, rides, dest, times, np.full(dest.size, f), index, _RIDE, None, math.nan
                 )
             return
-        sl = space.rides_from(u)
-        if sl.stop <= sl.start:
+        a, z = self.ride_slices[u]
+        if z <= a:
             return
+        sl = slice(a, z)
         # one boarding time per distinct wait: W_u, or a timetable's wait (GTFS routes)
         edge_ids = self.edge_ids
         groups = (
-            ((float(space.wait[u]), sl),)
-            if space.uniform_wait[u]
+            ((self.wait_l[u], sl),)
+            if self.uniform_l[u]
             else tuple(
                 (float(w), edge_ids[sl][space.ride_wait[sl] == w])
                 for w in np.unique(space.ride_wait[sl])

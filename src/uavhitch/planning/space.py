@@ -643,7 +643,7 @@ class _StaticBounds:
             return None
         if self.t_pairs is None:  # shortest times among the N interchanges
             self.t_pairs = dijkstra(
-                _complete_csr(self.t_dense, np.zeros(0, np.int64), np.zeros(0, np.int64), []),
+                _complete_csr(self.t_dense, *(np.zeros(0, np.int64),) * 2, np.zeros(0)),
                 directed=True,
             )
         pairs = self.t_pairs.T if reverse else self.t_pairs
