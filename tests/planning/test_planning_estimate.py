@@ -286,3 +286,60 @@ def test_bucket_search_refuses_limited_or_instant_rides() -> None:
     tg = est._Targets(space, np.arange(space.n_depots, space.n_points), 300.0)
     with pytest.raises(InvalidInputError, match="unlimited rides"):
         est._bucket_search(space, np.arange(1), [300.0], 1, False, tg, None)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_i=st.integers(2, 60),
+    reverse=st.booleans(),
+    co_located=st.booleans(),
+)
+def test_flights_on_skipping_cells_keep_every_flight_that_passes(
+    seed, n_i, reverse, co_located
+) -> None:
+    """``_Ranges.fly_pruned`` (whole cells of boarding interchanges skipped against
+    ``cap`` and ``need``) returns, of the flights that pass the search's tests
+    (``flight < cap``, ``time < need``), exactly those of ``fly_many``, values bit
+    for bit; with some targets at another's position and caps at the edge."""
+    from uavhitch.planning import estimate as est
+
+    space = random_space(seed, n_interchanges=n_i, n_routes=max(1, n_i // 2), n_depots=2)
+    if co_located:
+        xy = space.interchange_xy.copy()
+        xy[n_i // 2 :] = xy[: n_i - n_i // 2]
+        space = SearchSpace(
+            depot_xy=space.depot_xy,
+            package_xy=space.package_xy,
+            interchange_xy=xy,
+            wait=space.wait,
+            routes=space.routes,
+            uav_speed=space.uav_speed,
+            flight_budget=space.flight_budget,
+        )
+    limit = est._limit(space.flight_budget)
+    tg = est._Targets(space, np.arange(space.n_points), limit)
+    ranges = tg.flights(reverse)
+    rng = np.random.default_rng(seed)
+    n = 50
+    nodes = rng.integers(0, n_i, n)
+    times = rng.uniform(0, 2000.0, n)
+    flights = rng.uniform(0, limit, n)
+    cap = rng.uniform(0, limit, n_i)
+    cap[rng.random(n_i) < 0.2] = math.inf
+    need = rng.uniform(0, 3000.0, n_i)
+    if n_i > 2:  # a flight that lands exactly on a cap
+        j = int(np.flatnonzero(ranges.start[1:] > ranges.start[:-1])[0]) if ranges.fly.size else 0
+        if ranges.fly.size:
+            nodes[0] = j
+            w, x = int(ranges.target[ranges.start[j]]), float(ranges.fly[ranges.start[j]])
+            cap[w] = flights[0] + x
+
+    def passing(w, t, f):
+        ok = (f < cap[w]) & (t < need[w])
+        return sorted(zip(w[ok].tolist(), t[ok].tolist(), f[ok].tolist(), strict=True))
+
+    full = ranges.fly_many(nodes, times, flights, limit)
+    pruned = ranges.fly_pruned(nodes, times, flights, limit, cap, need)
+    assert passing(*pruned) == passing(*full)
+    assert pruned[0].size <= full[0].size

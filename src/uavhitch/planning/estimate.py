@@ -279,18 +279,101 @@ class _Targets:
             keep = (srt <= self.limit) & (boarders[order] != np.arange(n_i)[:, None])
             start = np.zeros(n_i + 1, dtype=np.int64)
             start[1:] = np.cumsum(keep.sum(axis=1))
-            self._flights[reverse] = _Ranges(start, boarders[order[keep]], srt[keep], self.limit)
+            self._flights[reverse] = _Ranges(
+                start, boarders[order[keep]], srt[keep], self.limit, space.interchange_xy
+            )
         return self._flights[reverse]
 
 
 class _Ranges:
-    """Per interchange, ``(target, flight)`` pairs sorted by flight (CSR ``start``)."""
+    """Per interchange, ``(target, flight)`` pairs sorted by flight (CSR ``start``).
 
-    def __init__(self, start: np.ndarray, target: np.ndarray, fly: np.ndarray, limit: float):
+    The same pairs are also grouped by the cell of a grid over the targets (about 8
+    targets a cell; ``g_*``, CSR ``g_start`` over ``(interchange, cell)``), with the
+    shortest flight from each interchange into each cell (``mind``), so that
+    :meth:`fly_pruned` can skip whole cells.
+    """
+
+    def __init__(
+        self,
+        start: np.ndarray,
+        target: np.ndarray,
+        fly: np.ndarray,
+        limit: float,
+        xy: np.ndarray | None = None,
+    ):
         self.start, self.target, self.fly = start, target, fly
         self.offset = 2.0 * limit + 16.0  # more than any flight kept
-        owner = np.repeat(np.arange(start.size - 1), np.diff(start))
+        n_i = start.size - 1
+        owner = np.repeat(np.arange(n_i), np.diff(start))
         self.key = fly + owner * self.offset  # sorted (rounding is monotone)
+        self.limit = limit
+        self.targets = np.unique(target)
+        side = max(1, math.ceil(math.sqrt(self.targets.size / 8.0)))
+        if xy is None or self.targets.size == 0:
+            side = 1
+            cell = np.zeros(n_i, dtype=np.int64)
+        else:
+            lo = xy[self.targets].min(axis=0)
+            span = np.maximum(xy[self.targets].max(axis=0) - lo, 1e-9)
+            cxy = np.clip(((xy - lo) / span * side).astype(np.int64), 0, side - 1)
+            cell = cxy[:, 0] * side + cxy[:, 1]
+        n_c = side * side
+        self.n_cells, self.cell_of = n_c, cell
+        # by interchange and cell, then flight (the lists are sorted by interchange, then
+        # flight: a stable sort on the group keeps that order within each group)
+        group = owner * n_c + cell[target]
+        order = np.argsort(group, kind="stable")
+        self.g_target, self.g_fly, self.g_key = target[order], fly[order], self.key[order]
+        self.g_start = np.searchsorted(group[order], np.arange(n_i * n_c + 1))
+        by_cell = np.argsort(cell[self.targets], kind="stable")
+        self.t_sorted = self.targets[by_cell]  # the targets by cell, and each cell's first
+        self.t_cut = np.searchsorted(cell[self.t_sorted], np.arange(n_c))
+        self.t_full = np.bincount(cell[self.targets], minlength=n_c) > 0
+        first = self.g_start[:-1]
+        mind = np.full(n_i * n_c, math.inf)
+        full = self.g_start[1:] > first
+        mind[full] = self.g_fly[first[full]]
+        self.mind = mind.reshape(n_i, n_c)
+
+    def fly_pruned(
+        self,
+        nodes: np.ndarray,
+        times: np.ndarray,
+        flights: np.ndarray,
+        limit: float,
+        cap: np.ndarray,
+        need: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`fly_many` less flights that no target's ``cap`` and ``need`` admit.
+
+        Returns the flights of :meth:`fly_many` except some of those to a target ``w``
+        with ``flights + fly >= cap[w]`` or ``times + fly >= need[w]``: a cell of
+        targets is skipped for a label when even its shortest flight into the cell
+        reaches the largest ``cap`` (``need``) of the cell (less a margin of
+        :data:`_MARGIN` for rounding). Every flight it skips fails those tests, so
+        the flights that pass them are exactly those of :meth:`fly_many`.
+        """
+        n_c = self.n_cells
+        c_cap = np.full(n_c, -math.inf)
+        c_need = np.full(n_c, -math.inf)
+        full, cut, ts = self.t_full, self.t_cut[self.t_full], self.t_sorted
+        c_cap[full] = np.maximum.reduceat(cap[ts], cut)
+        c_need[full] = np.maximum.reduceat(need[ts], cut)
+        md = self.mind[nodes]
+        fly_in = md + flights[:, None]
+        ok = (fly_in < c_cap[None, :] + _MARGIN) & (fly_in <= limit + _MARGIN)
+        ok &= md + times[:, None] < c_need[None, :] + _MARGIN
+        r, c = np.nonzero(ok)
+        g = nodes[r] * n_c + c
+        lo = self.g_start[g]
+        idx, owner = _ranges(lo, self.g_start[g + 1] - lo)
+        rr = r[owner]
+        # the cut of fly_many, the same float comparison
+        keep = self.g_key[idx] <= (limit - flights[rr]) + nodes[rr] * self.offset
+        idx, rr = idx[keep], rr[keep]
+        x = self.g_fly[idx]
+        return self.g_target[idx], times[rr] + x, flights[rr] + x
 
     def fly_many(
         self, nodes: np.ndarray, times: np.ndarray, flights: np.ndarray, limit: float
@@ -668,7 +751,8 @@ def _bucket_one(
             for lim, b in zip(limits, best, strict=True):
                 _hop_beyond(tg, rn, rt, rf, prev, lim, b)
             np.minimum.at(hop_f, rn, rf)
-            fw, ft_, ff_ = flights.fly_many(rn, rt, rf, limit)
+            cap = np.minimum(minf, limit - hfl)  # a flight on must arrive below both
+            fw, ft_, ff_ = flights.fly_pruned(rn, rt, rf, limit, cap, need)
             ok = (ff_ + hfl[fw] <= limit) & (ft_ < need[fw]) & (ff_ < minf[fw])
             add(pool_f, fw[ok], ft_[ok], ff_[ok], k)
         # 2. the flight arrivals of the bucket, against its ride arrivals too
@@ -707,6 +791,11 @@ def _bucket_one(
         counters.labels_pushed += pushed
         counters.labels_expanded += expanded
     return best
+
+
+#: Margin (s) of the cell tests of :meth:`_Ranges.fly_pruned`: far more than the
+#: rounding of any sum of flight times here.
+_MARGIN = 1e-6
 
 
 def _hop_beyond(
