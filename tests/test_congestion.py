@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -11,6 +12,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import uavhitch as uh
+from uavhitch.cli import main
 from uavhitch.congestion import CongestionBound, congestion_bound
 from uavhitch.errors import InvalidInputError
 from uavhitch.feedback import improve_plan
@@ -155,7 +158,7 @@ def test_no_forced_leg_gives_layer1s_bound() -> None:
     b = congestion_bound(space)
     assert b.forced_legs == 0 and b.lp_bound_s == 0.0 and b.lp_solves == 0
     assert b.bound_s == b.layer1_bound_s == pytest.approx(180.0)  # 90 s each way
-    assert "Layer 1" in b.summary()
+    assert "(from Layer 1;" in b.summary()
 
 
 def test_scheduled_waits_the_flow_is_a_relaxation_of_the_lp() -> None:
@@ -285,3 +288,45 @@ def test_result_type() -> None:
         b.bound_s = 0.0  # type: ignore[misc]
     assert b.lp_solves >= 2 and b.seconds >= 0.0
     assert "congestion lower bound" in b.summary()
+
+
+def test_solution_method_and_round_trip_recomputes_valid_times() -> None:
+    net = uh.build_network("coquimbo", n_interchanges=20, n_routes=12, seed=1)
+    for mode in ("per_leg", "round_trip"):
+        scenario = uh.make_scenario(
+            net,
+            n_depots=2,
+            n_packages=16,
+            n_uavs=3,
+            uav=uh.UavParams(speed=15.0, flight_budget=500.0, budget_mode=mode),
+            seed=3,
+        )
+        solution = uh.solve(scenario)
+        assert verify_plan(solution.plan) == []
+        b = solution.congestion_bound()
+        assert b.bound_s <= solution.plan.metrics["makespan"] + 1e-6
+        if mode == "per_leg":  # Layer 1's times and bound are lower bounds: reused
+            assert b.layer1_bound_s == solution.allocation_lower_bound
+        assert b.forced_packages > 0
+
+
+def test_cli_reports_the_bound(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "plan.json"
+    args = ["plan", "--packages", "30", "--uavs", "3", "--out", str(out)]
+    assert main([*args, "--json", "--congestion-bound"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["violations"] == []
+    bound = report["congestion_lower_bound_s"]
+    assert report["allocation_lower_bound_s"] <= bound <= report["makespan_s"] + 1e-6
+    assert report["makespan_over_congestion_bound"] == pytest.approx(report["makespan_s"] / bound)
+    assert report["congestion_bound"]["bound_s"] == bound
+    assert main([*args, "--congestion-bound"]) == 0
+    assert "bound       congestion lower bound" in capsys.readouterr().out
+    assert main([*args, "--json"]) == 0
+    assert "congestion_lower_bound_s" not in json.loads(capsys.readouterr().out)
+
+
+def test_cli_refuses_the_bound_with_online(capsys) -> None:
+    code = main(["plan", "--online", "--arrivals", "poisson:60", "--congestion-bound"])
+    assert code == 2
+    assert "--congestion-bound cannot be combined with --online" in capsys.readouterr().err

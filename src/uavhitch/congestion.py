@@ -168,13 +168,14 @@ class CongestionBound:
 
     def summary(self) -> str:
         """One line: the bound and where it comes from."""
-        source = "capacity LP" if self.lp_bound_s > self.layer1_bound_s else "Layer 1"
-        where = ", ".join(f"i{i}" for i in self.binding[:6]) or "none"
+        lp = self.lp_bound_s > self.layer1_bound_s
+        where = f", binding {', '.join(f'i{i}' for i in self.binding[:6])}" if lp else ""
         return (
-            f"congestion lower bound {self.bound_s:,.1f} s ({source}; Layer 1 "
-            f"{self.layer1_bound_s:,.1f} s, LP {self.lp_bound_s:,.1f} s; "
-            f"{self.forced_legs} forced boardings of {self.forced_packages} packages, "
-            f"binding {where}; {self.lp_solves} LPs, {self.seconds:.2f} s)"
+            f"congestion lower bound {self.bound_s:,.1f} s (from "
+            f"{'the capacity LP' if lp else 'Layer 1'}; Layer 1 {self.layer1_bound_s:,.1f} s,"
+            f" the capacity LP {self.lp_bound_s:,.1f} s: {self.forced_legs} forced boardings"
+            f" of {self.forced_packages} packages{where}; {self.lp_solves} LPs,"
+            f" {self.seconds:.2f} s)"
         )
 
 

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from uavhitch.allocation import Allocation, AllocationMethod, UnservableError, allocate
+from uavhitch.congestion import CongestionBound, congestion_bound
 from uavhitch.errors import InvalidInputError, InvalidScenarioError
 from uavhitch.feedback import FeedbackReport, improve_plan
 from uavhitch.geometry import add_geometry
@@ -169,6 +170,8 @@ class Solution:
     rounds: int
     seconds: StageSeconds
     feedback: FeedbackReport | None = None
+    estimate: Estimate = "multimodal"
+    """Layer 1's estimate (:func:`solve`'s ``estimate``)."""
 
     @property
     def status(self) -> DeliveryStatus:
@@ -199,6 +202,53 @@ class Solution:
         for f in self.plan.failed:
             reasons[f.reason] = reasons.get(f.reason, 0) + 1
         return dict(sorted(reasons.items()))
+
+    def congestion_bound(self, *, tol: float = 1.0, solver: str = "flow") -> CongestionBound:
+        """A lower bound on the makespan of any plan that delivers what this one does.
+
+        :func:`uavhitch.congestion.congestion_bound` (the capacity LP) for the packages
+        the plan delivers, combined with Layer 1's lower bound. Layer 1's times and
+        bound are reused when they are valid lower bounds for these packages
+        (``per_leg`` mode, the multimodal estimate, every allocated package
+        delivered); otherwise they are recomputed (the whole battery per leg in
+        ``round_trip`` mode, unlimited rides).
+
+        Parameters
+        ----------
+        tol
+            Seconds of the binary search on the makespan.
+        solver
+            ``"flow"`` or ``"lp"`` (:data:`uavhitch.congestion.SOLVERS`).
+        """
+        space = SearchSpace.from_scenario(self.scenario)
+        delivered = np.asarray(
+            sorted(
+                int(s.package[1:])
+                for u in self.plan.uavs
+                for s in u.subtasks
+                if s.package is not None
+            ),
+            dtype=np.int64,
+        )
+        exact = self.estimate == "multimodal" and space.budget_mode == "per_leg"
+        times = self.times if exact else None
+        layer1: float | None = None
+        if exact and self.allocation is not None:
+            k = space.n_depots
+            tours = self.allocation.tours
+            allocated = sorted(g - k for t in tours for _, g, _ in t if g is not None)
+            if allocated == delivered.tolist():
+                layer1 = float(self.allocation.lower_bound)
+        makespan = float(self.plan.metrics["makespan"])
+        return congestion_bound(
+            space,
+            times,
+            packages=delivered,
+            layer1_bound=layer1,
+            upper=makespan if layer1 is None or makespan >= layer1 else None,
+            tol=tol,
+            solver=solver,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The numbers of :meth:`summary`, JSON-ready (``None`` where there is none)."""
@@ -490,6 +540,7 @@ def solve(
             feedback=t5 - t4 if report is not None else 0.0,
         ),
         feedback=report,
+        estimate=estimate,
     )
 
 

@@ -135,6 +135,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
     out.add_argument("--json", action="store_true", help="print the summary as JSON")
     out.add_argument(
+        "--congestion-bound",
+        action="store_true",
+        help="also prove a lower bound on the makespan that counts interchange capacity "
+        "(uavhitch.congestion: a time-window LP; about a second at 10,000 packages) and "
+        "report the plan's makespan against it",
+    )
+    out.add_argument(
         "--progress",
         action="store_true",
         help="draw a progress bar on stderr during the long stages (only on a terminal)",
@@ -466,6 +473,8 @@ def run(args: argparse.Namespace) -> int:
         parse_duration(args.step)
     elif args.arrivals is not None:
         raise InvalidInputError("--arrivals needs --online")
+    if args.online and args.congestion_bound:
+        raise InvalidInputError("--congestion-bound cannot be combined with --online")
     if args.planner not in PLANNERS:
         raise InvalidInputError(
             f"unknown planner {args.planner!r}; known: {', '.join(sorted(PLANNERS))}"
@@ -512,6 +521,16 @@ def run(args: argparse.Namespace) -> int:
         "solve": stages["total"],
         "total": time.perf_counter() - t0,
     }
+    bound = solution.congestion_bound() if args.congestion_bound else None
+    if bound is not None:
+        makespan = float(summary["makespan_s"])
+        summary["congestion_lower_bound_s"] = bound.bound_s
+        summary["makespan_over_congestion_bound"] = (
+            makespan / bound.bound_s if bound.bound_s > 0 else None
+        )
+        summary["congestion_bound"] = bound.to_dict()
+        summary["compute_s"]["congestion_bound"] = bound.seconds
+        summary["compute_s"]["total"] = time.perf_counter() - t0
     summary["plan_file"] = str(args.out)
     summary["violations"] = violations
     summary["peak_rss_mb"] = round(peak_rss_mb(), 1)
@@ -542,6 +561,9 @@ def run(args: argparse.Namespace) -> int:
 
         n_bad = len(violations)
         print(solution.summary())
+        if bound is not None:
+            ratio = summary["makespan_over_congestion_bound"]
+            print(f"bound       {bound.summary()}; makespan {_ratio(ratio)} it")
         print(f"verified    {'valid' if n_bad == 0 else f'{n_bad} violations'}")
         print(f"memory      peak RSS {summary['peak_rss_mb']:,.1f} MB")
         print(f"plan        {args.out}")
@@ -558,6 +580,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"violation: {v}", file=sys.stderr)
         return 1
     return 0
+
+
+def _ratio(value: float | None) -> str:
+    return "n/a ×" if value is None else f"{value:.3f} ×"
 
 
 def _simulate_into(
