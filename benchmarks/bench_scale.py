@@ -9,7 +9,9 @@ Usage::
 Each size M runs ``uavhitch plan --city C --packages M --uavs M/10 --depots K --json``
 (K = 10, 30, 50 for 1k, 10k, 100k: the issue's grid) in a fresh process, ``--runs``
 times, and reports the median wall time, the stage times the CLI reports, the peak
-RSS (``peak_rss_mb``), the makespan against Layer 1's lower bound, rides and holds.
+RSS (``peak_rss_mb``), the makespan against Layer 1's lower bound and against the larger
+of it and the congestion lower bound (one more run per size with ``--congestion-bound``,
+not timed; ``--no-bound`` skips it), rides and holds.
 The growth per ×10 in M (the issue's target: no faster than M log M, a ratio ≤ 13)
 comes from the medians, and a log-log plot (``scale.png``) is written next to the
 table.
@@ -66,7 +68,7 @@ def probe() -> float:
     return time.perf_counter() - start
 
 
-def run_plan(city: str, m: int, k: int, out_dir: Path) -> dict:
+def run_plan(city: str, m: int, k: int, out_dir: Path, extra: tuple[str, ...] = ()) -> dict:
     """One ``uavhitch plan`` in a fresh process; its ``--json`` summary plus wall time."""
     out = out_dir / f"plan-{m}-{k}.json"
     cmd = [
@@ -85,6 +87,7 @@ def run_plan(city: str, m: int, k: int, out_dir: Path) -> dict:
         "--json",
         "--out",
         str(out),
+        *extra,
     ]
     load = os.getloadavg()[0]
     base = probe()
@@ -102,8 +105,10 @@ def run_plan(city: str, m: int, k: int, out_dir: Path) -> dict:
     return summary
 
 
-def measure(city: str, m: int, k: int, runs: int, tmp: Path) -> dict:
+def measure(city: str, m: int, k: int, runs: int, tmp: Path, bound: bool = True) -> dict:
     res = [run_plan(city, m, k, tmp) for _ in range(runs)]
+    # one more run, not timed, for the congestion lower bound (uavhitch.congestion)
+    cb = run_plan(city, m, k, tmp, ("--congestion-bound",)) if bound else None
     walls = [r["wall_s"] for r in res]
     med = sorted(range(runs), key=lambda i: walls[i])[runs // 2]
     row = {
@@ -122,6 +127,7 @@ def measure(city: str, m: int, k: int, runs: int, tmp: Path) -> dict:
         },
         "rss": max(r["peak_rss_mb"] for r in res),
         "median_run": res[med],
+        "congestion_bound": None if cb is None else cb["congestion_lower_bound_s"],
     }
     print(
         f"M={m:,} K={k}: median {row['wall']:.1f} s over "
@@ -160,6 +166,8 @@ def estimate_ratio(city: str, m: int, k: int) -> tuple[float, float]:
 def _row(r: dict) -> str:
     s, mr = r["stages"], r["median_run"]
     lb = mr["allocation_lower_bound_s"]
+    cb = r.get("congestion_bound")
+    both = f"{mr['makespan_s'] / max(lb, cb):.2f}" if cb else "—"
     return (
         f"| {r['m']:,} | {r['k']} | {r['n']:,} | {r['wall']:.1f} | "
         + ", ".join(f"{w:.1f}" for w in r["walls"])
@@ -167,7 +175,7 @@ def _row(r: dict) -> str:
         f"{s['allocation']:.1f} | {s['planning']:.1f} | "
         f"{s['total'] - s['scenario'] - s['solve']:.1f} | {r['rss']:,.0f} | "
         f"{mr['delivered']:,} | {mr['makespan_s']:,.0f} | {mr['makespan_s'] / lb:.2f} | "
-        f"{mr['rides']:,} | " + ", ".join(f"{x:.1f}" for x in r["loads"]) + " |"
+        f"{both} | {mr['rides']:,} | " + ", ".join(f"{x:.1f}" for x in r["loads"]) + " |"
     )
 
 
@@ -178,6 +186,9 @@ def main() -> int:
     parser.add_argument("--sizes", default="1000,10000,100000")
     parser.add_argument("--compare", default="500x20,1000x30,5000x30")
     parser.add_argument("--ratio-size", type=int, default=2000)
+    parser.add_argument(
+        "--no-bound", action="store_true", help="skip the congestion bound's extra run per size"
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "scale.md")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",") if s]
@@ -190,19 +201,19 @@ def main() -> int:
     rows: list[dict] = []
     side: list[dict] = []
     for m in sizes:
-        rows.append(measure(args.city, m, DEPOTS.get(m, 30), args.runs, tmp))
+        rows.append(measure(args.city, m, DEPOTS.get(m, 30), args.runs, tmp, not args.no_bound))
         partial.write_text(json.dumps({"rows": rows}, indent=1), encoding="utf-8")
     for m, k in compare:
-        side.append(measure(args.city, m, k, args.runs, tmp))
+        side.append(measure(args.city, m, k, args.runs, tmp, False))
         partial.write_text(json.dumps({"rows": rows, "compare": side}, indent=1), "utf-8")
     partial.unlink(missing_ok=True)
     head = (
         "| M | K | N | wall median (s) | runs (s) | CPU median (s) | wall / probe | scenario | "
         "estimate | "
         "allocation | planning | verify + write | peak RSS (MB) | delivered | makespan (s) "
-        "| / Layer 1 bound | rides | load before runs |"
+        "| / Layer 1 bound | / max(Layer 1, congestion bound) | rides | load before runs |"
     )
-    rule = "|" + "---|" * 18
+    rule = "|" + "---|" * 19
     lines = [
         "# City-day scale (`python benchmarks/bench_scale.py`)",
         "",

@@ -1,93 +1,105 @@
-"""A capacity lower bound on a plan's makespan, for judging plan quality under congestion.
+"""The congestion lower bound on the makespan (``uavhitch.congestion``) on a real plan.
 
 Usage::
 
-    python benchmarks/capacity_bound.py PLAN.json [uavhitch plan options of that plan]
+    python benchmarks/capacity_bound.py [--runs 3] [--lp] [--improve-rounds R]
+        -- [uavhitch plan options]
 
-e.g. ``python -m uavhitch plan --city coquimbo-full --packages 100000 --uavs 10000
---depots 50 --out p.json`` then ``python benchmarks/capacity_bound.py p.json --city
-coquimbo-full --packages 100000 --uavs 10000 --depots 50``.
+e.g. ``python benchmarks/capacity_bound.py -- --city coquimbo-full --packages 10000
+--uavs 1000 --depots 30``. Plans the scenario with :func:`uavhitch.solve` (with the
+Layer 1 ↔ Layer 2 feedback if ``--improve-rounds`` is given), verifies the plan, then
+computes :meth:`uavhitch.Solution.congestion_bound` ``--runs`` times (the median of its
+wall time is reported; the bound is deterministic, checked) and prints a Markdown block:
+the makespan, Layer 1's bound, the capacity LP's bound, the integral (MILP) bound, the
+ratios, the forced legs, the
+binding interchanges with their waits, the LP solves and the time. ``--lp`` also solves
+with HiGHS (``solver="lp"``: each timetable route's own wait; minutes at 10,000
+packages) as a cross-check of the max-flow solver.
 
-Layer 1's lower bound ignores interchange capacity, so on congested plans it says little.
-This one does not: for an interchange ``i`` with wait ``W_i``, count the plan's
-delivered packages whose out leg (from every depot) or back leg (to every depot) has no
-way within the leg budget unless it boards at ``i`` (Layer 1's exact estimate, re-run
-with boarding at ``i`` made useless: ``W_i = 1e9``; riding through ``i`` stays
-allowed). Each such leg boards at ``i`` at least once; a boarding occupies ``i`` during
-``[board, depart)`` with ``depart - board >= W_i`` (plan rule 6) and at most ``C`` UAVs
-occupy it at once (rule 8), so any plan that delivers those packages has makespan
-``>= ceil(n_i / C) * W_i``. The bound is the largest over the interchanges the plan
-boards at (the others are not examined). Valid for Stage I waits; a ride on a scheduled
-route waits its own timetable wait, which ``W_i`` does not change, so such packages are
-not counted as forced (the bound stays valid, only weaker).
+This replaces the former one-interchange-at-a-time capacity bound (``ceil(n_i / C)
+W_i`` over the packages that cannot be served without boarding at interchange ``i``,
+found by re-running Layer 1's estimate with boarding at ``i`` made useless). The LP
+counts only first boardings, so it does not contain that bound in general (a leg
+forced to board at ``i`` second is not counted there); on the instances measured it is
+above it (100,000 packages: 17,897 s against 16,280 s).
 """
 
 from __future__ import annotations
 
-import collections
-import dataclasses
-import json
-import math
+import argparse
+import statistics
 import sys
 import time
 
-import numpy as np
-
+from _machine import cpu_model, nproc
+from uavhitch import verify_plan
 from uavhitch.cli import build_parser
 from uavhitch.cli.plan import _scenario
-from uavhitch.planning.estimate import passage_times
-from uavhitch.planning.space import SearchSpace
-
-FORBIDDEN = 1e9
+from uavhitch.solver import solve
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0].startswith("-"):
-        print(__doc__)
-        return 2
-    plan_path, options = argv[0], argv[1:]
-    args = build_parser().parse_args(["plan", *options])
-    scenario = _scenario(args)
-    space = SearchSpace.from_scenario(scenario)
-    with open(plan_path, encoding="utf-8") as handle:
-        plan = json.load(handle)
-    legs = [leg for u in plan["uavs"] for s in u["subtasks"] for leg in s["legs"]]
-    boards = collections.Counter(leg["from"] for leg in legs if leg["kind"] == "ride")
-    delivered = np.zeros(space.n_packages, dtype=bool)
-    for u in plan["uavs"]:
-        for s in u["subtasks"]:
-            if s["package"] is not None:
-                delivered[int(s["package"][1:])] = True
-    cap = int(plan["params"]["capacity"])
-    makespan = float(plan["metrics"]["makespan"])
-    print(f"plan {plan_path}: makespan {makespan:,.1f} s, {int(delivered.sum()):,} delivered,")
-    print(f"capacity {cap}, boardings at {len(boards)} interchanges")
-    print(
-        "| interchange | W_i (s) | boardings in the plan | forced out | forced back | bound (s) |"
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--lp", action="store_true", help="also solve with HiGHS")
+    parser.add_argument("--improve-rounds", type=int, default=0)
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args = parser.parse_args(argv[:cut])
+    plan_argv = argv[cut + 1 :]
+    plan_args = build_parser().parse_args(["plan", *plan_argv])
+    scenario = _scenario(plan_args)
+    t0 = time.perf_counter()
+    solution = solve(
+        scenario,
+        planner=plan_args.planner,
+        allocation=plan_args.allocation,
+        estimate=plan_args.estimate,
+        improve_rounds=args.improve_rounds,
     )
-    print("|---|---|---|---|---|---|")
-    best = 0.0
-    start = time.perf_counter()
-    for name, n_plan in sorted(boards.items(), key=lambda kv: (-kv[1], kv[0])):
-        i = int(name[1:])
-        wait = np.array(space.wait, dtype=float)
-        w_i = float(wait[i])
-        wait[i] = FORBIDDEN
-        times = passage_times(dataclasses.replace(space, wait=wait))
-        out = (np.asarray(times.dg).min(axis=0) >= FORBIDDEN / 10) & delivered
-        back = (np.asarray(times.gd).min(axis=1) >= FORBIDDEN / 10) & delivered
-        bound = math.ceil(int(out.sum() + back.sum()) / cap) * w_i
-        best = max(best, bound)
-        print(
-            f"| {name} | {w_i:.1f} | {n_plan} | {int(out.sum())} | {int(back.sum())}"
-            f" | {bound:,.0f} |"
-        )
+    t_plan = time.perf_counter() - t0
+    violations = verify_plan(solution.plan)
+    if violations:
+        raise SystemExit(f"the plan is invalid: {violations[:3]}")
+    bounds = []
+    for _ in range(args.runs):
+        bounds.append(solution.congestion_bound())
+    if len({b.bound_s for b in bounds}) != 1:
+        raise SystemExit(f"the bound is not deterministic: {[b.bound_s for b in bounds]}")
+    b = bounds[0]
+    secs = statistics.median(x.seconds for x in bounds)
+    makespan = float(solution.plan.metrics["makespan"])
+    wait = scenario.network.wait
+    print(
+        f"command: uavhitch plan {' '.join(plan_argv)}"
+        + (f" --improve-rounds {args.improve_rounds}" if args.improve_rounds else "")
+    )
+    print(f"machine: {cpu_model()}, {nproc()} cores, Python {sys.version.split()[0]}")
     print()
-    ratio = f"{makespan / best:.3f}" if best > 0 else "n/a (no interchange is forced)"
+    print("| quantity | value |")
+    print("|---|---|")
+    print(f"| plan makespan (verified) | {makespan:,.1f} s (planned in {t_plan:.1f} s) |")
+    print(f"| delivered | {solution.plan.delivered:,} of {scenario.n_packages:,} |")
+    print(f"| Layer 1's lower bound | {b.layer1_bound_s:,.1f} s |")
+    print(f"| capacity LP bound | {b.lp_bound_s:,.1f} s (feasible at {b.lp_feasible_s:,.1f} s) |")
+    print(f"| integral bound (MILP) | {b.integral_bound_s:,.1f} s |")
+    print(f"| lower bound (the largest) | {b.bound_s:,.1f} s |")
+    print(f"| makespan / Layer 1's bound | {makespan / b.layer1_bound_s:.3f} |")
+    print(f"| makespan / lower bound | {makespan / b.bound_s:.3f} |")
+    print(f"| 1.30 × Layer 1's bound | {1.3 * b.layer1_bound_s:,.1f} s |")
+    print(f"| forced boardings (legs) / packages | {b.forced_legs} / {b.forced_packages} |")
+    binding = ", ".join(f"i{i} (W {wait[i]:.1f} s)" for i in b.binding[:8]) or "none"
+    print(f"| binding interchanges | {binding} |")
     print(
-        f"capacity bound {best:,.1f} s; makespan / bound {ratio}; "
-        f"{time.perf_counter() - start:.1f} s"
+        f"| bound compute | {secs:.2f} s median of {args.runs} ({b.lp_solves} max flows and "
+        "MILPs; space, estimates from the interchanges and Layer 1's bound included) |"
     )
+    if args.lp:
+        t1 = time.perf_counter()
+        lp = solution.congestion_bound(solver="lp")
+        print(
+            f"| HiGHS LP (cross-check) | {lp.lp_bound_s:,.1f} s in {time.perf_counter() - t1:.1f} s"
+            f" ({lp.lp_solves} LPs) |"
+        )
     return 0
 
 

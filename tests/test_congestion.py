@@ -39,7 +39,8 @@ from _planning_synth import random_tours
 #: the last departs i0 at 10 + ceil(k / C) * 100 and needs 70 + 10 + 190 s more, so the
 #: optimum is 10 + ceil(k / C) * W + 270, and CABPS reaches it. The LP is preemptive
 #: (it may split a boarding over time and interchanges): it proves 10 + k / C * W + 270,
-#: the optimum when C divides k.
+#: the optimum when C divides k; the integral stage (at most C floor(L / W) boardings
+#: inside a span L) proves the optimum.
 W = 100.0
 CABPS = resolve_planner("cabps")
 
@@ -72,10 +73,11 @@ def test_tight_on_a_queue_with_a_known_optimum(k: int, capacity: int) -> None:
     b = congestion_bound(space, tol=1e-3)
     assert b.forced_legs == 2 * k and b.forced_packages == k
     relaxed = 10.0 + k / capacity * W + 270.0
-    assert relaxed - 1e-3 <= b.bound_s <= relaxed <= optimum
-    if k % capacity == 0:
-        assert b.bound_s == pytest.approx(optimum, abs=1e-3)
-    assert b.lp_bound_s == b.bound_s and b.lp_feasible_s - b.lp_bound_s <= 1e-3
+    assert relaxed - 1e-3 <= b.lp_bound_s <= relaxed <= optimum
+    assert b.lp_feasible_s - b.lp_bound_s <= 1e-3
+    assert optimum - 1e-3 <= b.integral_bound_s == b.bound_s <= optimum
+    alone = congestion_bound(space, tol=1e-3, integral=False)
+    assert alone.bound_s == alone.lp_bound_s == alone.integral_bound_s == b.lp_bound_s
     assert b.layer1_bound_s == pytest.approx(380.0)  # one round trip: 190 s each way
     assert b.demand == {0: k, 1: k}
     if k > capacity:
@@ -256,6 +258,7 @@ def test_proves_more_than_layer1_on_random_congested_instances() -> None:
         ({"packages": [7]}, r"lie in \[0, 3\)"),
         ({"packages": [0.5]}, "integers"),
         ({"solver": "simplex"}, "solver must be one of flow, lp"),
+        ({"milp_seconds": 0}, "milp_seconds must be a finite number > 0"),
         ({"times": "fast"}, "times must be a PassageTimes"),
     ],
 )

@@ -29,11 +29,14 @@ has
   lower bound on the arrival at ``g`` (``min_d dg[d, g]`` of Layer 1's estimate, the
   exact uncongested shortest time within the leg budget: a lower bound on any real
   out leg, holds only add) plus ``fly(g, i)``;
-* a lower bound ``rem`` on the time from departing ``i`` to the end of the round trip:
-  the least vehicle time of a ride of the class from ``i`` to a stop ``k``, plus the
-  static shortest time from ``k`` (flights and rides with their waits, no budgets:
-  ``SearchSpace.lb_time_ii``) to ``g`` and Layer 1's least back leg (out), or to the
-  nearest depot (back);
+* a lower bound ``rem`` on the time from departing ``i`` to the end of the round trip,
+  the larger of two: (a) the least vehicle time of a ride of the class from ``i`` to a
+  stop ``k``, plus the static shortest time from ``k`` (flights and rides with their
+  waits, no budgets: ``SearchSpace.lb_time_ii``) to ``g`` and Layer 1's least back leg
+  (out), or to the nearest depot (back); (b) the budget-aware shortest time from ``i``
+  (Layer 1's exact estimate run from ``i`` with the flight left after the least flight
+  to ``i``; for the back leg on a grid of 16 budgets, each rounded up) less the class's
+  wait (the estimate charges a ride at most its route's wait plus its vehicle time);
 * the flight budget as a filter: the flight to ``i`` plus the least flight from the
   ride's end ``k`` to the leg's end (rides free, ``SearchSpace.lb_flight_ii``) must fit
   the leg's budget (``round_trip``: the battery less the least flight of the other
@@ -61,10 +64,25 @@ which every forced leg has a usable window up to a feasible ``T`` (``upper``, or
 doubling) and returns the largest ``T`` proven infeasible, to ``tol`` seconds; the
 bound is ``max(Layer 1's bound, that T)``.
 
+The integral stage
+------------------
+The LP may split a leg's boarding over several interchanges. From the LP's bound on,
+a MILP (HiGHS, :func:`scipy.optimize.milp`) gives each option an integer ``y`` (the
+legs of a merged demand that board first there, summing to the demand's legs) under
+every interchange's interval conditions: for every window start ``s`` and end ``e``
+there, ``sum w y <= C̄ (e - s)`` over the options whose windows lie in ``[s, e]`` (their
+boardings lie in it: at most C̄ at once), and for C̄ >= 2 also ``sum y <= C̄ floor((e -
+s) / w_min)`` (occupancy intervals with at most C̄ at once split into C̄ chains of
+disjoint ones, each with at most ``floor((e - s) / w)`` of them). Any plan gives an
+integer point, so an infeasible MILP is a proof (trusted to HiGHS, with the right-hand
+sides widened by ``1e-7`` relative against its tolerances); a MILP that hits its time
+limit proves nothing. The same binary search runs from the LP's bound.
+
 What is relaxed (all keep the bound valid): later boardings of a leg, waits
 before boarding and holds, the budget beyond the filters above, the sequence of a
 UAV's subtasks (their windows are those of a UAV that does nothing else), the
-contiguity of a boarding (the LP may split it over intervals and interchanges).
+contiguity of a boarding (both models let it be preempted in time; the LP also splits
+it over interchanges).
 The bound holds for plans that satisfy the rules of docs/plan-format.md; the
 verifier's tolerances (``1e-6``) on waits and overlaps can move it by microseconds.
 """
@@ -120,6 +138,10 @@ class CongestionBound:
     lp_feasible_s
         The smallest makespan tried at which the LP was feasible (``lp_bound_s`` +
         at most ``tol``; ``inf`` if none was tried): the relaxation proves nothing above it.
+    integral_bound_s
+        The largest makespan the integral assignment (each forced leg boards first at
+        one interchange; :func:`congestion_bound`'s ``integral``) proved infeasible, at
+        least ``lp_bound_s`` (equal to it when not run).
     forced_legs
         Forced demands: legs in ``per_leg`` mode, packages in ``round_trip`` mode.
     forced_packages
@@ -142,6 +164,7 @@ class CongestionBound:
     layer1_bound_s: float
     lp_bound_s: float
     lp_feasible_s: float
+    integral_bound_s: float
     forced_legs: int
     forced_packages: int
     demand: Mapping[int, int] = field(default_factory=dict)
@@ -157,6 +180,7 @@ class CongestionBound:
             "layer1_bound_s": self.layer1_bound_s,
             "lp_bound_s": self.lp_bound_s,
             "lp_feasible_s": self.lp_feasible_s if math.isfinite(self.lp_feasible_s) else None,
+            "integral_bound_s": self.integral_bound_s,
             "forced_legs": self.forced_legs,
             "forced_packages": self.forced_packages,
             "demand": {f"i{i}": n for i, n in self.demand.items()},
@@ -168,12 +192,13 @@ class CongestionBound:
 
     def summary(self) -> str:
         """One line: the bound and where it comes from."""
-        lp = self.lp_bound_s > self.layer1_bound_s
+        lp = max(self.lp_bound_s, self.integral_bound_s) > self.layer1_bound_s
         where = f", binding {', '.join(f'i{i}' for i in self.binding[:6])}" if lp else ""
         return (
             f"congestion lower bound {self.bound_s:,.1f} s (from "
             f"{'the capacity LP' if lp else 'Layer 1'}; Layer 1 {self.layer1_bound_s:,.1f} s,"
-            f" the capacity LP {self.lp_bound_s:,.1f} s: {self.forced_legs} forced boardings"
+            f" the capacity LP {self.lp_bound_s:,.1f} s, integral"
+            f" {self.integral_bound_s:,.1f} s: {self.forced_legs} forced boardings"
             f" of {self.forced_packages} packages{where}; {self.lp_solves} LPs,"
             f" {self.seconds:.2f} s)"
         )
@@ -220,6 +245,8 @@ def congestion_bound(
     upper: float | None = None,
     tol: float = 1.0,
     solver: str = "flow",
+    integral: bool = True,
+    milp_seconds: float = 10.0,
 ) -> CongestionBound:
     """A lower bound on the makespan of every plan that delivers ``packages``.
 
@@ -251,6 +278,16 @@ def congestion_bound(
         interchange's options occupy it for its least wait, which is the LP itself
         unless routes of different waits board there); ``"lp"``: the LP with each
         option's own wait, by HiGHS (slower: minutes at 10,000 packages).
+    integral
+        Then go on from the LP's bound with the integral assignment: each forced leg
+        makes its first boarding at *one* interchange (integer ``y``), with every
+        interchange's interval conditions ``sum w y <= C̄ (e - s)`` over the options whose
+        windows lie in ``[s, e]`` (and, for C̄ >= 2, ``sum y <= C̄ floor((e - s) / w)``),
+        a MILP solved by HiGHS (:func:`scipy.optimize.milp`), binary-searched the same
+        way. Skipped (with a log line) when it would have more than ``2e6`` nonzeros.
+    milp_seconds
+        Time limit of one MILP (s); a MILP that ends without an answer proves nothing
+        (the search treats it as feasible).
 
     Returns
     -------
@@ -284,6 +321,7 @@ def congestion_bound(
     if solver not in SOLVERS:
         raise InvalidInputError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
     tol = _check_number("tol", tol, positive=True)
+    milp_seconds = _check_number("milp_seconds", milp_seconds, positive=True)
     if upper is not None:
         upper = _check_number("upper", upper)
     if layer1_bound is not None:
@@ -333,6 +371,7 @@ def congestion_bound(
             layer1_bound_s=float(layer1_bound),
             lp_bound_s=0.0,
             lp_feasible_s=math.inf,
+            integral_bound_s=0.0,
             forced_legs=0,
             forced_packages=0,
             seconds=time.perf_counter() - t0,
@@ -369,12 +408,17 @@ def congestion_bound(
             else:  # the solver says no, the certificate does not confirm it: treat as yes
                 logger.warning("congestion bound: unconfirmed infeasibility at %.3f s", mid)
                 hi_t, hi_res = mid, res
-    bound = max(float(layer1_bound), lo_t)
+    int_t = lo_t
+    if integral:
+        int_t, n_milp = _integral_search(opts, space.capacity, lo_t, hi_t, tol, milp_seconds)
+        lp.solves += n_milp
+    bound = max(float(layer1_bound), lo_t, int_t)
     out = CongestionBound(
         bound_s=bound,
         layer1_bound_s=float(layer1_bound),
         lp_bound_s=lo_t,
         lp_feasible_s=hi_t,
+        integral_bound_s=int_t,
         forced_legs=opts.n_legs,
         forced_packages=opts.n_packages,
         demand=dict(sorted(opts.demand_per_inter.items())),
@@ -472,62 +516,84 @@ def _options(
     near = np.asarray(dist, dtype=float) / space.uav_speed
     lim_forced = _limit(whole / 2.0) if per_leg else _limit(whole)
     forced_pkgs = must[(near > lim_forced) if per_leg else (2.0 * near > lim_forced)]
+    lim_leg = _limit(whole / 2.0) if per_leg else _limit(whole)
+    n_f = forced_pkgs.size
+    # pass 1, static bounds (no budget but the flight filters), per package and class
+    rem_out = np.full((n_f, n_c), math.inf)
+    rem_back = np.full((n_f, n_c), math.inf)
+    fly_back = np.zeros((n_f, n_c))  # flight from the package to the class's interchange
+    b_back = np.full(n_f, lim_leg)
+    chunk = max(1, min(_CHUNK, _CHUNK_ENTRIES // max(1, n_i * n_i)))
+    for c0 in range(0, n_f, chunk):
+        rows = slice(c0, c0 + chunk)
+        g = forced_pkgs[rows]
+        fg = space.fly_pi[k + g]  # (P, I) flights package <-> interchange
+        lbt_g = (lbt[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) static time i -> g
+        lbf_g = (lbf[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) least flight i -> g
+        near_g = near[np.searchsorted(must, g)]
+        if per_leg:
+            b_out = np.full(g.size, lim_leg)
+        else:
+            f_out = np.minimum(near_g, (fd[None, :] + lbf_g).min(axis=1))
+            f_back = np.minimum(near_g, (fg + lbf_dep[None, :]).min(axis=1))
+            b_out = lim_leg - f_back
+            b_back[rows] = lim_leg - f_out
+        # out: depot -> i by flight, ride e from i to e_to, then on to g
+        ok = fd[e_from][None, :] + lbf_g[:, e_to] <= b_out[:, None]
+        val = np.where(ok, e_dt[None, :] + lbt_g[:, e_to], math.inf)
+        part = np.full((g.size, n_c), math.inf)
+        np.minimum.at(part.T, e_cls, val.T)
+        rem_out[rows] = part
+        # back: g -> i by flight, ride e, then on to the nearest depot
+        ok = fg[:, e_from] + lbf_dep[e_to][None, :] <= b_back[rows][:, None]
+        val = np.where(ok, (e_dt + lbt_dep[e_to])[None, :], math.inf)
+        part = np.full((g.size, n_c), math.inf)
+        np.minimum.at(part.T, e_cls, val.T)
+        rem_back[rows] = part
+        fly_back[rows] = fg[:, c_inter]
+    # pass 2, budget-aware times from the interchanges that are options (Layer 1's exact
+    # estimate from there), less the wait at the boarding: the larger bound holds
+    out_at = np.unique(c_inter[np.isfinite(rem_out).any(axis=0)])
+    bucket = np.ceil((b_back[:, None] - fly_back) / (lim_leg / _BUDGET_STEPS)).astype(np.int64)
+    bucket = np.minimum(bucket, _BUDGET_STEPS)
+    levels = np.unique(bucket[np.isfinite(rem_back) & (bucket >= 1)])
+    t_out, t_back = _from_interchanges(space, forced_pkgs, fd, lim_leg, out_at, levels)
+    rem_out = np.maximum(rem_out, t_out[c_inter].T - c_wait[None, :])
+    rem_out += back[forced_pkgs][:, None]
+    exact = np.where(
+        bucket >= 1, t_back[np.maximum(bucket, 0), c_inter[None, :]] - c_wait[None, :], math.inf
+    )
+    rem_back = np.maximum(rem_back, exact)
+    lo_out = np.broadcast_to(fd[c_inter][None, :], rem_out.shape)
+    lo_back = arrive[forced_pkgs][:, None] + fly_back
+    sides = [(lo_out, rem_out), (lo_back, rem_back)]
     d_list: list[int] = []
     o_dem: list[np.ndarray] = []
     o_cls: list[np.ndarray] = []
     o_lo: list[np.ndarray] = []
     o_rem: list[np.ndarray] = []
     n_dem = 0
-    chunk = max(1, min(_CHUNK, _CHUNK_ENTRIES // max(1, n_i * n_i)))
-    for c0 in range(0, forced_pkgs.size, chunk):
-        g = forced_pkgs[c0 : c0 + chunk]
-        fg = space.fly_pi[k + g]  # (P, I) flights package <-> interchange
-        lbt_g = (lbt[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) static time i -> g
-        lbf_g = (lbf[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) least flight i -> g
-        near_g = near[np.searchsorted(must, g)]
-        if per_leg:
-            b_out = np.full(g.size, _limit(whole / 2.0))
-            b_back = b_out.copy()
-        else:
-            f_out = np.minimum(near_g, (fd[None, :] + lbf_g).min(axis=1))
-            f_back = np.minimum(near_g, (fg + lbf_dep[None, :]).min(axis=1))
-            b_out = np.full(g.size, _limit(whole)) - f_back
-            b_back = np.full(g.size, _limit(whole)) - f_out
-        # out: depot -> i by flight, ride e from i to e_to, then on to g
-        ok = fd[e_from][None, :] + lbf_g[:, e_to] <= b_out[:, None]
-        val = np.where(ok, e_dt[None, :] + lbt_g[:, e_to], math.inf)
-        rem_out = np.full((g.size, n_c), math.inf)
-        np.minimum.at(rem_out.T, e_cls, val.T)
-        rem_out += back[g][:, None]
-        lo_out = np.broadcast_to(fd[c_inter][None, :], rem_out.shape)
-        # back: g -> i by flight, ride e, then on to the nearest depot
-        ok = fg[:, e_from] + lbf_dep[e_to][None, :] <= b_back[:, None]
-        val = np.where(ok, (e_dt + lbt_dep[e_to])[None, :], math.inf)
-        rem_back = np.full((g.size, n_c), math.inf)
-        np.minimum.at(rem_back.T, e_cls, val.T)
-        lo_back = arrive[g][:, None] + fg[:, c_inter]
-        sides = [(lo_out, rem_out), (lo_back, rem_back)]
-        for p in range(g.size):
-            groups = [sides] if not per_leg else [[sides[0]], [sides[1]]]
-            for group in groups:
-                cls_all, lo_all, rem_all = [], [], []
-                for lo_s, rem_s in group:
-                    sel = np.flatnonzero(np.isfinite(rem_s[p]))
-                    cls_all.append(sel)
-                    lo_all.append(lo_s[p, sel])
-                    rem_all.append(rem_s[p, sel])
-                cls_cat = np.concatenate(cls_all)
-                if cls_cat.size == 0:
-                    # a leg with a finite estimate always has an option (a defect if not):
-                    # dropping the demand keeps the bound valid
-                    logger.warning("congestion bound: package %d has no boarding option", g[p])
-                    continue
-                o_dem.append(np.full(cls_cat.size, n_dem, dtype=np.int64))
-                o_cls.append(cls_cat)
-                o_lo.append(np.concatenate(lo_all))
-                o_rem.append(np.concatenate(rem_all))
-                d_list.append(int(g[p]))
-                n_dem += 1
+    groups = [sides] if not per_leg else [[sides[0]], [sides[1]]]
+    for p in range(n_f):
+        for group in groups:
+            cls_all, lo_all, rem_all = [], [], []
+            for lo_s, rem_s in group:
+                sel = np.flatnonzero(np.isfinite(rem_s[p]))
+                cls_all.append(sel)
+                lo_all.append(lo_s[p, sel])
+                rem_all.append(rem_s[p, sel])
+            cls_cat = np.concatenate(cls_all)
+            if cls_cat.size == 0:
+                # a leg with a finite estimate always has an option (a defect if not):
+                # dropping the demand keeps the bound valid
+                logger.warning("congestion bound: package %d has no boarding option", p)
+                continue
+            o_dem.append(np.full(cls_cat.size, n_dem, dtype=np.int64))
+            o_cls.append(cls_cat)
+            o_lo.append(np.concatenate(lo_all))
+            o_rem.append(np.concatenate(rem_all))
+            d_list.append(int(forced_pkgs[p]))
+            n_dem += 1
     if n_dem == 0:
         return empty
     dem = np.concatenate(o_dem)
@@ -564,6 +630,165 @@ def _options(
         n_packages=int(np.unique(np.asarray(d_list)).size),
         demand_per_inter=per_inter,
     )
+
+
+#: Flight budgets of the budget-aware ways from the interchanges, on a grid of this many
+#: steps of the leg budget (each rounded up: a larger budget, a lower bound).
+_BUDGET_STEPS = 16
+
+
+def _from_interchanges(
+    space: SearchSpace,
+    pkgs: np.ndarray,
+    fd: np.ndarray,
+    lim_leg: float,
+    out_at: np.ndarray,
+    levels: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Budget-aware shortest times from the interchanges (Layer 1's exact estimate).
+
+    ``t_out[i, p]``: from a UAV at interchange ``i`` (of ``out_at``) that has flown
+    ``fd[i]`` (the least flight from a depot) to package ``pkgs[p]``, within the rest of
+    the leg budget ``lim_leg``; ``t_back[b, i]``: from ``i`` to the nearest depot with
+    ``b / _BUDGET_STEPS`` of the leg budget left (``b`` in ``levels``; budgets rounded up
+    to that grid: more flight, never a longer way). Lower bounds on the time from ``i``
+    of every way that first boards at ``i``, once the caller subtracts the wait of the
+    boarding (the estimate charges each ride at most its route's wait plus its vehicle
+    time); ``inf`` (nothing proven: the caller's static bound stays) where not computed.
+    """
+    from uavhitch.planning.estimate import passage_times, passage_times_for
+
+    n_i = space.n_interchanges
+
+    def sub(depots: np.ndarray, packages: np.ndarray) -> SearchSpace:
+        return SearchSpace(
+            depot_xy=depots,
+            package_xy=packages,
+            interchange_xy=space.interchange_xy,
+            wait=space.wait,
+            routes=space.routes,
+            uav_speed=space.uav_speed,
+            flight_budget=space.flight_budget,
+            budget_mode=space.budget_mode,
+            capacity=space.capacity,
+            n_uavs=1,
+        )
+
+    t_out = np.full((n_i, pkgs.size), -math.inf)
+    t_back = np.full((_BUDGET_STEPS + 1, n_i), -math.inf)
+    packages = space.package_xy[pkgs]
+    for i in out_at.tolist():
+        if lim_leg - fd[i] > 0:
+            one = sub(space.interchange_xy[i : i + 1], packages)
+            t_out[i] = passage_times(one, leg_budget=float(lim_leg - fd[i])).dg[0]
+    if levels.size:
+        budgets = [lim_leg * int(b) / _BUDGET_STEPS for b in levels.tolist()]
+        every = sub(space.depot_xy, space.interchange_xy)
+        for b, times in zip(levels.tolist(), passage_times_for(every, budgets), strict=True):
+            t_back[b] = times.gd.min(axis=1)
+    return t_out, t_back
+
+
+#: Most nonzeros of the integral model's interval rows (else it is skipped).
+_MAX_MILP_NONZEROS = 2_000_000
+
+
+def _integral_search(
+    opts: _Options, capacity: int, lo_t: float, hi_t: float, tol: float, seconds: float
+) -> tuple[float, int]:
+    """Binary search with the integral model from ``lo_t`` (proven) upwards.
+
+    Returns the largest makespan proven infeasible (``lo_t`` at least) and the number of
+    MILPs solved. The upper end starts at the LP's feasible makespan and doubles its
+    distance from ``lo_t`` until the MILP is feasible (or proves nothing).
+    """
+    solves = 0
+    step = max(hi_t - lo_t, tol)
+    top = lo_t + step
+    while True:
+        solves += 1
+        verdict = _integral_infeasible(opts, capacity, top, seconds)
+        if verdict is not True:
+            break
+        lo_t, step = top, 2.0 * step
+        top = lo_t + step
+    while top - lo_t > tol:
+        mid = 0.5 * (lo_t + top)
+        solves += 1
+        if _integral_infeasible(opts, capacity, mid, seconds) is True:
+            lo_t = mid
+        else:
+            top = mid
+    return lo_t, solves
+
+
+def _integral_infeasible(opts: _Options, capacity: int, t: float, seconds: float) -> bool | None:
+    """Whether the integral model at makespan ``t`` is infeasible (``None``: unknown)."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    hi = t - opts.rem
+    use = np.flatnonzero(hi - opts.lo >= opts.wait)
+    dem = opts.demand[use]
+    if np.unique(dem).size < opts.mult.size:
+        return True
+    inter, w, lo, hi = opts.inter[use], opts.wait[use], opts.lo[use], hi[use]
+    mult = opts.mult[dem].astype(float)
+    cap = float(capacity)
+    rows: list[np.ndarray] = []
+    coef: list[np.ndarray] = []
+    rhs: list[float] = []
+    nnz = 0
+    for i in np.unique(inter).tolist():
+        at = np.flatnonzero(inter == i)
+        for s_ in np.unique(lo[at]).tolist():
+            after = at[lo[at] >= s_]
+            for e_ in np.unique(hi[after]).tolist():
+                if e_ <= s_:
+                    continue
+                inside = after[hi[after] <= e_]
+                room = cap * (e_ - s_)
+                if float(np.dot(w[inside], mult[inside])) > room * (1.0 + 1e-9):
+                    rows.append(inside)
+                    coef.append(w[inside])
+                    rhs.append(room * (1.0 + 1e-7) + 1e-6)  # rounding in the safe direction
+                    nnz += inside.size
+                if capacity >= 2:
+                    count = cap * math.floor((e_ - s_) / float(w[inside].min()) * (1 + 1e-9) + 1e-9)
+                    if float(mult[inside].sum()) > count:
+                        rows.append(inside)
+                        coef.append(np.ones(inside.size))
+                        rhs.append(count + 1e-6)
+                        nnz += inside.size
+                if nnz > _MAX_MILP_NONZEROS:
+                    logger.info("congestion bound: the integral model is too large; skipped")
+                    return None
+    n = use.size
+    cons = [
+        LinearConstraint(
+            sp.csr_matrix((np.ones(n), (dem, np.arange(n))), shape=(opts.mult.size, n)),
+            opts.mult.astype(float),
+            opts.mult.astype(float),
+        )
+    ]
+    if rows:
+        r = np.concatenate([np.full(x.size, k, dtype=np.int64) for k, x in enumerate(rows)])
+        a = sp.csr_matrix((np.concatenate(coef), (r, np.concatenate(rows))), shape=(len(rows), n))
+        cons.append(LinearConstraint(a, -np.inf, np.asarray(rhs)))
+    res = milp(
+        np.zeros(n),
+        constraints=cons,
+        integrality=np.ones(n),
+        bounds=Bounds(np.zeros(n), mult),
+        options={"time_limit": seconds},
+    )
+    logger.debug(
+        "congestion MILP at T = %.3f s: %d options, %d rows: %s", t, n, len(rows), res.message
+    )
+    if res.status == 2:  # infeasible
+        return True
+    if res.status == 0:
+        return False
+    return None
 
 
 def _least_makespan(opts: _Options) -> float:

@@ -203,7 +203,9 @@ class Solution:
             reasons[f.reason] = reasons.get(f.reason, 0) + 1
         return dict(sorted(reasons.items()))
 
-    def congestion_bound(self, *, tol: float = 1.0, solver: str = "flow") -> CongestionBound:
+    def congestion_bound(
+        self, *, tol: float = 1.0, solver: str = "flow", integral: bool = True
+    ) -> CongestionBound:
         """A lower bound on the makespan of any plan that delivers what this one does.
 
         :func:`uavhitch.congestion.congestion_bound` (the capacity LP) for the packages
@@ -219,6 +221,8 @@ class Solution:
             Seconds of the binary search on the makespan.
         solver
             ``"flow"`` or ``"lp"`` (:data:`uavhitch.congestion.SOLVERS`).
+        integral
+            Go on with the integral assignment (a MILP) from the LP's bound.
         """
         space = SearchSpace.from_scenario(self.scenario)
         delivered = np.asarray(
@@ -248,6 +252,7 @@ class Solution:
             upper=makespan if layer1 is None or makespan >= layer1 else None,
             tol=tol,
             solver=solver,
+            integral=integral,
         )
 
     def to_dict(self) -> dict[str, Any]:

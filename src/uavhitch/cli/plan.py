@@ -138,7 +138,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--congestion-bound",
         action="store_true",
         help="also prove a lower bound on the makespan that counts interchange capacity "
-        "(uavhitch.congestion: a time-window LP; about a second at 10,000 packages) and "
+        "(uavhitch.congestion: a time-window LP and its integral version; seconds at "
+        "10,000 packages) and "
         "report the plan's makespan against it",
     )
     out.add_argument(
