@@ -92,7 +92,7 @@ _PER_DEPOT = 2
 _BLOCKERS = 12
 """UAVs re-planned after ``c`` by the priority move."""
 _EPS = 1e-9
-_RIDE_ITERATIONS_PER_ROUND = 40
+_RIDE_ITERATIONS_PER_ROUND = 80
 """Iterations of the ride schedule's search (:func:`uavhitch.rides.schedule_rides`) per
 round of the feedback."""
 _RIDE_MAX_ITERATIONS = 20_000

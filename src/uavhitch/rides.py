@@ -19,14 +19,15 @@ paths, one per package, that are conflict-free together; a deterministic search
   round trip first, shortest first; each package from its nearest-time depots) and
   keep the best;
 * **destroy** the package that ends last (or, one time in four, one of the five
-  latest) and two to seven others, most often among those that share an interchange
+  latest) and one to three others, most often among those that share an interchange
   with it;
 * **repair** by re-planning them one at a time, in a random order, against the paths
   of all the others, optionally with one of them changed: another pair of depots (out
   of its ``depot_choices`` nearest-time depots each way), one interchange of its
   current path barred (the search then finds its best way around it, which the
   greedy search never tries because the interchange was free when it was planned),
-  or its barred interchanges released;
+  or its barred interchanges released; a repair is dropped as soon as one package
+  ends after the current latest end;
 * **accept** a repair when it lowers, lexicographically, (the latest end, the sum of
   squared ends).
 
@@ -67,7 +68,7 @@ __all__ = ["RideSchedule", "RideStageReport", "schedule_rides"]
 _BARRED = 1e8
 """End of the reservations that bar an interchange (s); a path that boards there after
 it is treated as no path."""
-_DESTROY = (2, 8)
+_DESTROY = (1, 4)
 """Packages destroyed besides the latest one: ``rng.integers(*_DESTROY)``."""
 _MAX_BARRED = 3
 """Interchanges one package may have barred at once."""
@@ -253,7 +254,7 @@ def schedule_rides(
     counters: SearchCounters | None = None,
     iterations: int = 1000,
     deadline: float = math.inf,
-    depot_choices: int = 3,
+    depot_choices: int = 5,
     seed: int = 0,
 ) -> RideSchedule | None:
     """The joint schedule of ``packages``' subtasks, each on its own UAV from ``t = 0``.
@@ -351,8 +352,8 @@ def schedule_rides(
         ok = True
         for b in rng.permutation(chosen).tolist():
             p = state.plan(int(b), new_choice[b], new_barred[b], table)
-            if p is None:
-                ok = False
+            if p is None or p.end > cur[0] * (1 + 1e-9) + 1e-9:
+                ok = False  # no path, or a later end than the latest: no better
                 break
             new[b] = p
         if not ok:
