@@ -6,7 +6,18 @@ times, which know nothing of the interchanges' capacity C̄. Layer 2
 reservation table I_c, and where many tours need a ride from the same few
 interchanges their UAVs queue there (*hold*): the plan ends far later than Layer 1
 said. :func:`improve_plan` feeds the realised subtask times, holds included, back
-into the allocation:
+into the allocation.
+
+First, the **ride stage** (``ride_stage=True``, with any ``rounds`` > 0; see
+:mod:`uavhitch.rides` and :func:`_ride_stage`): the packages whose subtask rides a
+vehicle each get a UAV of their own, their joint schedule is optimised by
+:func:`uavhitch.rides.schedule_rides`, Layer 1 re-allocates every other package to the
+other UAVs (on the passage times of straight flights), the ride UAVs take flight-only
+packages after their ride where that lowers the estimated latest end, and every UAV is
+planned again with the same planner. That plan replaces the first one only if it
+delivers at least as many packages, ends no later and lowers the key below; the search
+then starts from it. It does not run when nothing rides or when there are as many ride
+packages as UAVs. Then the search:
 
 1. The UAVs are ranked by the time their realised schedule ends; the search works on
    the one that ends last (then the next ones, up to ten, if nothing helps the first).
@@ -550,6 +561,7 @@ def improve_plan(
     payment: np.ndarray | None = None,
     rounds: int = DEFAULT_IMPROVE_ROUNDS,
     seconds: float | None = None,
+    ride_stage: bool = True,
 ) -> tuple[PlanningResult, FeedbackReport]:
     """Lower the makespan of a realised plan by re-allocating around its congestion.
 
@@ -574,6 +586,10 @@ def improve_plan(
         Optional wall-clock budget in seconds, checked before every candidate move
         (a round it interrupts is dropped; the final plan's verification comes after
         it). The result then depends on the machine's speed.
+    ride_stage
+        Run the ride stage first (:mod:`uavhitch.rides`; ``rounds`` × 80 iterations of
+        its search, at most 20,000, and at most half of ``seconds``); ``False``: the
+        search below alone (an ablation).
 
     Returns
     -------
@@ -633,7 +649,7 @@ def improve_plan(
     deadline = math.inf if seconds is None else t_start + seconds
     ride_report: RideStageReport | None = None
     applied = False
-    if rounds and time.perf_counter() < deadline:
+    if ride_stage and rounds and time.perf_counter() < deadline:
         # the ride stage: half of a wall-clock budget at most
         ride_deadline = math.inf if seconds is None else t_start + seconds / 2
         iterations = min(rounds * _RIDE_ITERATIONS_PER_ROUND, _RIDE_MAX_ITERATIONS)
