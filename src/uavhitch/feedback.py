@@ -828,10 +828,11 @@ def _ride_stage(
     k = space.n_depots
     n_fly = n_uavs - n_rides
     fly_tours: list[list[Row]] = [[] for _ in range(n_fly)]
+    flown = _flight_times(space, times, others)
     if others:
         try:
             alloc = allocate(
-                _flight_times(space, times, others),
+                flown,
                 list(range(k)),
                 list(range(k, k + len(others))),
                 n_fly,
@@ -849,10 +850,7 @@ def _ride_stage(
             [(int(d), None if g is None else others[int(g) - k], int(d2)) for d, g, d2 in tour]
             for tour in alloc.tours
         ]
-    ride_rows: list[list[Row]] = [
-        [(p.request.depot_from, g, p.depot_to)] for g, p in zip(ride_pkgs, sched.paths, strict=True)
-    ]
-    filled = _fill(search, [p.end for p in sched.paths], ride_rows, fly_tours)
+    ride_rows, filled = _fill(flown, others, sched.paths, fly_tours)
     occ = [p.occupancy for p in sched.paths]
     new: list[_Uav] = []
     for a, rows in enumerate(ride_rows):
@@ -917,52 +915,101 @@ def _flight_times(space: SearchSpace, times: PassageTimes, packages: list[int]) 
 
 
 def _fill(
-    search: _Search,
-    ride_end: list[float],
-    ride_rows: list[list[Row]],
+    flown: PassageTimes,
+    others: Sequence[int],
+    rides: Sequence[SubtaskPath],
     fly_tours: list[list[Row]],
-) -> int:
-    """Move flight-only packages onto the ride UAVs after their ride (in place).
+) -> tuple[list[list[Row]], int]:
+    """The ride UAVs' rows, with flight-only packages moved onto them from ``fly_tours``
+    (in place); and the number moved.
 
-    While it lowers the estimated latest end of the flight-only tours (Layer 1's
-    passage times), the last package of the latest tour goes to the end of the ride
-    UAV where it would end earliest (out from where that UAV is, back to the
-    package's nearest depot). Returns the number of packages moved.
+    ``flown`` are the passage times of ``others`` (in that order) by straight flight
+    (:func:`_flight_times`), so that a moved package never needs a ride. While it
+    lowers the estimated latest end of the flight-only tours, the latest tour gives one
+    round trip (a row from and back to one depot, or its last row) to a ride UAV:
+    *before* its ride when the ride first holds at an interchange at least that long
+    (the UAV then leaves later and boards in the same slot: its ride ends no later) and
+    the row can start and end at the ride's depot, otherwise *after* its ride, at the
+    ride UAV where it would end earliest (out from where that UAV is, back to the
+    package's nearest depot). Among the rows that fit, the longest moves first.
     """
-    t = search.times
-    dg, gd = np.asarray(t.dg), np.asarray(t.gd)
-    est = [search._tour_cost(rows) for rows in fly_tours]
+    col = {g: c for c, g in enumerate(others)}
+    dg_c, gd_c = flown.dg, flown.gd
+
+    def row_cost(row: Row) -> float:
+        d, g, d2 = row
+        if g is None:
+            return float(flown.dd[d, d2])
+        return float(dg_c[d, col[g]] + gd_c[col[g], d2])
+
+    n = len(rides)
+    prefix: list[list[Row]] = [[] for _ in range(n)]
+    suffix: list[list[Row]] = [[] for _ in range(n)]
+    first = np.asarray([p.request.depot_from for p in rides], dtype=np.int64)
+    slack = np.zeros(n)
+    for a, p in enumerate(rides):
+        legs = p.legs
+        if len(legs) >= 2 and legs[0].kind == "fly" and legs[1].kind == "hold":
+            slack[a] = legs[1].end - legs[1].begin
+    at = np.asarray([p.depot_to for p in rides], dtype=np.int64)
+    ends = np.asarray([p.end for p in rides], dtype=float)
+    est = [sum(row_cost(r) for r in rows) for rows in fly_tours]
     heap = [(-e, v) for v, e in enumerate(est) if fly_tours[v]]
     heapq.heapify(heap)
-    at = np.asarray([rows[-1][2] for rows in ride_rows], dtype=np.int64)
-    ends = np.asarray(ride_end, dtype=float)
     moved = 0
     while heap:
         neg, v = heapq.heappop(heap)
         tour = fly_tours[v]
         while tour and tour[-1][1] is None:  # a trailing reposition serves nothing
-            est[v] -= search._row_cost(tour.pop())
+            est[v] -= row_cost(tour.pop())
         if not tour:
             continue
         if -neg != est[v]:
             heapq.heappush(heap, (-est[v], v))
             continue
-        row = tour[-1]
-        g = row[1]
-        assert g is not None
-        back = int(np.argmin(gd[g]))
-        cost = ends + dg[at, g] + gd[g, back]
-        a = int(np.argmin(cost))
-        if not cost[a] < est[v] - _EPS * max(1.0, est[v]):
+        limit = est[v] - _EPS * max(1.0, est[v])
+        best: tuple[float, int, int, int, int] | None = None  # (-cost, before?, j, a, back)
+        for j, row in enumerate(tour):
+            d, g, d2 = row
+            if g is None or (d != d2 and j != len(tour) - 1):
+                continue  # removing it would break the tour's chain of depots
+            cost = row_cost(row)
+            c = col[g]
+            rt = dg_c[first, c] + gd_c[c, first]
+            fits = np.flatnonzero(rt <= slack)
+            if fits.size:
+                a = int(fits[np.argmin(rt[fits])])
+                cand = (-cost, 0, j, a, int(first[a]))
+            else:
+                back = int(np.argmin(gd_c[c]))
+                after = ends + dg_c[at, c] + gd_c[c, back]
+                a = int(np.argmin(after))
+                if not after[a] < limit:
+                    continue
+                cand = (-cost, 1, j, a, back)
+            if best is None or cand < best:
+                best = cand
+        if best is None:
             break  # the latest tour cannot end earlier this way
-        ride_rows[a].append((int(at[a]), g, back))
-        ends[a] = cost[a]
-        at[a] = back
-        tour.pop()
-        est[v] -= search._row_cost(row)
+        neg_cost, after_ride, j, a, back = best
+        d, g, d2 = tour.pop(j)
+        assert g is not None
+        c = col[g]
+        if after_ride:
+            suffix[a].append((int(at[a]), g, back))
+            ends[a] += dg_c[at[a], c] + gd_c[c, back]
+            at[a] = back
+        else:
+            prefix[a].append((int(first[a]), g, int(first[a])))
+            slack[a] -= dg_c[first[a], c] + gd_c[c, first[a]]
+        est[v] += neg_cost
         heapq.heappush(heap, (-est[v], v))
         moved += 1
-    return moved
+    rows = [
+        [*prefix[a], (p.request.depot_from, p.request.package, p.depot_to), *suffix[a]]
+        for a, p in enumerate(rides)
+    ]
+    return rows, moved
 
 
 def _round_of(message: str) -> int:
