@@ -530,6 +530,20 @@ _StoredLabel = tuple[float, float, int, int, int, int, int, int, float]
 _as_label = functools.partial(tuple.__new__, _Label)
 
 
+def _ride_lists(space: SearchSpace) -> tuple[list[tuple[int, int]], list[bool], list[float]]:
+    """Per interchange, as Python lists (cached in the space): the ride edges leaving it
+    (``(first, end)``), whether they all wait ``W_i``, and ``W_i``."""
+    hit = space._cache.get("ride_lists")
+    if hit is None:
+        slices = list(itertools.pairwise(space.ride_start.tolist()))
+        hit = space._cache["ride_lists"] = (
+            slices,
+            space.uniform_wait.tolist(),
+            space.wait.tolist(),
+        )
+    return hit
+
+
 def _check_query(
     space: SearchSpace,
     start: int,
@@ -681,11 +695,7 @@ class _MultimodalSearch:
         self.fastest_flight = self.state[2]
         self.leanest_time = self.state[3]
         self.leanest_flight = self.state[4]
-        self.ride_slices = [
-            (int(a), int(b)) for a, b in itertools.pairwise(space.ride_start.tolist())
-        ]
-        self.uniform_l: list[bool] = space.uniform_wait.tolist()
-        self.wait_l: list[float] = space.wait.tolist()
+        self.ride_slices, self.uniform_l, self.wait_l = _ride_lists(space)
         self.all_interchanges = np.arange(self.n_i, dtype=np.int64)
         self.edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
         # Alg. 4, lines 1 and 3: an empty priority queue Q, then push the start d
@@ -707,7 +717,7 @@ class _MultimodalSearch:
         rides: int,
         nodes: np.ndarray,
         times: np.ndarray,
-        flights: np.ndarray,
+        flights: np.ndarray | float,
         parent: int,
         kind: int,
         edges: np.ndarray | None,
@@ -722,6 +732,8 @@ class _MultimodalSearch:
         if rides == 0:
             self._push0(stage, nodes, times, flights, parent, kind, edges, board)
             return
+        if not isinstance(flights, np.ndarray):
+            flights = np.full(nodes.size, flights)
         popped = self.popped_flight[stage]
         least = popped[: rides + 1, nodes].min(axis=0) if rides else popped[0, nodes]
         fastest_t = self.fastest_time[stage, rides]
@@ -769,14 +781,16 @@ class _MultimodalSearch:
         stage: int,
         nodes: np.ndarray,
         times: np.ndarray,
-        flights: np.ndarray,
+        flights: np.ndarray | float,
         parent: int,
         kind: int,
         edges: np.ndarray | None,
         board: float,
     ) -> None:
         """:meth:`push` with no ride count (``rides == 0``): the same tests and updates,
-        with the five state arrays read at ``nodes`` at once."""
+        with the five state arrays read at ``nodes`` at once. ``flights``: one per node,
+        or one for all (a ride uses none)."""
+        scalar = not isinstance(flights, np.ndarray)
         st = self.state[:, stage, 0]
         here = st[:, nodes]  # popped flight, fastest (t, f), leanest (t, f)
         ok = flights + self.to_goal_f[stage, nodes] <= self.limit
@@ -787,27 +801,30 @@ class _MultimodalSearch:
         n = idx.size
         if n == 0:
             return
+        ff = flights
         if n == nodes.size:
-            nd, tt, ff = nodes, times, flights
+            nd, tt = nodes, times
         else:
-            nd, tt, ff, here = nodes[idx], times[idx], flights[idx], here[:, idx]
+            nd, tt, here = nodes[idx], times[idx], here[:, idx]
+            if not scalar:
+                ff = ff[idx]  # type: ignore[index]
         faster = tt < here[1]
         if faster.any():
             at = nd[faster]
             st[1, at] = tt[faster]
-            st[2, at] = ff[faster]
+            st[2, at] = ff if scalar else ff[faster]  # type: ignore[index]
         leaner = ff < here[4]
         if leaner.any():
             at = nd[leaner]
             st[3, at] = tt[leaner]
-            st[4, at] = ff[leaner]
+            st[4, at] = ff if scalar else ff[leaner]  # type: ignore[index]
         keys = (tt + self.to_goal_t[stage, nd]).tolist()
         tt_l = tt.tolist()
         base = len(self.labels)
         self.labels.extend(  # the fields of _Label, in order
             zip(
                 tt_l,
-                ff.tolist(),
+                repeat(ff, n) if scalar else ff.tolist(),  # type: ignore[union-attr]
                 repeat(stage, n),
                 repeat(0, n),
                 nd.tolist(),
@@ -863,9 +880,7 @@ class _MultimodalSearch:
             if sl.stop > sl.start:
                 dest = space.rev_to[sl]
                 times = t + space.rev_cost[sl]
-                self.push(
-                    s, rides, dest, times, np.full(dest.size, f), index, _RIDE, None, math.nan
-                )
+                self.push(s, rides, dest, times, f, index, _RIDE, None, math.nan)
             return
         a, z = self.ride_slices[u]
         if z <= a:
@@ -886,9 +901,7 @@ class _MultimodalSearch:
             board = self.table.earliest_start(u, t, wait, forbidden=forbidden)
             dest = space.ride_to[sel]
             times = board + wait + space.ride_dt[sel]
-            self.push(
-                s, rides, dest, times, np.full(dest.size, f), index, _RIDE, edge_ids[sel], board
-            )
+            self.push(s, rides, dest, times, f, index, _RIDE, edge_ids[sel], board)
 
     # ------------------------------------------------------------------- run
 
