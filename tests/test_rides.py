@@ -98,6 +98,7 @@ def test_the_stage_reaches_the_proven_optimum_that_greedy_misses() -> None:
     assert report.rides.ride_packages == 2
     assert report.rides.ride_makespan_first == pytest.approx(860.0)
     assert report.rides.ride_makespan == pytest.approx(OPTIMUM)
+    assert report.rides.stopped == "iterations"  # 2 rounds: 160, fewer than the stall limit
     d = report.to_dict()["rides"]
     assert isinstance(d, dict) and d["status"] == "applied"
     # B rides the second corridor both ways
@@ -120,6 +121,12 @@ def test_schedule_rides_alone_is_conflict_free_deterministic_and_optimal() -> No
         table.add_all(p.occupancy)
     assert [p.request.package for p in one.paths] == [0, 1]
     assert all(p.request.start == 0.0 for p in one.paths)
+    assert one.stopped == "iterations"
+    # nothing beats the optimum: the search stalls and stops
+    stalled = schedule_rides(space, [0, 1], times, planner=CABPS, iterations=1000, stall=20)
+    assert stalled is not None and stalled.stopped == "stalled"
+    assert stalled.makespan == pytest.approx(OPTIMUM)
+    assert stalled.iterations < 1000
 
 
 def test_the_stage_is_skipped_without_spare_uavs_or_rides() -> None:

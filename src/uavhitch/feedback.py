@@ -108,6 +108,9 @@ _RIDE_ITERATIONS_PER_ROUND = 80
 round of the feedback."""
 _RIDE_MAX_ITERATIONS = 20_000
 """At most this many in all (a ``seconds`` budget alone makes the rounds unlimited)."""
+_RIDE_STALL = 1_000
+"""The ride schedule's search stops after this many iterations in a row without
+progress (at 10k the longest such run before its last improvement was 355)."""
 
 Row = tuple[int, int | None, int]
 """``(depot_from, package or None, depot_to)``: package ``0..M-1``, depots ``0..K-1``."""
@@ -789,7 +792,7 @@ def _ride_stage(
     )
     n_rides = len(ride_pkgs)
 
-    def report(status: str, reason: str, **kw: float | int) -> RideStageReport:
+    def report(status: str, reason: str, **kw: float | int | str) -> RideStageReport:
         return RideStageReport(
             status,
             reason,
@@ -813,13 +816,15 @@ def _ride_stage(
         options=search.options,
         counters=search.counters,
         iterations=iterations,
+        stall=_RIDE_STALL,
         deadline=deadline,
     )
     if sched is None:
         return None, report("not better", "a ride package has no path on a UAV of its own")
-    found = {
+    found: dict[str, float | int | str] = {
         "iterations": sched.iterations,
         "accepted": sched.accepted,
+        "stopped": sched.stopped,
         "ride_makespan_first": sched.first_makespan,
         "ride_makespan": sched.makespan,
     }

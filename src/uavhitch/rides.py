@@ -31,6 +31,9 @@ paths, one per package, that are conflict-free together; a deterministic search
 * **accept** a repair when it lowers, lexicographically, (the latest end, the sum of
   squared ends).
 
+The search stops after ``iterations``, or after ``stall`` iterations in a row without an
+accepted repair, or at a ``deadline``.
+
 Barring works through the reservation table only (``capacity`` reservations over the
 whole horizon), so any planner of the one signature can be used. Every step draws
 from ``numpy.random.default_rng(seed)``, so the same inputs and ``iterations`` give
@@ -95,6 +98,9 @@ class RideSchedule:
         Destroy-and-repair iterations run.
     accepted
         Iterations whose repair was accepted.
+    stopped
+        ``"iterations"`` (all run), ``"stalled"`` (``stall`` iterations in a row without
+        an accepted repair) or ``"seconds"`` (the deadline).
     """
 
     packages: tuple[int, ...]
@@ -103,6 +109,7 @@ class RideSchedule:
     first_makespan: float
     iterations: int
     accepted: int
+    stopped: str = "iterations"
 
     @property
     def makespan(self) -> float:
@@ -124,8 +131,9 @@ class RideStageReport:
         Why it was skipped or dropped (``""`` when applied).
     ride_packages
         Packages whose subtask rides a vehicle in the first plan (each got a UAV).
-    iterations, accepted
-        Of the ride schedule's search (:class:`RideSchedule`).
+    iterations, accepted, stopped
+        Of the ride schedule's search (:class:`RideSchedule`; ``stopped`` is ``""``
+        when it did not run).
     ride_makespan_first, ride_makespan
         The latest end of the ride subtasks alone, at the best construction and after
         the search, seconds.
@@ -143,6 +151,7 @@ class RideStageReport:
     ride_packages: int
     iterations: int = 0
     accepted: int = 0
+    stopped: str = ""
     ride_makespan_first: float = math.nan
     ride_makespan: float = math.nan
     makespan_before: float = math.nan
@@ -162,6 +171,7 @@ class RideStageReport:
             "ride_packages": self.ride_packages,
             "iterations": self.iterations,
             "accepted": self.accepted,
+            "stopped": self.stopped,
             "ride_makespan_first_s": num(self.ride_makespan_first),
             "ride_makespan_s": num(self.ride_makespan),
             "makespan_before_s": num(self.makespan_before),
@@ -253,6 +263,7 @@ def schedule_rides(
     options: PlannerOptions | None = None,
     counters: SearchCounters | None = None,
     iterations: int = 1000,
+    stall: int | None = None,
     deadline: float = math.inf,
     depot_choices: int = 5,
     seed: int = 0,
@@ -273,6 +284,9 @@ def schedule_rides(
         Planner options; search counters to add to.
     iterations
         Destroy-and-repair iterations (deterministic for a given number).
+    stall
+        Stop after this many iterations in a row without an accepted repair (``None``:
+        never).
     deadline
         Optional :func:`time.perf_counter` instant after which no iteration starts.
     depot_choices
@@ -316,9 +330,14 @@ def schedule_rides(
     cur, paths, construction = best
     first_makespan = cur[0]
     rng = np.random.default_rng(seed)
-    accepted = it = 0
+    accepted = it = last = 0
+    stopped = "iterations"
     while it < iterations and n > 0:
         if time.perf_counter() >= deadline:
+            stopped = "seconds"
+            break
+        if stall is not None and it - last >= stall:
+            stopped = "stalled"
             break
         it += 1
         ends = np.asarray([p.end for p in paths], dtype=float)
@@ -362,6 +381,7 @@ def schedule_rides(
         if _better(key, cur):
             cur, paths, choice, barred = key, new, new_choice, new_barred
             accepted += 1
+            last = it
     return RideSchedule(
         packages=tuple(state.packages),
         paths=tuple(paths),
@@ -369,4 +389,5 @@ def schedule_rides(
         first_makespan=first_makespan,
         iterations=it,
         accepted=accepted,
+        stopped=stopped,
     )

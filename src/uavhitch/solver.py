@@ -342,7 +342,7 @@ def _rides_line(report: FeedbackReport) -> list[str]:
     line = (
         f"  rides     {r.ride_packages} ride packages on UAVs of their own: rides end at"
         f" {r.ride_makespan_first:,.1f} s -> {r.ride_makespan:,.1f} s ({r.iterations}"
-        f" iterations); plan {r.makespan_after:,.1f} s, {r.status}"
+        f" iterations, {r.stopped}); plan {r.makespan_after:,.1f} s, {r.status}"
     )
     return [line]
 
