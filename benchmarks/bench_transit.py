@@ -4,7 +4,8 @@ interchanges and routes.
 Usage::
 
     python benchmarks/bench_transit.py [--runs 3] [--ratio 600x400x200]
-        [--full 1226x1000x500] [--out benchmarks/results/transit.md]
+        [--full 1226x1000x500] [--baseline DIR] [--depots 5]
+        [--out benchmarks/results/transit.md]
 
 Sizes are ``interchanges x routes x packages`` on the bundled city (seed 0, 5 depots,
 10 UAVs, the CLI's defaults otherwise).
@@ -13,11 +14,15 @@ Sizes are ``interchanges x routes x packages`` on the bundled city (seed 0, 5 de
    estimate (rounds of rides, ``planning.estimate._label_search``) against the
    bucketed ones (``_bucket_search``), for two depots, forward and reversed, medians
    of ``--runs``; the arrivals are checked equal bit for bit.
-2. The ``--full`` size: the search space's construction and the whole estimate
-   (bucketed) in this process, medians of ``--runs``; then the whole ``uavhitch plan``
-   in fresh processes, ``--runs`` times: wall time, the stage times the CLI reports,
-   peak RSS, and the plan's sha256 (the same every run). The former estimate is not
-   run at this size: it did not finish in 15 minutes here.
+2. The ``--full`` size: the search space's construction, its static bounds to every
+   target (per target, against the former two all-pairs Dijkstras, same process) and
+   the whole estimate (bucketed) in this process, medians of ``--runs``; then the whole
+   ``uavhitch plan`` in fresh processes, ``--runs`` times: wall and CPU time, the stage
+   times the CLI reports, peak RSS, and the plan's sha256 (the same every run). With
+   ``--baseline DIR`` (a ``src`` directory of another checkout, e.g. from ``git archive
+   <commit> src``) the same plan runs with that code too, interleaved, and the ratio
+   of the medians is reported (the plans must be byte-identical). ``--ratio ""``
+   skips part 1. ``--depots K``: the number of depots of part 2.
 
 The machine is shared: each timing is preceded by the load average, and the ratio of
 part 1 is the number to compare across machines.
@@ -29,6 +34,7 @@ import argparse
 import hashlib
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -62,9 +68,9 @@ def load() -> str:
     return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
-def scenario(n_i: int, n_r: int, n_m: int):  # a Scenario
+def scenario(n_i: int, n_r: int, n_m: int, n_depots: int = 5):  # a Scenario
     net = build_network("coquimbo", n_interchanges=n_i, n_routes=n_r, seed=0)
-    return make_scenario(net, n_depots=5, n_packages=n_m, n_uavs=10, seed=0)
+    return make_scenario(net, n_depots=n_depots, n_packages=n_m, n_uavs=10, seed=0)
 
 
 def ratio_part(text: str, runs: int) -> list[str]:
@@ -103,66 +109,125 @@ def ratio_part(text: str, runs: int) -> list[str]:
     ]
 
 
-def full_part(text: str, runs: int) -> list[str]:
+def _bounds_all_pairs(space: SearchSpace) -> None:
+    """The former static bounds: two all-pairs Dijkstras, then every target's column."""
+    space._cache.clear()
+    lb_t, lb_f = space.lb_time_ii, space.lb_flight_ii
+    for p in range(space.n_points):
+        col = space.fly_pi[p]
+        for lb in (lb_t, lb_f):
+            np.minimum(col, (lb + col[None, :]).min(axis=1))
+
+
+def _bounds_per_target(space: SearchSpace) -> None:
+    """The static bounds of every target as the searches get them now."""
+    space._cache.clear()
+    for p in range(space.n_points):
+        space.lb_to_point(p)
+
+
+def _plan(src: Path, cmd: list[str], plan: Path) -> tuple[float, float, dict, str]:
+    """One ``uavhitch plan`` with ``src`` on the path: wall, CPU, summary, sha256."""
+    env = dict(os.environ, PYTHONPATH=str(src), UAVHITCH_NO_TIME_LIMITS="1")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, json.loads(out.stdout), hashlib.sha256(plan.read_bytes()).hexdigest()
+
+
+def full_part(text: str, runs: int, baseline: Path | None, n_depots: int) -> list[str]:
     n_i, n_r, n_m = size(text)
-    sc = scenario(n_i, n_r, n_m)
-    build, estimate = [], []
+    med = statistics.median
+    # the fresh processes first: Linux keeps a parent's peak RSS at fork in the child's
+    # ru_maxrss, so they must not start from a process that has planned this size
+    srcs = {"now": ROOT / "src"}
+    if baseline is not None:
+        srcs["baseline"] = baseline
+    walls: dict[str, list[float]] = {k: [] for k in srcs}
+    cpus: dict[str, list[float]] = {k: [] for k in srcs}
+    shas: set[str] = set()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        plan = Path(tmp) / "plan.json"
+        cmd = [
+            sys.executable, "-m", "uavhitch", "plan", "--interchanges", str(n_i),
+            "--routes", str(n_r), "--packages", str(n_m), "--depots", str(n_depots),
+            "--out", str(plan), "--json",
+        ]  # fmt: skip
+        for _ in range(runs):
+            for name, src in srcs.items():
+                la = load()
+                wall, cpu, summary, sha = _plan(src, cmd, plan)
+                walls[name].append(wall)
+                cpus[name].append(cpu)
+                shas.add(sha)
+                st = summary["compute_s"]
+                rows.append(
+                    f"| {name} | {wall:.1f} | {cpu:.1f} | {st['estimate']:.1f} "
+                    f"| {st['planning']:.1f} | {summary['peak_rss_mb']:.0f} "
+                    f"| {summary['makespan_s']:,.0f} | {sha[:16]} | {la} |"
+                )
+    plan_lines = [
+        f"### {text}, {n_depots} depots: the whole `uavhitch plan`, fresh processes",
+        "",
+        "`UAVHITCH_NO_TIME_LIMITS=1 python -m uavhitch plan --interchanges "
+        f"{n_i} --routes {n_r} --packages {n_m} --depots {n_depots} --json`"
+        + (f"; baseline: `{baseline}`, interleaved" if baseline is not None else ""),
+        "",
+        "| code | wall (s) | CPU (s) | estimate (s) | Layer 2 (s) | peak RSS (MB) "
+        "| makespan (s) | sha256 | load |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        f"Median wall {med(walls['now']):.1f} s, CPU {med(cpus['now']):.1f} s; plan "
+        f"sha256 the same in every run: {len(shas) == 1} (`{sorted(shas)[0][:16]}…`).",
+        "",
+    ]
+    sc = scenario(n_i, n_r, n_m, n_depots)
+    build, estimate, former, per_target = [], [], [], []
     la = load()
     for _ in range(runs):
         t0 = time.perf_counter()
         space = SearchSpace.from_scenario(sc)
         build.append(time.perf_counter() - t0)
+        for fn, out in ((_bounds_all_pairs, former), (_bounds_per_target, per_target)):
+            t0 = time.perf_counter()
+            fn(space)
+            out.append(time.perf_counter() - t0)
+        space._cache.clear()
         t0 = time.perf_counter()
         est.passage_times(space)
         estimate.append(time.perf_counter() - t0)
     lines = [
-        f"### {text}: in one process",
+        f"### {text}, {n_depots} depots: in one process",
         "",
         f"{n_i:,} interchanges, {len(space.routes):,} routes ({space.ride_to.size:,} ride "
-        f"edges), {n_m:,} packages, 5 depots; load average before: {la}; {runs} runs.",
+        f"edges), {n_m:,} packages, {n_depots} depots; load average before: {la}; "
+        f"{runs} runs.",
         "",
         "| stage | median (s) | runs (s) |",
         "|---|---|---|",
-        f"| `SearchSpace` (ride table, I × I static bounds) | {statistics.median(build):.2f} "
-        f"| {', '.join(f'{x:.2f}' for x in build)} |",
-        f"| Layer 1 estimate (bucketed) | {statistics.median(estimate):.2f} "
-        f"| {', '.join(f'{x:.2f}' for x in estimate)} |",
+        f"| `SearchSpace` (ride table) | {med(build):.2f} | {_runs(build)} |",
+        f"| static bounds to all {space.n_points:,} points: former two I × I all-pairs "
+        f"Dijkstras | {med(former):.2f} | {_runs(former)} |",
+        f"| the same, per target (now) | {med(per_target):.2f} | {_runs(per_target)} |",
+        f"| Layer 1 estimate (bucketed, bounds included) | {med(estimate):.2f} "
+        f"| {_runs(estimate)} |",
+        "",
+        f"Static bounds, same process: × {med(former) / med(per_target):.0f}.",
         "",
     ]
-    walls, shas, rows = [], set(), []
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), UAVHITCH_NO_TIME_LIMITS="1")
-    with tempfile.TemporaryDirectory() as tmp:
-        plan = Path(tmp) / "plan.json"
-        cmd = [
-            sys.executable, "-m", "uavhitch", "plan", "--interchanges", str(n_i),
-            "--routes", str(n_r), "--packages", str(n_m), "--out", str(plan), "--json",
-        ]  # fmt: skip
-        for _ in range(runs):
-            la = load()
-            t0 = time.perf_counter()
-            out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
-            walls.append(time.perf_counter() - t0)
-            summary = json.loads(out.stdout)
-            shas.add(hashlib.sha256(plan.read_bytes()).hexdigest())
-            st = summary["compute_s"]
-            rows.append(
-                f"| {walls[-1]:.1f} | {st['estimate']:.1f} | {st['planning']:.1f} "
-                f"| {summary['peak_rss_mb']:.0f} | {summary['makespan_s']:,.0f} | {la} |"
-            )
-    lines += [
-        f"### {text}: the whole `uavhitch plan`, fresh processes",
-        "",
-        "`UAVHITCH_NO_TIME_LIMITS=1 python -m uavhitch plan --interchanges "
-        f"{n_i} --routes {n_r} --packages {n_m} --json`",
-        "",
-        "| wall (s) | estimate (s) | Layer 2 (s) | peak RSS (MB) | makespan (s) | load |",
-        "|---|---|---|---|---|---|",
-        *rows,
-        "",
-        f"Median wall {statistics.median(walls):.1f} s; plan sha256 the same in every run: "
-        f"{len(shas) == 1} (`{sorted(shas)[0][:16]}…`).",
-        "",
-    ]
+    lines += plan_lines
+    if baseline is not None:
+        bw, bc = med(walls["baseline"]), med(cpus["baseline"])
+        lines += [
+            f"Baseline: median wall {bw:.1f} s, CPU {bc:.1f} s; ratio "
+            f"× {bw / med(walls['now']):.2f} (wall), × {bc / med(cpus['now']):.2f} (CPU).",
+            "",
+        ]
     return lines
 
 
@@ -171,20 +236,24 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--ratio", default="600x400x200")
     ap.add_argument("--full", default="1226x1000x500")
+    ap.add_argument("--baseline", type=Path, default=None)
+    ap.add_argument("--depots", type=int, default=5)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/transit.md")
     args = ap.parse_args()
     lines = [
         "## Dense transit (issue 12, item 5)",
         "",
         f"Machine: {cpu_model()}, {nproc()} cores (shared). Command: "
-        f"`python benchmarks/bench_transit.py --runs {args.runs} --ratio {args.ratio} "
-        f"--full {args.full}`.",
+        f"`python benchmarks/bench_transit.py --runs {args.runs} --ratio '{args.ratio}' "
+        f"--full {args.full} --depots {args.depots}"
+        + (f" --baseline {args.baseline}" if args.baseline is not None else "")
+        + "`.",
         "",
     ]
-    for part in (
-        lambda: ratio_part(args.ratio, args.runs),
-        lambda: full_part(args.full, args.runs),
-    ):
+    parts = [lambda: full_part(args.full, args.runs, args.baseline, args.depots)]
+    if args.ratio:
+        parts.insert(0, lambda: ratio_part(args.ratio, args.runs))
+    for part in parts:
         lines += part()
         print("\n".join(lines), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)

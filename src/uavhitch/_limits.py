@@ -88,11 +88,12 @@ MAX_CBS_UAVS = 50
 #: Layer 1's passage-time estimate and Layer 2's ride searches grow with
 #: interchanges × routes × (K + package addresses) (the estimate runs per distinct
 #: package position since issue 12; parcels at one address share it). 1,226 × 1,000 ×
-#: 505 = 6.2e8 took 3 min 41 s with the one-label-at-a-time estimate and about 35 s
-#: since its label searches run whole time buckets (issue 12, item 5: BENCHMARKS.md,
-#: dense transit); refused above 1e9 (``UAVHITCH_NO_TIME_LIMITS=1`` lifts it). 100,000
-#: parcels on the 15,492-node ``coquimbo-full`` (15,423 addresses, 134 interchanges, 62
-#: routes, K = 50) are 1.3e8.
+#: 505 = 6.2e8 took 3 min 41 s with the one-label-at-a-time estimate, about 35 s
+#: since its label searches run whole time buckets and about 25 s of CPU since the
+#: static bounds are per target (issue 12, item 5: BENCHMARKS.md, dense transit; 50
+#: depots there: 150 s, the estimate runs per depot); refused above 1e9
+#: (``UAVHITCH_NO_TIME_LIMITS=1`` lifts it). 100,000 parcels on the 15,492-node
+#: ``coquimbo-full`` (15,423 addresses, 134 interchanges, 62 routes, K = 50) are 1.3e8.
 MAX_TRANSIT_WORK = 1e9
 
 
