@@ -333,3 +333,30 @@ def test_cli_refuses_the_bound_with_online(capsys) -> None:
     code = main(["plan", "--online", "--arrivals", "poisson:60", "--congestion-bound"])
     assert code == 2
     assert "--congestion-bound cannot be combined with --online" in capsys.readouterr().err
+
+
+def test_the_size_guards_keep_the_bound_valid(monkeypatch) -> None:
+    """Large models are relaxed, never made invalid: windows widened to a grid (too many
+    LP variables), the budget-aware times skipped (dense transit), the integral stage
+    skipped (too many options). Each stays between Layer 1's bound and the optimum."""
+    import uavhitch.congestion as cg
+
+    space = far_space(3, n_packages=10, n_uavs=3)
+    times = passage_times(space)
+    tours = random_tours(3, space, 3)
+    plan = plan_tours(space, tours, planner=CABPS).plan
+    assert verify_plan(plan) == []
+    delivered = sorted(
+        int(s.package[1:]) for u in plan.uavs for s in u.subtasks if s.package is not None
+    )
+    full = congestion_bound(space, times, packages=delivered)
+    monkeypatch.setattr(cg, "_MAX_VARIABLES", 5)
+    monkeypatch.setattr(cg, "_MAX_AWARE_WORK", 0)
+    monkeypatch.setattr(cg, "_MAX_MILP_OPTIONS", 0)
+    small = congestion_bound(space, times, packages=delivered)
+    # (each search stops within tol = 1 s of its own threshold)
+    assert small.layer1_bound_s <= small.bound_s <= full.bound_s + 1.0
+    assert full.bound_s <= plan.metrics["makespan"] + 1e-6
+    assert small.integral_bound_s == small.lp_bound_s
+    static = congestion_bound(space, times, packages=delivered, budget_aware=False)
+    assert static.bound_s <= full.bound_s + 1.0

@@ -32,13 +32,13 @@ has
 * a lower bound ``rem`` on the time from departing ``i`` to the end of the round trip,
   the larger of two: (a) the least vehicle time of a ride of the class from ``i`` to a
   stop ``k``, plus the static shortest time from ``k`` (flights and rides with their
-  waits, no budgets: ``SearchSpace.lb_time_ii``) to ``g`` and Layer 1's least back leg
+  waits, no budgets: ``SearchSpace.time_bound``) to ``g`` and Layer 1's least back leg
   (out), or to the nearest depot (back); (b) the budget-aware shortest time from ``i``
   (Layer 1's exact estimate run from ``i`` with the flight left after the least flight
   to ``i``; for the back leg on a grid of 16 budgets, each rounded up) less the class's
   wait (the estimate charges a ride at most its route's wait plus its vehicle time);
 * the flight budget as a filter: the flight to ``i`` plus the least flight from the
-  ride's end ``k`` to the leg's end (rides free, ``SearchSpace.lb_flight_ii``) must fit
+  ride's end ``k`` to the leg's end (rides free, ``SearchSpace.flight_bound``) must fit
   the leg's budget (``round_trip``: the battery less the least flight of the other
   leg), with the verifier's tolerance on the budget (``1e-6`` relative).
 
@@ -113,14 +113,15 @@ _BUDGET_TOL = 1e-6
 #: A maximum assignment short of the forced legs by less than this (relative) counts
 #: as feasible.
 _FEASIBLE_RTOL = 1e-9
+#: Most variables (option, interval) of the LP; beyond, the windows are widened to a
+#: grid (a relaxation) until they fit.
+_MAX_VARIABLES = 4_000_000
 #: Scale of the max-flow capacities (integers): ``2**20`` units per forced leg.
 _SCALE = 1 << 20
 #: The LP solvers: OR-Tools max flow (default) and HiGHS.
 SOLVERS = ("flow", "lp")
-#: Packages handled at once when the options are built, and the most entries of the
-#: ``(packages, I, I)`` temporary.
+#: Packages handled at once when the options are built.
 _CHUNK = 256
-_CHUNK_ENTRIES = 1 << 23
 
 
 @dataclass(frozen=True)
@@ -247,6 +248,7 @@ def congestion_bound(
     solver: str = "flow",
     integral: bool = True,
     milp_seconds: float = 10.0,
+    budget_aware: bool = True,
 ) -> CongestionBound:
     """A lower bound on the makespan of every plan that delivers ``packages``.
 
@@ -288,6 +290,10 @@ def congestion_bound(
     milp_seconds
         Time limit of one MILP (s); a MILP that ends without an answer proves nothing
         (the search treats it as feasible).
+    budget_aware
+        Strengthen ``rem`` with Layer 1's estimate run from every candidate interchange
+        (one label search each); skipped, with a log line, when (candidates + depots) x
+        ride edges exceeds ``2e6`` (dense transit), leaving the static bounds.
 
     Returns
     -------
@@ -356,7 +362,7 @@ def congestion_bound(
             )
     if layer1_bound is None:
         layer1_bound = _layer1_bound(space, times, must)
-    opts = _options(space, arrive, back, must)
+    opts = _options(space, arrive, back, must, budget_aware=budget_aware)
     logger.info(
         "congestion bound: %d forced demands of %d packages, %d options (%d merged demands)",
         opts.n_legs,
@@ -477,7 +483,12 @@ def _ride_pairs(space: SearchSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 
 def _options(
-    space: SearchSpace, arrive: np.ndarray, back: np.ndarray, must: np.ndarray
+    space: SearchSpace,
+    arrive: np.ndarray,
+    back: np.ndarray,
+    must: np.ndarray,
+    *,
+    budget_aware: bool = True,
 ) -> _Options:
     """The forced demands and their first-boarding options (module docstring)."""
     k = space.n_depots
@@ -506,9 +517,10 @@ def _options(
     per_leg = space.budget_mode == "per_leg"
     whole = space.flight_budget
     fd = space.fly_pi[:k].min(axis=0)  # (I,) least flight from a depot
-    lbt, lbf = space.lb_time_ii, space.lb_flight_ii
-    lbt_dep = (lbt + fd[None, :]).min(axis=1)  # (I,) static time to the nearest depot
-    lbf_dep = (lbf + fd[None, :]).min(axis=1)  # (I,) least flight to a depot, rides free
+    # static bounds per goal (SearchSpace.time_bound / flight_bound: min over x of the
+    # all-pairs lb_time_ii / lb_flight_ii [i, x] + finish[x], without the all-pairs)
+    lbt_dep = space.time_bound(fd)  # (I,) static time to the nearest depot
+    lbf_dep = space.flight_bound(fd)  # (I,) least flight to a depot, rides free
     # straight flight from each package to its nearest depot
     from scipy.spatial import cKDTree
 
@@ -523,13 +535,13 @@ def _options(
     rem_back = np.full((n_f, n_c), math.inf)
     fly_back = np.zeros((n_f, n_c))  # flight from the package to the class's interchange
     b_back = np.full(n_f, lim_leg)
-    chunk = max(1, min(_CHUNK, _CHUNK_ENTRIES // max(1, n_i * n_i)))
+    chunk = _CHUNK
     for c0 in range(0, n_f, chunk):
         rows = slice(c0, c0 + chunk)
         g = forced_pkgs[rows]
         fg = space.fly_pi[k + g]  # (P, I) flights package <-> interchange
-        lbt_g = (lbt[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) static time i -> g
-        lbf_g = (lbf[None, :, :] + fg[:, None, :]).min(axis=2)  # (P, I) least flight i -> g
+        lbt_g = np.stack([space.time_bound(row) for row in fg])  # (P, I) static time i -> g
+        lbf_g = np.stack([space.flight_bound(row) for row in fg])  # (P, I) least flight
         near_g = near[np.searchsorted(must, g)]
         if per_leg:
             b_out = np.full(g.size, lim_leg)
@@ -557,7 +569,20 @@ def _options(
     bucket = np.ceil((b_back[:, None] - fly_back) / (lim_leg / _BUDGET_STEPS)).astype(np.int64)
     bucket = np.minimum(bucket, _BUDGET_STEPS)
     levels = np.unique(bucket[np.isfinite(rem_back) & (bucket >= 1)])
-    t_out, t_back = _from_interchanges(space, forced_pkgs, fd, lim_leg, out_at, levels)
+    work = (out_at.size + space.n_depots) * max(1, space.ride_to.size)
+    if budget_aware and work > _MAX_AWARE_WORK:
+        logger.info(
+            "congestion bound: %d candidate interchanges x %d ride edges: the budget-aware "
+            "times are skipped (static bounds only; valid, weaker)",
+            out_at.size,
+            space.ride_to.size,
+        )
+        budget_aware = False
+    if budget_aware:
+        t_out, t_back = _from_interchanges(space, forced_pkgs, fd, lim_leg, out_at, levels)
+    else:
+        t_out = np.full((n_i, n_f), -math.inf)
+        t_back = np.full((_BUDGET_STEPS + 1, n_i), -math.inf)
     rem_out = np.maximum(rem_out, t_out[c_inter].T - c_wait[None, :])
     rem_out += back[forced_pkgs][:, None]
     exact = np.where(
@@ -632,6 +657,10 @@ def _options(
     )
 
 
+#: Most (candidate interchanges + depots) x ride edges for which the budget-aware times
+#: are computed (one label search per candidate interchange; 10,000 packages on
+#: ``coquimbo-full``: 164 x 2,130; dense transit, 1,226 x 21,007, would take an hour).
+_MAX_AWARE_WORK = 2_000_000
 #: Flight budgets of the budget-aware ways from the interchanges, on a grid of this many
 #: steps of the leg budget (each rounded up: a larger budget, a lower bound).
 _BUDGET_STEPS = 16
@@ -689,8 +718,10 @@ def _from_interchanges(
     return t_out, t_back
 
 
-#: Most nonzeros of the integral model's interval rows (else it is skipped).
+#: Most nonzeros of the integral model's interval rows, and most options (else the
+#: integral stage is skipped: the LP's bound stands).
 _MAX_MILP_NONZEROS = 2_000_000
+_MAX_MILP_OPTIONS = 50_000
 
 
 def _integral_search(
@@ -734,34 +765,45 @@ def _integral_infeasible(opts: _Options, capacity: int, t: float, seconds: float
     inter, w, lo, hi = opts.inter[use], opts.wait[use], opts.lo[use], hi[use]
     mult = opts.mult[dem].astype(float)
     cap = float(capacity)
+    if use.size > _MAX_MILP_OPTIONS:
+        logger.info("congestion bound: %d options: the integral model is skipped", use.size)
+        return None
     rows: list[np.ndarray] = []
     coef: list[np.ndarray] = []
     rhs: list[float] = []
     nnz = 0
     for i in np.unique(inter).tolist():
         at = np.flatnonzero(inter == i)
+        at = at[np.argsort(hi[at], kind="stable")]  # by window end
         for s_ in np.unique(lo[at]).tolist():
-            after = at[lo[at] >= s_]
-            for e_ in np.unique(hi[after]).tolist():
-                if e_ <= s_:
-                    continue
-                inside = after[hi[after] <= e_]
-                room = cap * (e_ - s_)
-                if float(np.dot(w[inside], mult[inside])) > room * (1.0 + 1e-9):
-                    rows.append(inside)
-                    coef.append(w[inside])
-                    rhs.append(room * (1.0 + 1e-7) + 1e-6)  # rounding in the safe direction
-                    nnz += inside.size
-                if capacity >= 2:
-                    count = cap * math.floor((e_ - s_) / float(w[inside].min()) * (1 + 1e-9) + 1e-9)
-                    if float(mult[inside].sum()) > count:
-                        rows.append(inside)
-                        coef.append(np.ones(inside.size))
-                        rhs.append(count + 1e-6)
-                        nnz += inside.size
-                if nnz > _MAX_MILP_NONZEROS:
-                    logger.info("congestion bound: the integral model is too large; skipped")
-                    return None
+            after = at[lo[at] >= s_]  # still by window end
+            h = hi[after]
+            last = np.flatnonzero(np.r_[h[1:] != h[:-1], True])  # last option of each end
+            ends = h[last]
+            room = cap * (ends - s_)
+            load = np.cumsum(w[after] * mult[after])[last]
+            emit = np.flatnonzero((ends > s_) & (load > room * (1.0 + 1e-9)))
+            if capacity >= 2:
+                least = np.minimum.accumulate(w[after])[last]
+                count = cap * np.floor((ends - s_) / least * (1 + 1e-9) + 1e-9)
+                over = np.flatnonzero((ends > s_) & (np.cumsum(mult[after])[last] > count))
+            else:
+                over = np.zeros(0, dtype=np.int64)
+            for q in emit.tolist():  # sum w y <= C (e - s), widened against tolerances
+                inside = after[: last[q] + 1]
+                rows.append(inside)
+                coef.append(w[inside])
+                rhs.append(float(room[q]) * (1.0 + 1e-7) + 1e-6)
+                nnz += inside.size
+            for q in over.tolist():  # sum y <= C floor((e - s) / w_min)
+                inside = after[: last[q] + 1]
+                rows.append(inside)
+                coef.append(np.ones(inside.size))
+                rhs.append(float(count[q]) + 1e-6)
+                nnz += inside.size
+            if nnz > _MAX_MILP_NONZEROS:
+                logger.info("congestion bound: the integral model is too large; skipped")
+                return None
     n = use.size
     cons = [
         LinearConstraint(
@@ -856,16 +898,26 @@ class _LP:
         if np.unique(o.demand[use]).size < o.mult.size:
             return None
         inter, lo, hi = o.inter[use], o.lo[use], hi[use]
-        # breakpoints per interchange: the window ends there, sorted by (interchange, time)
-        pts_i = np.concatenate([inter, inter])
-        pts_t = np.concatenate([lo, hi])
-        order = np.lexsort((pts_t, pts_i))
-        pi, pt = pts_i[order], pts_t[order]
-        first = np.ones(pi.size, dtype=bool)
-        first[1:] = (pi[1:] != pi[:-1]) | (pt[1:] != pt[:-1])
-        bi, bt = pi[first], pt[first]
-        j0 = _locate(bi, bt, inter, lo)
-        j1 = _locate(bi, bt, inter, hi)
+        grid = 0.0
+        while True:
+            if grid > 0:  # windows widened to a grid: a relaxation, fewer intervals
+                lo_g, hi_g = np.floor(lo / grid) * grid, np.ceil(hi / grid) * grid
+            else:
+                lo_g, hi_g = lo, hi
+            bi, bt, j0, j1 = _breakpoints(inter, lo_g, hi_g)
+            total = int((j1 - j0).sum())
+            span_t = float(hi.max() - lo.min())
+            if total <= _MAX_VARIABLES or grid > span_t:  # (then at most 2 per window)
+                break
+            grid = span_t / 4096.0 if grid == 0 else 2.0 * grid
+            logger.debug(
+                "congestion LP at T = %.3f s: %d variables: widening the windows to %.1f s",
+                t,
+                total,
+                grid,
+            )
+        if grid > 0:
+            logger.info("congestion LP at T = %.3f s: windows widened to a %.1f s grid", t, grid)
         length = np.zeros(bi.size)  # interval j = [bt[j], bt[j + 1]) (same interchange)
         same = bi[1:] == bi[:-1]
         length[:-1] = np.where(same, bt[1:] - bt[:-1], 0.0)
@@ -893,7 +945,10 @@ class _LP:
         big = total + 1  # more than any flow: a larger capacity changes nothing
         # one arc per (demand, interval): options of a demand at one interchange share
         # intervals (their union is what the demand may use there)
-        pair = np.unique(mdl.dem[mdl.owner] * n_int + mdl.j)
+        pair = mdl.dem[mdl.owner] * n_int + mdl.j
+        key = mdl.dem * (int(mdl.inter.max()) + 1) + mdl.inter
+        if np.unique(key).size < key.size:  # a demand with two options at one interchange
+            pair = np.unique(pair)
         p_dem, p_j = np.divmod(pair, n_int)
         w = mdl.w_of
 
@@ -989,6 +1044,21 @@ class _LP:
             int(i) for i in np.argsort(-contrib, kind="stable") if contrib[i] > 1e-9 * total
         )
         return _Result(False, proven, load, binding)
+
+
+def _breakpoints(
+    inter: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Breakpoints ``(bi, bt)`` per interchange (the window ends there, sorted by
+    interchange then time) and each window's first and end breakpoint ``j0``, ``j1``."""
+    pts_i = np.concatenate([inter, inter])
+    pts_t = np.concatenate([lo, hi])
+    order = np.lexsort((pts_t, pts_i))
+    pi, pt = pts_i[order], pts_t[order]
+    first = np.ones(pi.size, dtype=bool)
+    first[1:] = (pi[1:] != pi[:-1]) | (pt[1:] != pt[:-1])
+    bi, bt = pi[first], pt[first]
+    return bi, bt, _locate(bi, bt, inter, lo), _locate(bi, bt, inter, hi)
 
 
 def _locate(bi: np.ndarray, bt: np.ndarray, inter: np.ndarray, t: np.ndarray) -> np.ndarray:
