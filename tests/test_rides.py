@@ -195,3 +195,30 @@ def test_the_stage_never_worsens_and_is_deterministic(
         assert report.rides.makespan_after <= m0 + 1e-9
     if planner == "direct":
         assert report.rides.status == "skipped"
+
+
+def test_solve_and_the_cli_report_the_stage(tmp_path: Path, capsys) -> None:
+    import json
+
+    import uavhitch as uh
+    from uavhitch.cli import main
+
+    net = uh.build_network("coquimbo", n_interchanges=20, n_routes=10, seed=1)
+    scenario = uh.make_scenario(net, n_depots=2, n_packages=14, n_uavs=6, seed=2)
+    sol = uh.solve(scenario, improve_rounds=2)
+    assert sol.feedback is not None and sol.feedback.rides is not None
+    rides = sol.to_dict()["feedback"]["rides"]
+    assert rides["status"] == "applied"  # 2 ride packages, 6 UAVs
+    plain = uh.solve(scenario)
+    assert rides["makespan_before_s"] == plain.plan.metrics["makespan"]
+    assert sol.plan.metrics["makespan"] <= rides["makespan_after_s"] + 1e-9
+    assert rides["makespan_after_s"] < rides["makespan_before_s"]
+    assert rides["ride_packages"] == sol.feedback.rides.ride_packages
+    assert "  rides     " in sol.summary()
+    assert verify_plan(sol.plan) == []
+    out = tmp_path / "plan.json"
+    args = ["plan", "--packages", "20", "--uavs", "12", "--out", str(out), "--json"]
+    assert main([*args, "--improve-rounds", "1"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["violations"] == []
+    assert report["feedback"]["rides"]["status"] in {"applied", "not better", "skipped"}

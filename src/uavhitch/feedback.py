@@ -855,6 +855,7 @@ def _ride_stage(
             [(int(d), None if g is None else others[int(g) - k], int(d2)) for d, g, d2 in tour]
             for tour in alloc.tours
         ]
+        fly_tours += [[] for _ in range(n_fly - len(fly_tours))]
     ride_rows, filled = _fill(flown, others, sched.paths, fly_tours)
     occ = [p.occupancy for p in sched.paths]
     new: list[_Uav] = []

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -337,8 +338,8 @@ def _rides_line(report: FeedbackReport) -> list[str]:
     r = report.rides
     if r is None:
         return []
-    if r.status == "skipped":
-        return [f"  rides     stage skipped: {r.reason}"]
+    if r.status == "skipped" or math.isnan(r.ride_makespan):
+        return [f"  rides     stage {r.status}: {r.reason}"]
     line = (
         f"  rides     {r.ride_packages} ride packages on UAVs of their own: rides end at"
         f" {r.ride_makespan_first:,.1f} s -> {r.ride_makespan:,.1f} s ({r.iterations}"
