@@ -169,6 +169,7 @@ def test_per_target_bounds_equal_the_all_pairs_ones(
     assert space.time_bounds_to_points(np.arange(space.n_points), max_work=0.0) is None or (
         space._bounds().t_nodes.size == 0
     )
+    assert space.time_bounds_to_points(np.arange(space.n_points), max_entries=0) is None
     nearest = space.fly_pi.min(axis=0)
     for reverse in (False, True):
         _assert_close(

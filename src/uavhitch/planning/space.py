@@ -419,15 +419,24 @@ class SearchSpace:
         return slice(int(self.ride_start[i]), int(self.ride_start[i + 1]))
 
     def time_bounds_to_points(
-        self, points: np.ndarray, *, reverse: bool = False, max_work: float = 2e9
+        self,
+        points: np.ndarray,
+        *,
+        reverse: bool = False,
+        max_work: float = 2e9,
+        max_entries: int = 4 * 2**20,
     ) -> np.ndarray | None:
         """``(I, len(points))``: :meth:`time_bound` to each point of ``points`` at once.
 
         The same ways as :meth:`time_bound` (up to rounding), vectorised over the
         points: ``interchanges × points × N`` operations, ``N`` the interchanges that
-        rides faster than flight join. ``None`` when that exceeds ``max_work``.
+        rides faster than flight join. ``None`` when that exceeds ``max_work`` or the
+        matrix would have more than ``max_entries`` entries (32 MiB: a few such arrays
+        are made).
         """
         pts = np.asarray(points, dtype=np.int64).reshape(-1)
+        if self.n_interchanges * pts.size > max_entries:
+            return None
         finish = self.fly_pi[pts].T  # (I, P): flight from each interchange to each point
         if not self.n_interchanges or pts.size == 0:
             return np.array(finish, dtype=float)
