@@ -727,6 +727,13 @@ def _bucket_one(
 
     horizon = horizon_now()
     need = need_now()
+    # need only falls as ``best`` does, so a stale one prunes less, never wrongly: it is
+    # recomputed every ``period`` buckets, so that its (I, wanted targets) pass costs
+    # about as much as a few buckets of labels (at 10,000 addresses it did 3 ms per
+    # bucket, eight times the rest of the search)
+    n_want = max((int(w.sum()) for w in wanted), default=0)
+    period = max(1, (n_i * n_want) >> _NEED_SHIFT)
+    since = 0
     nd0 = np.flatnonzero((row0 + hfl <= limit) & (row0 < need) & (degree > 0))
     add(pool_f, nd0, 0.0 + row0[nd0], 0.0 + row0[nd0], 0)
     while pool_r or pool_f:
@@ -786,12 +793,18 @@ def _bucket_one(
             ok = (fs + hfl[dest] <= limit) & (ts < need[dest]) & (fs < minf[dest])
             add(pool_r, dest[ok], ts[ok], fs[ok], k + 1)
         horizon = horizon_now()
-        need = need_now()
+        since += 1
+        if since >= period:
+            need, since = need_now(), 0
     if counters is not None:
         counters.labels_pushed += pushed
         counters.labels_expanded += expanded
     return best
 
+
+#: :func:`_bucket_one` recomputes its per-interchange pruning times every
+#: ``(interchanges x wanted targets) >> _NEED_SHIFT`` buckets (at least every bucket).
+_NEED_SHIFT = 14
 
 #: Margin (s) of the cell tests of :meth:`_Ranges.fly_pruned`: far more than the
 #: rounding of any sum of flight times here.
