@@ -189,7 +189,15 @@ class Solution:
 
     @property
     def allocation_lower_bound(self) -> float:
-        """Layer 1's provable lower bound on that makespan (0 without an allocation)."""
+        """Layer 1's provable lower bound on that makespan (0 without an allocation).
+
+        A bound on Layer 1's problem on its estimated times. In ``per_leg`` mode those
+        are exact uncongested times, so it bounds every plan's makespan too; in
+        ``round_trip`` mode a leg that fits in half the battery is estimated as flown
+        with half (:func:`passage_times`), which is no lower bound on a real leg, so
+        it need not bound plans: :meth:`congestion_bound` recomputes a valid one with
+        whole-battery legs.
+        """
         return 0.0 if self.allocation is None else float(self.allocation.lower_bound)
 
     @property
