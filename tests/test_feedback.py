@@ -26,7 +26,7 @@ from uavhitch.planning import (
 from uavhitch.verify import verify_plan
 
 sys.path.insert(0, str(Path(__file__).parent / "planning"))
-from _planning_synth import random_space, random_tours
+from _planning_synth import assert_never_worse, improved_twice
 
 CABPS = resolve_planner("cabps")
 
@@ -137,10 +137,6 @@ def test_tours_must_match_the_result() -> None:
         improve_plan(space, CONGESTED_TOURS[:1], first, passage_times(space), planner=CABPS)
 
 
-def _delivered(plan: uh.Plan) -> set[str]:
-    return {s.package for u in plan.uavs for s in u.subtasks if s.package is not None}
-
-
 @settings(
     max_examples=25,
     deadline=None,
@@ -159,31 +155,19 @@ def test_never_worse_always_valid_and_deterministic(
 ) -> None:
     """On random congested instances: the plan never ends later, never delivers fewer
     packages (nor other ones lost), always verifies, and is the same twice."""
-    spec = resolve_planner(planner)
-    space = random_space(
+    space, first, best, report, again = improved_twice(
         seed,
         n_packages=n_packages,
         n_uavs=n_uavs,
         capacity=capacity,
         mode=mode,
-        budget=420.0,
-        wait=(60.0, 200.0),
+        planner=planner,
+        rounds=6,
     )
-    tours = random_tours(seed, space, n_uavs)
-    times = passage_times(space)
-    first = plan_tours(space, tours, planner=spec)
-    best, report = improve_plan(space, tours, first, times, planner=spec, rounds=6)
-    again, _ = improve_plan(space, tours, first, times, planner=spec, rounds=6)
-
-    assert verify_plan(best.plan) == []
+    assert_never_worse(space, first, best, again)
     m0, m1 = first.plan.metrics["makespan"], best.plan.metrics["makespan"]
-    assert m1 <= m0 + 1e-9
     assert report.makespan_before == m0 and report.makespan_after == m1
-    assert _delivered(first.plan) <= _delivered(best.plan)
-    assert {f.package for f in best.plan.failed} <= {f.package for f in first.plan.failed}
-    assert len(best.plan.failed) + best.plan.delivered == space.n_packages
     assert 0 <= report.rounds <= 6 and report.accepted <= report.rounds
-    assert best.plan.to_json() == again.plan.to_json()
     if report.accepted == 0 and (report.rides is None or report.rides.status != "applied"):
         assert best is first
 

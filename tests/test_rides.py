@@ -23,7 +23,7 @@ from uavhitch.rides import schedule_rides
 from uavhitch.verify import verify_plan
 
 sys.path.insert(0, str(Path(__file__).parent / "planning"))
-from _planning_synth import random_space, random_tours
+from _planning_synth import assert_never_worse, improved_twice
 
 CABPS = resolve_planner("cabps")
 V = 15.0
@@ -149,10 +149,6 @@ def test_the_stage_is_skipped_without_spare_uavs_or_rides() -> None:
     assert same is first and report.rides is None
 
 
-def _delivered(plan) -> set[str]:
-    return {s.package for u in plan.uavs for s in u.subtasks if s.package is not None}
-
-
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 10_000),
@@ -167,28 +163,17 @@ def test_the_stage_never_worsens_and_is_deterministic(
 ) -> None:
     """With spare UAVs (the stage runs): never later, never fewer packages, verifies,
     the same bytes twice."""
-    spec = resolve_planner(planner)
-    space = random_space(
+    space, first, best, report, again = improved_twice(
         seed,
         n_packages=n_packages,
         n_uavs=n_uavs,
         capacity=capacity,
         mode=mode,
-        budget=420.0,
-        wait=(60.0, 200.0),
+        planner=planner,
+        rounds=2,
     )
-    tours = random_tours(seed, space, n_uavs)
-    times = passage_times(space)
-    first = plan_tours(space, tours, planner=spec)
-    best, report = improve_plan(space, tours, first, times, planner=spec, rounds=2)
-    again, _ = improve_plan(space, tours, first, times, planner=spec, rounds=2)
-
-    assert verify_plan(best.plan) == []
-    m0, m1 = first.plan.metrics["makespan"], best.plan.metrics["makespan"]
-    assert m1 <= m0 + 1e-9
-    assert _delivered(first.plan) <= _delivered(best.plan)
-    assert len(best.plan.failed) + best.plan.delivered == space.n_packages
-    assert best.plan.to_json() == again.plan.to_json()
+    assert_never_worse(space, first, best, again)
+    m0 = first.plan.metrics["makespan"]
     assert report.rides is not None
     assert report.rides.status in {"applied", "not better", "skipped"}
     if report.rides.status == "applied":

@@ -73,3 +73,54 @@ def random_tours(
         if repositions and not same_depot and rng.random() < 0.2:
             tours[n].append((d2, None, int(rng.integers(k))))
     return tours
+
+
+def improved_twice(
+    seed: int,
+    *,
+    n_packages: int,
+    n_uavs: int,
+    capacity: int,
+    mode: str,
+    planner: str,
+    rounds: int,
+):
+    """A random congested instance planned, then improved twice with the same rounds.
+
+    Returns ``(space, first, best, report, again)``; used by the feedback's and the ride
+    stage's property tests, with :func:`assert_never_worse`.
+    """
+    from uavhitch.feedback import improve_plan
+    from uavhitch.planning import passage_times, plan_tours, resolve_planner
+
+    spec = resolve_planner(planner)
+    space = random_space(
+        seed,
+        n_packages=n_packages,
+        n_uavs=n_uavs,
+        capacity=capacity,
+        mode=mode,
+        budget=420.0,
+        wait=(60.0, 200.0),
+    )
+    tours = random_tours(seed, space, n_uavs)
+    times = passage_times(space)
+    first = plan_tours(space, tours, planner=spec)
+    best, report = improve_plan(space, tours, first, times, planner=spec, rounds=rounds)
+    again, _ = improve_plan(space, tours, first, times, planner=spec, rounds=rounds)
+    return space, first, best, report, again
+
+
+def assert_never_worse(space, first, best, again) -> None:
+    """The improved plan verifies, ends no later, loses no package, is the same twice."""
+    from uavhitch.verify import verify_plan
+
+    def delivered(plan) -> set[str]:
+        return {s.package for u in plan.uavs for s in u.subtasks if s.package is not None}
+
+    assert verify_plan(best.plan) == []
+    assert best.plan.metrics["makespan"] <= first.plan.metrics["makespan"] + 1e-9
+    assert delivered(first.plan) <= delivered(best.plan)
+    assert {f.package for f in best.plan.failed} <= {f.package for f in first.plan.failed}
+    assert len(best.plan.failed) + best.plan.delivered == space.n_packages
+    assert best.plan.to_json() == again.plan.to_json()

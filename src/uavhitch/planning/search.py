@@ -32,7 +32,7 @@ import functools
 import heapq
 import itertools
 import math
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import repeat
 from pathlib import Path
@@ -753,28 +753,7 @@ class _MultimodalSearch:
         leaner = ff < leanest_f[nd]
         leanest_t[nd[leaner]] = tt[leaner]
         leanest_f[nd[leaner]] = ff[leaner]
-        keys = (tt + self.to_goal_t[stage, nd]).tolist()
-        tt_l = tt.tolist()
-        n = idx.size
-        base = len(self.labels)
-        self.labels.extend(  # the fields of _Label, in order
-            zip(
-                tt_l,
-                ff.tolist(),
-                repeat(stage, n),
-                repeat(rides, n),
-                nd.tolist(),
-                repeat(parent, n),
-                repeat(kind, n),
-                repeat(-1, n) if edges is None else edges[idx].tolist(),
-                repeat(board, n),
-                strict=True,
-            )
-        )
-        heap, heappush = self.heap, heapq.heappush
-        for entry in zip(keys, tt_l, range(base, base + n), strict=True):
-            heappush(heap, entry)
-        self.pushed += n
+        self._queue(stage, rides, nd, tt, ff.tolist(), parent, kind, edges, idx, board)
 
     def _push0(
         self,
@@ -818,15 +797,33 @@ class _MultimodalSearch:
             at = nd[leaner]
             st[3, at] = tt[leaner]
             st[4, at] = ff if scalar else ff[leaner]  # type: ignore[index]
+        fl: Iterable[float] = repeat(float(ff), n) if scalar else ff.tolist()  # type: ignore[union-attr]
+        self._queue(stage, 0, nd, tt, fl, parent, kind, edges, idx, board)
+
+    def _queue(
+        self,
+        stage: int,
+        rides: int,
+        nd: np.ndarray,
+        tt: np.ndarray,
+        flights: Iterable[float],
+        parent: int,
+        kind: int,
+        edges: np.ndarray | None,
+        idx: np.ndarray,
+        board: float,
+    ) -> None:
+        """Append the kept labels (``nd``, ``tt``, ``flights``) and push them into ``Q``."""
+        n = nd.size
         keys = (tt + self.to_goal_t[stage, nd]).tolist()
         tt_l = tt.tolist()
         base = len(self.labels)
         self.labels.extend(  # the fields of _Label, in order
             zip(
                 tt_l,
-                repeat(ff, n) if scalar else ff.tolist(),  # type: ignore[union-attr]
+                flights,
                 repeat(stage, n),
-                repeat(0, n),
+                repeat(rides, n),
                 nd.tolist(),
                 repeat(parent, n),
                 repeat(kind, n),
