@@ -89,6 +89,7 @@ verifier's tolerances (``1e-6``) on waits and overlaps can move it by microsecon
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -690,18 +691,7 @@ def _from_interchanges(
     n_i = space.n_interchanges
 
     def sub(depots: np.ndarray, packages: np.ndarray) -> SearchSpace:
-        return SearchSpace(
-            depot_xy=depots,
-            package_xy=packages,
-            interchange_xy=space.interchange_xy,
-            wait=space.wait,
-            routes=space.routes,
-            uav_speed=space.uav_speed,
-            flight_budget=space.flight_budget,
-            budget_mode=space.budget_mode,
-            capacity=space.capacity,
-            n_uavs=1,
-        )
+        return dataclasses.replace(space, depot_xy=depots, package_xy=packages, n_uavs=1)
 
     t_out = np.full((n_i, pkgs.size), -math.inf)
     t_back = np.full((_BUDGET_STEPS + 1, n_i), -math.inf)
