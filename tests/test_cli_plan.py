@@ -158,6 +158,29 @@ def test_round_trip_layer1_uses_half_battery_legs_where_they_fit() -> None:
     assert (times >= whole).all()  # never more optimistic than the whole-battery bound
 
 
+def test_round_trip_allocation_bound_is_not_called_a_bound_on_plans() -> None:
+    from uavhitch.scenario import UavParams, build_network, make_scenario
+    from uavhitch.solver import solve
+
+    net = build_network("coquimbo", n_interchanges=30, n_routes=20, seed=0)
+    uav = UavParams(flight_budget=600.0, budget_mode="round_trip")
+    scenario = make_scenario(net, n_depots=2, n_packages=15, n_uavs=3, uav=uav, seed=5)
+    result = solve(scenario)
+    assert verify_plan(result.plan) == []
+    makespan = result.plan.metrics["makespan"]
+    # Layer 1's bound on its half-battery estimates lies above a verified plan here ...
+    assert result.allocation_lower_bound > makespan
+    assert not result.allocation_bound_is_plan_bound
+    assert result.to_dict()["allocation_bound_is_plan_bound"] is False
+    assert "on those times only: no bound on plans" in result.summary()
+    # ... while the whole-battery congestion bound does bound it
+    assert result.congestion_bound().bound_s <= makespan
+    per_leg = solve(make_scenario(net, n_depots=2, n_packages=15, n_uavs=3, seed=5))
+    assert per_leg.allocation_bound_is_plan_bound
+    assert per_leg.allocation_lower_bound <= per_leg.plan.metrics["makespan"] + 1e-6
+    assert "no bound on plans" not in per_leg.summary()
+
+
 def test_progress_bar_only_on_a_terminal_and_peak_memory_in_json(tmp_path, capsys) -> None:
     import io
 

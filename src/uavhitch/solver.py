@@ -201,6 +201,21 @@ class Solution:
         return 0.0 if self.allocation is None else float(self.allocation.lower_bound)
 
     @property
+    def allocation_bound_is_plan_bound(self) -> bool:
+        """Whether :attr:`allocation_lower_bound` also bounds every plan's makespan.
+
+        True when Layer 1's times are exact uncongested lower bounds: the multimodal
+        estimate in ``per_leg`` mode. In ``round_trip`` mode, or with the planner's
+        own estimate, it bounds Layer 1's problem only (:meth:`congestion_bound` gives a
+        valid bound then).
+        """
+        return (
+            self.allocation is not None
+            and self.estimate == "multimodal"
+            and self.scenario.uav.budget_mode == "per_leg"
+        )
+
+    @property
     def seconds_per_subtask(self) -> np.ndarray:
         """Planner wall-clock seconds of each subtask, in planning order."""
         return np.asarray([t.seconds for t in self.subtask_timings], dtype=float)
@@ -292,6 +307,7 @@ class Solution:
             "expected_payment": m.get("expected_payment"),
             "allocation_makespan_estimate_s": self.allocation_makespan,
             "allocation_lower_bound_s": self.allocation_lower_bound,
+            "allocation_bound_is_plan_bound": self.allocation_bound_is_plan_bound,
             "rounds": self.rounds,
             "skipped": len(self.skipped),
             "searches": c.searches,
@@ -318,7 +334,13 @@ class Solution:
         lines += [
             f"makespan    {_fmt(s['makespan_s'], ' s')}"
             f"  (Layer 1 on estimated times: {_fmt(s['allocation_makespan_estimate_s'], ' s')},"
-            f" its lower bound {_fmt(s['allocation_lower_bound_s'], ' s')})",
+            f" its lower bound {_fmt(s['allocation_lower_bound_s'], ' s')}"
+            + (
+                ""
+                if s["allocation_bound_is_plan_bound"] or not s["allocation_lower_bound_s"]
+                else ", on those times only: no bound on plans"
+            )
+            + ")",
             f"delivery    mean {_fmt(s['mean_delivery_time_s'], ' s')} depot → package",
             f"rides       {s['rides']}; flying {_fmt(s['flight_time_s'], ' s', 0)},"
             f" riding {_fmt(s['ride_time_s'], ' s', 0)}, waiting for vehicles"
