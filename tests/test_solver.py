@@ -179,10 +179,13 @@ def test_top_level_api_names_resolve() -> None:
 #: changes only when the plan does: the restructuring of issue 11 kept it byte for byte;
 #: issue 14 added each interchange's ``payment`` (without it the hash is the old
 #: 44b194eb8c54c6ff969e4bb7b5e71505f63cdedd6ea2219059f3bb700c7d36ae); issue 10 the
-#: optional geometry (crs, lon/lat, road, paths).
-DEFAULT_PLAN_SHA256 = "03faed56689cc7d15bc4fb4788a45416b68b0dedd6a52c9f29eceb8740fd6834"
-#: ... and without that geometry it is the plan of before issue 10, byte for byte.
-DEFAULT_PLAN_V1_SHA256 = "8d41a0c5d6dc3bcb9c3d4325d8753c92c9c5d5692a2eccbcd0d77ce2582f7729"
+#: optional geometry (crs, lon/lat, road, paths). Until session 5 (03faed56...,
+#: 8d41a0c5... without geometry) it was the hash on AVX-512 machines only: numpy's SIMD
+#: sin/cos/pow there differ in the last bit from the C library's, which other CPUs use;
+#: projection and Stage I now call the C library on every CPU (uavhitch._libm).
+DEFAULT_PLAN_SHA256 = "a9be991e922bd24e612cfa2f098dfe23f16be56ad52122a5eb4e12b10d72b45f"
+#: ... and without that geometry (the plan file of before issue 10).
+DEFAULT_PLAN_V1_SHA256 = "6fbe31a0f07780ad597a1ae5d25782c19e7f4d2a4d95181e963a6439b891687c"
 
 
 def test_default_plan_bytes_are_unchanged(tmp_path: Path, capsys) -> None:

@@ -32,6 +32,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from uavhitch import _libm
 from uavhitch.errors import DataUnavailableError, InvalidInputError
 from uavhitch.network.projection import projected_node_graph
 from uavhitch.network.roads import DEFAULT_SPEED_KPH
@@ -229,10 +230,11 @@ def segment_lengths(
     """
     a, e2 = 6378137.0, 0.0066943799901413165  # WGS 84
     phi = np.radians((np.asarray(lat_a) + np.asarray(lat_b)) / 2.0)
-    w = 1.0 - e2 * np.sin(phi) ** 2
-    north = a * (1.0 - e2) / w**1.5 * np.radians(np.asarray(lat_b) - np.asarray(lat_a))
-    east = a / np.sqrt(w) * np.cos(phi) * np.radians(np.asarray(lon_b) - np.asarray(lon_a))
-    return np.asarray(np.hypot(north, east), dtype=np.float64)
+    sin = _libm.sin(phi)
+    w = 1.0 - e2 * sin * sin
+    north = a * (1.0 - e2) / _libm.pow15(w) * np.radians(np.asarray(lat_b) - np.asarray(lat_a))
+    east = a / np.sqrt(w) * _libm.cos(phi) * np.radians(np.asarray(lon_b) - np.asarray(lon_a))
+    return _libm.hypot(north, east)
 
 
 def build_osm_driving_graph(raw: OsmDrivingRaw) -> nx.MultiDiGraph:

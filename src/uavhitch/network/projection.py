@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 if TYPE_CHECKING:
     import networkx as nx
 
+from uavhitch import _libm
 from uavhitch.errors import InvalidInputError
 
 logger = logging.getLogger(__name__)
@@ -50,9 +51,9 @@ def _meridian_arc(phi: np.ndarray) -> np.ndarray:
     e2, e4, e6 = _E2, _E2**2, _E2**3
     return _A * (
         (1 - e2 / 4 - 3 * e4 / 64 - 5 * e6 / 256) * phi
-        - (3 * e2 / 8 + 3 * e4 / 32 + 45 * e6 / 1024) * np.sin(2 * phi)
-        + (15 * e4 / 256 + 45 * e6 / 1024) * np.sin(4 * phi)
-        - (35 * e6 / 3072) * np.sin(6 * phi)
+        - (3 * e2 / 8 + 3 * e4 / 32 + 45 * e6 / 1024) * _libm.sin(2 * phi)
+        + (15 * e4 / 256 + 45 * e6 / 1024) * _libm.sin(4 * phi)
+        - (35 * e6 / 3072) * _libm.sin(6 * phi)
     )
 
 
@@ -91,25 +92,28 @@ class UtmProjection:
         """Project degrees to UTM metres (Snyder eqs. 8-9 to 8-15)."""
         lam = np.radians(np.asarray(lon, dtype=np.float64) - self.central_meridian)
         phi = np.radians(np.asarray(lat, dtype=np.float64))
-        sin, cos, tan = np.sin(phi), np.cos(phi), np.tan(phi)
-        n = _A / np.sqrt(1 - _E2 * sin**2)
-        t = tan**2
-        c = _EP2 * cos**2
+        sin, cos, tan = _libm.sin(phi), _libm.cos(phi), _libm.tan(phi)
+        n = _A / np.sqrt(1 - _E2 * sin * sin)
+        t = tan * tan
+        c = _EP2 * cos * cos
         a = cos * lam
+        a2 = a * a
+        a3, a4 = a2 * a, a2 * a2
+        a5, a6 = a4 * a, a4 * a2
         m = _meridian_arc(phi)
         x = (
             _K0
             * n
-            * (a + (1 - t + c) * a**3 / 6 + (5 - 18 * t + t**2 + 72 * c - 58 * _EP2) * a**5 / 120)
+            * (a + (1 - t + c) * a3 / 6 + (5 - 18 * t + t * t + 72 * c - 58 * _EP2) * a5 / 120)
         )
         y = _K0 * (
             m
             + n
             * tan
             * (
-                a**2 / 2
-                + (5 - t + 9 * c + 4 * c**2) * a**4 / 24
-                + (61 - 58 * t + t**2 + 600 * c - 330 * _EP2) * a**6 / 720
+                a2 / 2
+                + (5 - t + 9 * c + 4 * c * c) * a4 / 24
+                + (61 - 58 * t + t * t + 600 * c - 330 * _EP2) * a6 / 720
             )
         )
         return x + 500000.0, y + (10000000.0 if self.south else 0.0)
@@ -123,26 +127,29 @@ class UtmProjection:
         e1 = (1 - math.sqrt(1 - _E2)) / (1 + math.sqrt(1 - _E2))
         phi1 = (
             mu
-            + (3 * e1 / 2 - 27 * e1**3 / 32) * np.sin(2 * mu)
-            + (21 * e1**2 / 16 - 55 * e1**4 / 32) * np.sin(4 * mu)
-            + (151 * e1**3 / 96) * np.sin(6 * mu)
-            + (1097 * e1**4 / 512) * np.sin(8 * mu)
+            + (3 * e1 / 2 - 27 * e1**3 / 32) * _libm.sin(2 * mu)
+            + (21 * e1**2 / 16 - 55 * e1**4 / 32) * _libm.sin(4 * mu)
+            + (151 * e1**3 / 96) * _libm.sin(6 * mu)
+            + (1097 * e1**4 / 512) * _libm.sin(8 * mu)
         )
-        sin, cos, tan = np.sin(phi1), np.cos(phi1), np.tan(phi1)
-        c1 = _EP2 * cos**2
-        t1 = tan**2
-        n1 = _A / np.sqrt(1 - _E2 * sin**2)
-        r1 = _A * (1 - _E2) / (1 - _E2 * sin**2) ** 1.5
+        sin, cos, tan = _libm.sin(phi1), _libm.cos(phi1), _libm.tan(phi1)
+        c1 = _EP2 * cos * cos
+        t1 = tan * tan
+        n1 = _A / np.sqrt(1 - _E2 * sin * sin)
+        r1 = _A * (1 - _E2) / _libm.pow15(1 - _E2 * sin * sin)
         d = xx / (n1 * _K0)
+        d2 = d * d
+        d3, d4 = d2 * d, d2 * d2
+        d5, d6 = d4 * d, d4 * d2
         phi = phi1 - (n1 * tan / r1) * (
-            d**2 / 2
-            - (5 + 3 * t1 + 10 * c1 - 4 * c1**2 - 9 * _EP2) * d**4 / 24
-            + (61 + 90 * t1 + 298 * c1 + 45 * t1**2 - 252 * _EP2 - 3 * c1**2) * d**6 / 720
+            d2 / 2
+            - (5 + 3 * t1 + 10 * c1 - 4 * c1 * c1 - 9 * _EP2) * d4 / 24
+            + (61 + 90 * t1 + 298 * c1 + 45 * t1 * t1 - 252 * _EP2 - 3 * c1 * c1) * d6 / 720
         )
         lam = (
             d
-            - (1 + 2 * t1 + c1) * d**3 / 6
-            + (5 - 2 * c1 + 28 * t1 - 3 * c1**2 + 8 * _EP2 + 24 * t1**2) * d**5 / 120
+            - (1 + 2 * t1 + c1) * d3 / 6
+            + (5 - 2 * c1 + 28 * t1 - 3 * c1 * c1 + 8 * _EP2 + 24 * t1 * t1) * d5 / 120
         ) / cos
         return np.degrees(lam) + self.central_meridian, np.degrees(phi)
 
@@ -409,7 +416,7 @@ def project_graph_to_metres(graph: nx.MultiDiGraph) -> tuple[nx.MultiDiGraph, Cr
         method = "utm units"
     elif _is_web_mercator(text):
         lon = np.degrees(x / _A)
-        lat = np.degrees(np.arctan(np.sinh(y / _A)))
+        lat = np.degrees(_libm.arctan(_libm.sinh(y / _A)))
         method = "web mercator"
     else:
         try:

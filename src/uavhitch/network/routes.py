@@ -300,8 +300,12 @@ def road_routes(
                 _, near = tree.query(ixy[current], k=k_query)
                 candidates = [int(c) for c in np.atleast_1d(near) if int(c) not in waypoints]
                 if heading is not None:
+                    hx, hy = float(heading[0]), float(heading[1])  # no BLAS: same bits on any CPU
+                    cx, cy = float(ixy[current, 0]), float(ixy[current, 1])
                     candidates = [
-                        c for c in candidates if float((ixy[c] - ixy[current]) @ heading) > 0
+                        c
+                        for c in candidates
+                        if (float(ixy[c, 0]) - cx) * hx + (float(ixy[c, 1]) - cy) * hy > 0
                     ]
                 if not candidates:
                     break

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from uavhitch import _libm
 from uavhitch.errors import InvalidInputError
 from uavhitch.pricing._checks import _check_b, _check_float, _check_horizon, _check_rho
 from uavhitch.pricing.box import _infinite_schedule
@@ -207,4 +208,4 @@ def alpha_from_flow(
     dt = _check_float("slot_seconds", slot_seconds)
     if dt <= 0.0:
         raise InvalidInputError(f"slot_seconds must be > 0, got {dt!r}")
-    return np.asarray(-np.expm1(-sh * flow * dt / 3600.0), dtype=np.float64)
+    return -_libm.expm1(-sh * flow * dt / 3600.0)  # the same bits on every CPU
