@@ -28,7 +28,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "_limits",
         "types",
         "_verify_geometry",
-    ),  # atomic writes; input limits; types; geometry rules
+        "_libm",
+    ),  # atomic writes; input limits; types; geometry rules; CPU-independent math
     ("plan", "pricing", "passage"),  # the plan file; Stage I's mathematics; Layer 1 times
     ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
     ("scenario", "geometry", "export"),  # a problem; a plan's map; GIS exports
