@@ -20,6 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavhitch.planning import ReservationTable, SearchSpace, multimodal_search
+from uavhitch.planning.search import _ride_lists
 from uavhitch.planning.single_hop import single_hop_leg
 
 
@@ -232,3 +233,61 @@ def test_search_bad_input(kwargs, match) -> None:
         multimodal_search(
             space, args["start"], args["stages"], args["t0"], args["budget"], max_rides=mr
         )
+
+
+def _former_flights_on(space: SearchSpace, u: int, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Every other interchange, in index order, as a flight of 0 s: no pre-cut, the
+    candidates the search pushed before it cut them to the reachable boarders."""
+    others = np.arange(space.n_interchanges)
+    others = others[others != u] if u >= 0 else others
+    return others, np.zeros(others.size)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 10**6),
+    st.integers(8, 40),
+    st.integers(1, 12),
+    st.sampled_from([1, 2]),
+    st.floats(100.0, 400.0),
+    st.integers(0, 40),
+    st.sampled_from(["per_leg", "round_trip"]),
+)
+def test_fast_paths_give_the_former_paths(seed, n_i, n_r, cap, budget, n_res, mode) -> None:
+    """The per-label ride loop and the flights cut to the reachable boarders give the
+    paths of the generic vectorised pushes over every interchange, bit for bit."""
+    from unittest import mock
+
+    from uavhitch.planning import search
+
+    space = random_space(
+        seed,
+        n_interchanges=n_i,
+        n_routes=n_r,
+        n_depots=2,
+        n_packages=3,
+        size=8000.0,
+        capacity=cap,
+        budget=2 * budget,
+        mode=mode,
+        max_stops=5,
+    )
+    table = _fill(space, seed + 1, n_res)
+    stages = [[2], [0, 1]] if mode == "round_trip" else [[3]]
+    args = (space, 0, stages, 10.0, 2 * budget if mode == "round_trip" else budget, table)
+    got = multimodal_search(*args)
+    with (
+        mock.patch.object(search, "_flights_on", _former_flights_on),
+        mock.patch.object(search, "_ride_lists", _generic_ride_lists),
+    ):
+        former = multimodal_search(*args)
+    assert got == former
+
+
+def _generic_ride_lists(space: SearchSpace):  # a search._RideLists
+    """The ride lists with every interchange marked non-uniform: the generic ride pushes."""
+    rl = _RIDE_LISTS(space)
+    return rl._replace(uniform=[False] * len(rl.uniform))
+
+
+_RIDE_LISTS = _ride_lists

@@ -530,17 +530,54 @@ _StoredLabel = tuple[float, float, int, int, int, int, int, int, float]
 _as_label = functools.partial(tuple.__new__, _Label)
 
 
-def _ride_lists(space: SearchSpace) -> tuple[list[tuple[int, int]], list[bool], list[float]]:
-    """Per interchange, as Python lists (cached in the space): the ride edges leaving it
-    (``(first, end)``), whether they all wait ``W_i``, and ``W_i``."""
+class _RideLists(NamedTuple):
+    """The ride table as Python lists (cached in the space), for the per-label loops."""
+
+    slices: list[tuple[int, int]]  #: per interchange, the ride edges leaving it (first, end)
+    uniform: list[bool]  #: per interchange, whether they all wait its W_i
+    wait: list[float]  #: per interchange, W_i
+    to: list[int]  #: per ride edge, the alighting interchange
+    dt: list[float]  #: per ride edge, the vehicle time
+
+
+def _ride_lists(space: SearchSpace) -> _RideLists:
+    """:class:`_RideLists` of ``space`` (built once per space)."""
     hit = space._cache.get("ride_lists")
     if hit is None:
-        slices = list(itertools.pairwise(space.ride_start.tolist()))
-        hit = space._cache["ride_lists"] = (
-            slices,
+        hit = space._cache["ride_lists"] = _RideLists(
+            list(itertools.pairwise(space.ride_start.tolist())),
             space.uniform_wait.tolist(),
             space.wait.tolist(),
+            space.ride_to.tolist(),
+            space.ride_dt.tolist(),
         )
+    return hit
+
+
+def _flights_on(space: SearchSpace, u: int, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The interchanges other than ``u`` where a ride leaves (arrives, ``reverse``),
+    sorted by the flight from ``u``, and those flights (``u < 0``: from point ``-1 - u``).
+
+    A label that flies to an interchange can only ride on from there, so a flight to
+    one where no ride leaves leaves no label behind. Cached per interchange (a point
+    starts a search or two: not cached, so that the cache stays ``I × I``)."""
+    key = ("flights_on", reverse)
+    per = space._cache.get(key)
+    if per is None:
+        e_start = space.rev_start if reverse else space.ride_start
+        per = space._cache[key] = {"boarders": np.flatnonzero(e_start[1:] > e_start[:-1])}
+    hit = per.get(u)
+    if hit is None:
+        boarders = per["boarders"]
+        if u >= 0:
+            boarders = boarders[boarders != u]
+            row = space.fly_ii[u, boarders]
+        else:
+            row = space.fly_pi[-1 - u, boarders]
+        order = np.argsort(row, kind="stable")
+        hit = (boarders[order], row[order])
+        if u >= 0:
+            per[u] = hit
     return hit
 
 
@@ -695,8 +732,17 @@ class _MultimodalSearch:
         self.fastest_flight = self.state[2]
         self.leanest_time = self.state[3]
         self.leanest_flight = self.state[4]
-        self.ride_slices, self.uniform_l, self.wait_l = _ride_lists(space)
-        self.all_interchanges = np.arange(self.n_i, dtype=np.int64)
+        rl = _ride_lists(space)
+        self.ride_slices, self.uniform_l, self.wait_l = rl.slices, rl.uniform, rl.wait
+        self.ride_to_l, self.ride_dt_l = rl.to, rl.dt
+        # the bounds as Python lists, for the per-label loop of _push_rides0
+        self.to_goal_t_l: list[list[float]] = self.to_goal_t.tolist()
+        self.to_goal_f_l: list[list[float]] = self.to_goal_f.tolist()
+        # per stage, the state arrays of no ride count, and the four a push writes
+        self.rows0 = [
+            (self.state[:, k, 0], *(self.state[j, k, 0] for j in range(1, 5)))
+            for k in range(self.n_stages + 1)
+        ]
         self.edge_ids = np.arange(space.ride_to.size, dtype=np.int64)
         # Alg. 4, lines 1 and 3: an empty priority queue Q, then push the start d
         node = self.start_node = self.n_i + int(np.searchsorted(self.points, start))
@@ -704,6 +750,7 @@ class _MultimodalSearch:
         self.heap: list[tuple[float, float, int]] = [(t0 + self.to_goal_t[0, node], t0, 0)]
         self.pushed = 1
         self.expanded = 0
+        self.cut_margin = 1e-9 * max(1.0, limit)  # of the flight limit's pre-cut in expand
 
     def reachable(self, start: int) -> bool:
         """Whether the static flight bound lets the start reach the goal at all."""
@@ -800,6 +847,36 @@ class _MultimodalSearch:
         fl: Iterable[float] = repeat(float(ff), n) if scalar else ff.tolist()  # type: ignore[union-attr]
         self._queue(stage, 0, nd, tt, fl, parent, kind, edges, idx, board)
 
+    def _push_rides0(
+        self, stage: int, a: int, z: int, board: float, wait: float, f: float, parent: int
+    ) -> None:
+        """:meth:`_push0` of the rides ``a..z-1`` (ride edges from one interchange, all
+        waiting ``wait`` after ``board``) of the label ``parent`` with flight ``f``, one
+        label at a time on Python floats: the same tests, updates, labels and queue
+        entries in the same order, without numpy's per-call cost on a few edges."""
+        st, w_fast_t, w_fast_f, w_lean_t, w_lean_f = self.rows0[stage]
+        dest = self.ride_to_l[a:z]
+        popped, fast_t, fast_f, lean_t, lean_f = st[:, self.space.ride_to[a:z]].tolist()
+        to_f, to_t = self.to_goal_f_l[stage], self.to_goal_t_l[stage]
+        limit, dt = self.limit, self.ride_dt_l
+        labels, heap, heappush = self.labels, self.heap, heapq.heappush
+        base = board + wait
+        for j, v in enumerate(dest):
+            if not (f + to_f[v] <= limit and f < popped[j]):
+                continue
+            tt = base + dt[a + j]
+            if (fast_t[j] <= tt and fast_f[j] <= f) or (lean_t[j] <= tt and lean_f[j] <= f):
+                continue
+            if tt < fast_t[j]:
+                w_fast_t[v] = tt
+                w_fast_f[v] = f
+            if f < lean_f[j]:
+                w_lean_t[v] = tt
+                w_lean_f[v] = f
+            heappush(heap, (tt + to_t[v], tt, len(labels)))
+            labels.append((tt, f, stage, 0, v, parent, _RIDE, a + j, board))
+            self.pushed += 1
+
     def _queue(
         self,
         stage: int,
@@ -853,9 +930,14 @@ class _MultimodalSearch:
         space = self.space
         row = space.fly_ii[u] if u < n_i else space.fly_pi[self.points_l[u - n_i]]
         if n_i and may_ride:  # to another interchange, to ride on from there
-            mask = self.all_interchanges != u
-            others = self.all_interchanges[mask]
-            self.push(s, r, others, t + row[mask], f + row[mask], index, _FLY, None, math.nan)
+            # only where a ride leaves and within the flight limit (push tests it exactly;
+            # the cut keeps a margin far above rounding), in interchange order as before
+            key = u if u < n_i else -1 - self.points_l[u - n_i]
+            near, fly = _flights_on(space, key, self.reverse)
+            cut = int(np.searchsorted(fly, (self.limit - f) + self.cut_margin, side="right"))
+            if cut:
+                to = np.sort(near[:cut])
+                self.push(s, r, to, t + row[to], f + row[to], index, _FLY, None, math.nan)
         # to this stage's targets: the label moves on to the next stage
         tg = self.targets[s]
         frow = space.fly_pi[tg, u] if u < n_i else space.fly_points(self.points_l[u - n_i], tg)
@@ -881,6 +963,11 @@ class _MultimodalSearch:
             return
         a, z = self.ride_slices[u]
         if z <= a:
+            return
+        if not self.track_rides and self.uniform_l[u]:
+            wait = self.wait_l[u]
+            board = self.table.earliest_start(u, t, wait, forbidden=self.forbidden.get(u, ()))
+            self._push_rides0(s, a, z, board, wait, f, index)
             return
         sl = slice(a, z)
         # one boarding time per distinct wait: W_u, or a timetable's wait (GTFS routes)
