@@ -291,3 +291,62 @@ def _generic_ride_lists(space: SearchSpace):  # a search._RideLists
 
 
 _RIDE_LISTS = _ride_lists
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(0, 10**6),
+    st.integers(6, 40),
+    st.integers(1, 12),
+    st.sampled_from([1, 2]),
+    st.floats(60.0, 300.0),
+    st.integers(0, 40),
+)
+def test_far_leg_heuristic_keeps_the_optimum(seed, n_i, n_r, cap, budget, n_res) -> None:
+    """Legs longer than the straight flight allows: the search with the Lagrangian
+    heuristic in (node, flight) ends at the same earliest arrival as with the static
+    bound alone, within the budget."""
+    from unittest import mock
+
+    from uavhitch.planning import search
+
+    space = random_space(
+        seed,
+        n_interchanges=n_i,
+        n_routes=n_r,
+        n_depots=1,
+        n_packages=2,
+        size=9000.0,
+        capacity=cap,
+        budget=2 * budget,
+        max_stops=6,
+    )
+    table = _fill(space, seed + 1, n_res)
+    for g in (1, 2):
+        args = (space, 0, [[g]], 5.0, budget, table)
+        got = multimodal_search(*args)
+        with mock.patch.object(search, "_far_leg_terms", lambda *a: None):
+            ref = multimodal_search(*args)
+        assert (got is None) == (ref is None)
+        if got is not None and ref is not None:
+            assert got.arrival == pytest.approx(ref.arrival, rel=1e-12, abs=1e-9)
+            assert got.flight <= search.budget_limit(budget)
+
+
+def test_popped_staircase_is_pareto_dominance() -> None:
+    """``_popped_at`` answers "does a label popped here before dominate (t, f)?" exactly,
+    whatever the order of the pops (far legs pop in order of time + h(flight))."""
+    from uavhitch.planning import search
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        s = object.__new__(search._MultimodalSearch)
+        s.stairs = {}
+        kept: list[tuple[float, float]] = []
+        for t, f in rng.integers(0, 6, (30, 2)).astype(float):
+            want = any(kt <= t and kf <= f for kt, kf in kept)
+            assert s._popped_at(0, float(t), float(f)) is want
+            if not want:
+                kept.append((float(t), float(f)))
+        times, flights = s.stairs[0]
+        assert times == sorted(times) and flights == sorted(flights, reverse=True)

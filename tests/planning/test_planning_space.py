@@ -205,3 +205,37 @@ def test_per_target_bounds_on_a_known_line() -> None:
     flights = space.fly_pi[g].tolist()
     assert rt.tolist() == flights
     assert rf.tolist() == flights
+
+
+def _weighted_reference(space: SearchSpace, col: np.ndarray, weight: float) -> np.ndarray:
+    """Least ``time + weight * flight`` to a goal by brute force: Floyd–Warshall over
+    every flight (weighing ``1 + weight``) and ride, then the flight to the goal."""
+    d = space.fly_ii * (1.0 + weight)
+    a, b = space.ride_from, space.ride_to
+    d[a, b] = np.minimum(d[a, b], space.ride_wait + space.ride_dt)
+    for k in range(space.n_interchanges):
+        d = np.minimum(d, d[:, k, None] + d[None, k, :])
+    return np.minimum(col * (1.0 + weight), (d + col[None, :] * (1.0 + weight)).min(axis=1))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_i=st.integers(2, 16),
+    n_routes=st.integers(0, 9),
+    timetable=st.booleans(),
+    grid=st.booleans(),
+    weight=st.sampled_from([0.0, 0.25, 1.0, 3.0]),
+)
+def test_weighted_time_bound_equals_brute_force(
+    seed: int, n_i: int, n_routes: int, timetable: bool, grid: bool, weight: float
+) -> None:
+    """The Lagrangian bound of far legs: least ``time + weight * flight`` to each point,
+    equal to a brute-force all-pairs construction; at weight 0 the time bound."""
+    space = _space(seed, n_i, n_routes, timetable=timetable, grid=grid)
+    for p in range(space.n_points):
+        col = space.fly_pi[p]
+        ours = space.weighted_time_bound(col, flight_weight=weight)
+        _assert_close(ours, _weighted_reference(space, col, weight))
+        if weight == 0.0:
+            _assert_close(ours, space.time_bound(col))

@@ -28,6 +28,7 @@ them, every line counted, ``end`` lines included; so Algorithm 1's Layer 2 is li
 
 from __future__ import annotations
 
+import bisect
 import functools
 import heapq
 import itertools
@@ -420,6 +421,16 @@ def multimodal_search(
     stage start or a ride arrival: flying on from a point reached by flight is never
     better than flying straight there (triangle inequality).
 
+    A one-stage leg that the straight flight cannot serve within the budget (without
+    ride limits) also bounds the time still needed by the flight already used: ``h(u,
+    f) = max(static bound, max_λ D_λ(u) - λ (budget - f))``, ``D_λ`` the static least
+    ``time + λ flight`` to the goal (a Lagrangian relaxation of the budget; admissible
+    and consistent, :func:`_far_leg_terms`). Labels at a state then leave the queue in
+    order of ``time + h(u, f)``, so a popped label is tested against every label
+    popped at its state (a staircase of times and flights), not against the least
+    flight alone. On the dense-transit plan this expands about a fifth of the labels;
+    the optimum is the same.
+
     Parameters
     ----------
     space
@@ -666,6 +677,60 @@ def _goal_bounds(
     return to_goal_t, to_goal_f
 
 
+#: Flight weights of the Lagrangian heuristic of far legs (:func:`_far_leg_terms`).
+_FLIGHT_WEIGHTS = (0.25, 0.5, 1.0, 2.0)
+
+#: Relative margin of :func:`_far_leg_terms` (rounding of a few sums of flight times).
+_H_MARGIN = 1e-9
+
+
+def _weighted_to(space: SearchSpace, goal: int, lam: float) -> np.ndarray:
+    """:meth:`SearchSpace.weighted_time_bound` to point ``goal`` (cached for depots,
+    the goals of every package's way back)."""
+    if goal >= space.n_depots:
+        return space.weighted_time_bound(space.fly_pi[goal], flight_weight=lam)
+    key = ("weighted_to", goal, lam)
+    hit = space._cache.get(key)
+    if hit is None:
+        hit = space._cache[key] = space.weighted_time_bound(space.fly_pi[goal], flight_weight=lam)
+    return hit
+
+
+def _far_leg_terms(
+    space: SearchSpace, start: int, goal: int, limit: float, points: np.ndarray
+) -> list[tuple[float, np.ndarray]] | None:
+    """The Lagrangian terms of the A* heuristic of a leg that the straight flight cannot
+    serve (``None`` for any other leg).
+
+    The static time bound ignores the flight budget, so on a leg longer than the budget
+    it sees the straight flight, and the search expands every label that could still
+    beat it. For any weight ``λ >= 0`` a way on from a label at node ``u`` that has used
+    ``f`` of flight flies at most ``limit - f`` more, so it takes at least ``D_λ(u) - λ
+    (limit - f)``, with ``D_λ`` the static least ``time + λ flight`` to the goal
+    (:meth:`SearchSpace.weighted_time_bound`). Returns ``(λ, c_λ)`` per weight with
+    ``c_λ = D_λ - λ limit`` less a margin far above rounding, over the nodes of the
+    search (interchanges, then ``points``; the goal's entry is never read): the
+    heuristic of a label is ``max(static bound, max_λ c_λ[u] + λ f)``, admissible and
+    consistent (an edge of time ``τ`` and flight ``φ <= τ`` lowers ``D_λ`` by at most
+    ``τ + λ φ``).
+    """
+    direct = space.fly_point(start, goal)
+    if direct <= limit:
+        return None
+    n_i = space.n_interchanges
+    node = n_i + int(np.searchsorted(points, start))
+    terms = []
+    for lam in _FLIGHT_WEIGHTS:
+        d = _weighted_to(space, goal, lam)
+        c = np.full(n_i + points.size, -math.inf)
+        c[:n_i] = d - lam * limit
+        at_start = min((1.0 + lam) * direct, float(((1.0 + lam) * space.fly_pi[start] + d).min()))
+        c[node] = at_start - lam * limit
+        c -= _H_MARGIN * (1.0 + np.abs(c))
+        terms.append((lam, c))
+    return terms
+
+
 # ------------------------------------------------------------------ the search itself
 
 
@@ -722,6 +787,19 @@ class _MultimodalSearch:
         self.to_goal_t, self.to_goal_f = _goal_bounds(
             space, start, targets, self.points, reverse=reverse
         )
+        # a one-stage leg beyond the straight flight: heuristic in (node, flight), and a
+        # popped label is tested against every label popped at its state (_popped_at)
+        self.far = (
+            _far_leg_terms(space, start, int(targets[0][0]), limit, self.points)
+            if self.n_stages == 1
+            and targets[0].size == 1
+            and self.n_i
+            and not reverse
+            and max_rides is None
+            else None
+        )
+        self.far_l = [(lam, c.tolist()) for lam, c in self.far] if self.far else []
+        self.stairs: dict[int, tuple[list[float], list[float]]] = {}
         n_r = 1 if max_rides is None else max_rides + 1
         shape = (self.n_stages + 1, n_r, self.n_i + self.points.size)
         # the five arrays are views of one, so that a push reads all five at its nodes
@@ -747,10 +825,25 @@ class _MultimodalSearch:
         # Alg. 4, lines 1 and 3: an empty priority queue Q, then push the start d
         node = self.start_node = self.n_i + int(np.searchsorted(self.points, start))
         self.labels: list[_StoredLabel] = [(t0, 0.0, 0, 0, node, -1, _START, -1, math.nan)]
-        self.heap: list[tuple[float, float, int]] = [(t0 + self.to_goal_t[0, node], t0, 0)]
+        self.heap: list[tuple[float, float, int]] = [(t0 + self.h_at(node, 0.0), t0, 0)]
         self.pushed = 1
         self.expanded = 0
         self.cut_margin = 1e-9 * max(1.0, limit)  # of the flight limit's pre-cut in expand
+
+    def h_at(self, node: int, flight: float) -> float:
+        """The heuristic of a stage-0 label at ``node`` with ``flight`` used."""
+        h = float(self.to_goal_t[0, node])
+        for lam, c in self.far or ():
+            h = max(h, float(c[node]) + lam * flight)
+        return h
+
+    def _keys(self, stage: int, nd: np.ndarray, tt: np.ndarray, ff: np.ndarray | float) -> list:
+        """Queue keys ``time + h`` of labels at ``nd`` (Python floats)."""
+        h = self.to_goal_t[stage, nd]
+        if self.far is not None and stage == 0:
+            for lam, c in self.far:
+                h = np.maximum(h, c[nd] + lam * ff)
+        return (tt + h).tolist()
 
     def reachable(self, start: int) -> bool:
         """Whether the static flight bound lets the start reach the goal at all."""
@@ -845,7 +938,8 @@ class _MultimodalSearch:
             st[3, at] = tt[leaner]
             st[4, at] = ff if scalar else ff[leaner]  # type: ignore[index]
         fl: Iterable[float] = repeat(float(ff), n) if scalar else ff.tolist()  # type: ignore[union-attr]
-        self._queue(stage, 0, nd, tt, fl, parent, kind, edges, idx, board)
+        keys = self._keys(stage, nd, tt, ff) if self.far is not None and stage == 0 else None
+        self._queue(stage, 0, nd, tt, fl, parent, kind, edges, idx, board, keys)
 
     def _push_rides0(
         self, stage: int, a: int, z: int, board: float, wait: float, f: float, parent: int
@@ -861,6 +955,8 @@ class _MultimodalSearch:
         limit, dt = self.limit, self.ride_dt_l
         labels, heap, heappush = self.labels, self.heap, heapq.heappush
         base = board + wait
+        # a far leg's heuristic at flight f (rides use none): max(static, c_λ[v] + λ f)
+        far = [(c, lam * f) for lam, c in self.far_l] if stage == 0 and self.far_l else None
         for j, v in enumerate(dest):
             if not (f + to_f[v] <= limit and f < popped[j]):
                 continue
@@ -873,7 +969,13 @@ class _MultimodalSearch:
             if f < lean_f[j]:
                 w_lean_t[v] = tt
                 w_lean_f[v] = f
-            heappush(heap, (tt + to_t[v], tt, len(labels)))
+            h = to_t[v]
+            if far is not None:
+                for c, lf in far:
+                    x = c[v] + lf
+                    if x > h:
+                        h = x
+            heappush(heap, (tt + h, tt, len(labels)))
             labels.append((tt, f, stage, 0, v, parent, _RIDE, a + j, board))
             self.pushed += 1
 
@@ -889,10 +991,13 @@ class _MultimodalSearch:
         edges: np.ndarray | None,
         idx: np.ndarray,
         board: float,
+        keys: list | None = None,
     ) -> None:
-        """Append the kept labels (``nd``, ``tt``, ``flights``) and push them into ``Q``."""
+        """Append the kept labels (``nd``, ``tt``, ``flights``) and push them into ``Q``
+        (``keys``: their queue keys, when the heuristic depends on the flight)."""
         n = nd.size
-        keys = (tt + self.to_goal_t[stage, nd]).tolist()
+        if keys is None:
+            keys = (tt + self.to_goal_t[stage, nd]).tolist()
         tt_l = tt.tolist()
         base = len(self.labels)
         self.labels.extend(  # the fields of _Label, in order
@@ -999,6 +1104,7 @@ class _MultimodalSearch:
         popped_flight = self.popped_flight
         n_i, n_stages = self.n_i, self.n_stages
         heappop = heapq.heappop
+        far = self.far is not None
         while heap:  # Alg. 4, line 4
             _, t, index = heappop(heap)  # Alg. 4, line 5
             label: _Label = _as_label(labels[index])
@@ -1013,12 +1119,39 @@ class _MultimodalSearch:
                         break
                 continue
             f = label.flight
-            if f >= (popped_flight[s, : r + 1, u].min() if r else popped_flight[s, 0, u]):
+            if far and s == 0:
+                if self._popped_at(u, t, f):
+                    continue  # dominated by a label expanded here before
+            elif f >= (popped_flight[s, : r + 1, u].min() if r else popped_flight[s, 0, u]):
                 continue  # dominated by a label expanded here before
-            popped_flight[s, r, u] = f
+            else:
+                popped_flight[s, r, u] = f
             self.expanded += 1
             self.expand(index, label)
         return -1  # Alg. 4, line 18: no path
+
+    def _popped_at(self, u: int, t: float, f: float) -> bool:
+        """Whether a label popped at node ``u`` before has no later time and no more
+        flight than ``(t, f)``; if none has, ``(t, f)`` joins them (far legs only).
+
+        With a heuristic that grows with the flight, labels at a node leave the queue in
+        order of ``time + h(flight)``, not of time, so the least flight popped there is
+        no test: the popped labels are kept as a staircase (times ascending, flights
+        descending) and searched by time."""
+        stair = self.stairs.get(u)
+        if stair is None:
+            self.stairs[u] = ([t], [f])
+            return False
+        times, flights = stair
+        k = bisect.bisect_right(times, t)
+        if k and flights[k - 1] <= f:
+            return True
+        end = k
+        while end < len(times) and flights[end] >= f:
+            end += 1
+        times[k:end] = [t]
+        flights[k:end] = [f]
+        return False
 
     def path(self, goal: int) -> PathResult:
         """The path that ends in label ``goal``, as legs (Alg. 4, line 7)."""

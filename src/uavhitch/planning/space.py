@@ -414,6 +414,24 @@ class SearchSpace:
         """
         return self._bounds().time(np.asarray(finish, dtype=float), reverse)
 
+    def weighted_time_bound(self, finish: np.ndarray, *, flight_weight: float) -> np.ndarray:
+        """Least ``time + flight_weight * flight`` from every interchange to a goal (static:
+        flights and rides with their waits, no occupancy, no budget).
+
+        ``finish[x]``: the flight time from interchange ``x`` to the goal, as in
+        :meth:`time_bound`, which is this bound at ``flight_weight = 0``. A way whose
+        flight stays within ``room`` takes at least ``bound - flight_weight * room``
+        (a Lagrangian bound on the budget: the A* heuristic of far legs,
+        :class:`uavhitch.planning.search._MultimodalSearch`). Computed as
+        :meth:`time_bound`, with flights weighing ``1 + flight_weight``: only the rides
+        faster than that between their stops can shorten a way. Cached per weight.
+        """
+        key = ("weighted", float(flight_weight))
+        hit = self._cache.get(key)
+        if hit is None:
+            hit = self._cache[key] = _WeightedBounds(self, float(flight_weight))
+        return hit.time(np.asarray(finish, dtype=float))
+
     def rides_from(self, i: int) -> slice:
         """Slice of the ride-edge arrays whose boarding interchange is ``i``."""
         return slice(int(self.ride_start[i]), int(self.ride_start[i + 1]))
@@ -670,6 +688,35 @@ class _StaticBounds:
             return finish.copy()
         per_comp = np.minimum.reduceat(finish[self.f_order], self.f_cut)
         return self._to_goal(self.f_graph[reverse], per_comp)[self.f_comp]
+
+
+class _WeightedBounds:
+    """The graph of :meth:`SearchSpace.weighted_time_bound` for one flight weight: the
+    time graph of :class:`_StaticBounds` with flights weighing ``1 + weight``."""
+
+    def __init__(self, space: SearchSpace, weight: float) -> None:
+        self.scale = 1.0 + weight
+        fly = space.fly_ii * self.scale
+        e_from, e_to = space.ride_from, space.ride_to
+        ride_time = space.ride_dt + space.ride_wait
+        useful = ride_time < fly[e_from, e_to] if e_from.size else np.zeros(0, dtype=bool)
+        nodes = np.unique(np.concatenate([e_from[useful], e_to[useful]]))
+        local = np.full(space.n_interchanges, -1, dtype=np.int64)
+        local[nodes] = np.arange(nodes.size)
+        dense = fly[np.ix_(nodes, nodes)]
+        if useful.any():
+            a, b = local[e_from[useful]], local[e_to[useful]]
+            dense[a, b] = np.minimum(dense[a, b], ride_time[useful])
+        self.nodes = nodes
+        self.fly = fly[:, nodes]
+        self.graph = _goal_csr(dense.T)
+
+    def time(self, finish: np.ndarray) -> np.ndarray:
+        end = finish * self.scale
+        if self.nodes.size == 0:
+            return end
+        via = _StaticBounds._to_goal(self.graph, end[self.nodes])
+        return np.minimum(end, (self.fly + via[None, :]).min(axis=1))
 
 
 def _goal_csr(dense: np.ndarray) -> sp.csr_matrix:
