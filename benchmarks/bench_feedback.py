@@ -26,7 +26,10 @@ The ``full-*`` cases need aequilibrae (skipped with a note when it is absent).
 Usage::
 
     python benchmarks/bench_feedback.py [--cases default,full-1k,full-10k] [--rounds 50]
-        [--runs 3] [--out benchmarks/results/feedback.md]
+        [--runs 3] [--ride-cp DTIME] [--out benchmarks/results/feedback.md]
+
+``--ride-cp``: the ride stage's runs also search the exact model of the ride schedule
+after its LNS (:func:`uavhitch.rides_cp.optimise_rides`, CP-SAT deterministic time).
 """
 
 from __future__ import annotations
@@ -59,7 +62,7 @@ CASES: dict[str, dict[str, Any]] = {
 }
 
 
-def run_case(name: str, rounds: int, runs: int) -> dict[str, Any]:
+def run_case(name: str, rounds: int, runs: int, ride_cp: float = 0.0) -> dict[str, Any]:
     c = CASES[name]
     net = build_network(c["city"], n_interchanges=60, n_routes=60, seed=0)
     scenario = make_scenario(
@@ -97,6 +100,7 @@ def run_case(name: str, rounds: int, runs: int) -> dict[str, Any]:
                 payment=sol.payment,
                 rounds=rounds,
                 ride_stage=with_rides,
+                ride_cp=ride_cp if with_rides else 0.0,
             )
             seconds.append(time.perf_counter() - t)
             cpu.append(time.process_time() - c0)
@@ -170,6 +174,12 @@ def ride_table(rows: list[dict[str, Any]]) -> str:
                 f"{rs['ride_makespan_first_s']:,.1f} → {rs['ride_makespan_s']:,.1f} s "
                 f"({rs['iterations']:,})"
             )
+            cp = rs.get("cp")
+            if cp:  # the exact model after the LNS (--ride-cp)
+                ends += (
+                    f"; CP-SAT {cp['makespan_before_s']:,.1f} → {cp['makespan_after_s']:,.1f} s"
+                    f" ({cp['ways']} ways, {cp['solver_status']}, {cp['status']})"
+                )
         else:
             ends = "—"
         stage = "—"
@@ -217,12 +227,19 @@ def main() -> int:
     ap.add_argument("--cases", default="default,full-1k,full-10k")
     ap.add_argument("--rounds", type=int, default=50)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument(
+        "--ride-cp",
+        type=float,
+        default=0.0,
+        metavar="DTIME",
+        help="the ride stage's exact-model search (improve_plan's ride_cp; 0: off)",
+    )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "feedback.md")
     args = ap.parse_args()
     rows = []
     for name in args.cases.split(","):
         try:
-            rows.append(run_case(name, args.rounds, args.runs))
+            rows.append(run_case(name, args.rounds, args.runs, args.ride_cp))
         except UavHitchError as exc:  # e.g. coquimbo-full without aequilibrae
             print(f"{name}: skipped ({exc})")
             continue

@@ -37,6 +37,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     # the ride subtasks' joint schedule (LNS on dedicated UAVs); the capacity lower
     # bound on the makespan (time-window LP)
     ("rides", "congestion"),
+    ("rides_cp",),  # the ride schedule as a flexible job shop (CP-SAT from the LNS's)
     ("feedback",),  # Layer 1 <-> Layer 2 feedback: re-allocation around realised holds
     ("solver", "plotting"),  # solve(): Stage I → Layer 1 → Layer 2; figures
     ("execute", "online"),  # closed-loop execution (replan calls Layer 1/2); rolling horizon

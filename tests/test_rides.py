@@ -10,16 +10,21 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from uavhitch.errors import InvalidInputError
 from uavhitch.feedback import improve_plan
 from uavhitch.planning import (
+    PlannerOptions,
+    SearchCounters,
     SearchSpace,
     SpaceRoute,
+    SubtaskFailure,
     passage_times,
     plan_tours,
     resolve_planner,
 )
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.rides import schedule_rides
+from uavhitch.rides_cp import optimise_rides
 from uavhitch.verify import verify_plan
 
 sys.path.insert(0, str(Path(__file__).parent / "planning"))
@@ -127,6 +132,90 @@ def test_schedule_rides_alone_is_conflict_free_deterministic_and_optimal() -> No
     assert stalled is not None and stalled.stopped == "stalled"
     assert stalled.makespan == pytest.approx(OPTIMUM)
     assert stalled.iterations < 1000
+
+
+def test_the_exact_model_reaches_the_proven_optimum_from_the_construction() -> None:
+    """No LNS iteration: the greedy construction ends at 860 s; CP-SAT over the
+    candidate ways finds the optimum 826.7 s (B through the second corridor both ways)
+    and proves it optimal over those ways; the paths are conflict-free, the same twice,
+    and no more flight than their ways (each leg within T̄/2)."""
+    space = two_corridors()
+    times = passage_times(space)
+    greedy = schedule_rides(space, [0, 1], times, planner=CABPS, iterations=0)
+    assert greedy is not None and greedy.makespan == pytest.approx(860.0)
+    one, report = optimise_rides(space, greedy, times, planner=CABPS, effort=1.0)
+    two, _ = optimise_rides(space, greedy, times, planner=CABPS, effort=1.0)
+    assert report.status == "improved" and report.solver_status == "OPTIMAL"
+    assert one.makespan == pytest.approx(OPTIMUM)
+    assert report.makespan_before == pytest.approx(860.0)
+    assert report.makespan_after == pytest.approx(OPTIMUM)
+    # the rounded-up model's optimum: at most a second per rounded number above it
+    assert OPTIMUM <= report.model_bound <= OPTIMUM + 6
+    assert [p.legs for p in one.paths] == [p.legs for p in two.paths]
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    for p in one.paths:  # strict: raises on any overlap at an interchange
+        table.add_all(p.occupancy)
+    # the planner, given the others' paths, finds each way again (no later end): the
+    # ride stage re-plans every ride UAV against the others
+    for a, p in enumerate(one.paths):
+        others = ReservationTable(space.n_interchanges, space.capacity)
+        for q in one.paths[:a] + one.paths[a + 1 :]:
+            others.add_all(q.occupancy)
+        (again,) = CABPS(
+            space, [p.request], others, options=PlannerOptions(), counters=SearchCounters()
+        )
+        assert not isinstance(again, SubtaskFailure)
+        assert again.end <= p.end + 1e-9
+    b = one.paths[0]
+    assert [leg.route for leg in b.legs if leg.kind == "ride"] == [2, 3]
+    assert b.flight <= space.flight_budget + 1e-9
+    # from the optimum, nothing strictly better: the schedule comes back as it was
+    same, again = optimise_rides(space, one, times, planner=CABPS, effort=1.0)
+    assert same is one and again.status == "no better"
+    # in the ride stage: the plan verifies and ends at the optimum
+    first = plan_tours(space, TOURS, planner=CABPS)
+    best, rep = improve_plan(space, TOURS, first, times, planner=CABPS, rounds=1, ride_cp=1.0)
+    assert verify_plan(best.plan) == []
+    assert best.plan.metrics["makespan"] == pytest.approx(OPTIMUM)
+    assert rep.rides is not None and rep.rides.cp is not None
+    assert rep.to_dict()["rides"]["cp"]["ways"] == rep.rides.cp["ways"]  # type: ignore[index]
+    with pytest.raises(InvalidInputError, match="ride_cp"):
+        improve_plan(space, TOURS, first, times, planner=CABPS, rounds=1, ride_cp=-1.0)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 10_000),
+    n_packages=st.integers(3, 10),
+    n_uavs=st.integers(3, 8),
+    capacity=st.sampled_from([1, 1, 2]),
+    mode=st.sampled_from(["per_leg", "round_trip"]),
+)
+def test_the_exact_model_never_worsens_and_is_deterministic(
+    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str
+) -> None:
+    """With the exact-model search on: never later, verifies, the same bytes twice; its
+    schedule never ends after the LNS's."""
+    space, first, best, report, again = improved_twice(
+        seed,
+        n_packages=n_packages,
+        n_uavs=n_uavs,
+        capacity=capacity,
+        mode=mode,
+        planner="cabps",
+        rounds=1,
+        ride_cp=0.5,
+    )
+    assert_never_worse(space, first, best, again)
+    assert report.rides is not None
+    cp = report.rides.cp
+    if cp is not None:
+        assert cp["status"] in {"improved", "no better", "skipped"}
+        after, before = cp["makespan_after_s"], cp["makespan_before_s"]
+        assert isinstance(after, float) and isinstance(before, float)
+        assert after <= before + 1e-9
+        if cp["status"] == "improved":
+            assert after < before
 
 
 def test_the_stage_is_skipped_without_spare_uavs_or_rides() -> None:

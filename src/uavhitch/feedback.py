@@ -81,6 +81,7 @@ from uavhitch.planning import (
 from uavhitch.planning.pipeline import build_plan
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.rides import RideStageReport, schedule_rides
+from uavhitch.rides_cp import optimise_rides
 from uavhitch.verify import verify_plan
 
 __all__ = ["DEFAULT_IMPROVE_ROUNDS", "FeedbackReport", "improve_plan"]
@@ -565,6 +566,7 @@ def improve_plan(
     rounds: int = DEFAULT_IMPROVE_ROUNDS,
     seconds: float | None = None,
     ride_stage: bool = True,
+    ride_cp: float = 0.0,
 ) -> tuple[PlanningResult, FeedbackReport]:
     """Lower the makespan of a realised plan by re-allocating around its congestion.
 
@@ -593,6 +595,11 @@ def improve_plan(
         Run the ride stage first (:mod:`uavhitch.rides`; ``rounds`` × 80 iterations of
         its search, at most 20,000, and at most half of ``seconds``); ``False``: the
         search below alone (an ablation).
+    ride_cp
+        CP-SAT's deterministic time for the ride stage's exact-model search after its
+        LNS (:func:`uavhitch.rides_cp.optimise_rides`: the ride subtasks as a flexible
+        job shop over candidate ways, started from the LNS's schedule, kept only when
+        strictly earlier); ``0`` (the default): off.
 
     Returns
     -------
@@ -604,7 +611,8 @@ def improve_plan(
     Raises
     ------
     InvalidInputError
-        ``rounds`` not an integer >= 0, ``seconds`` not a finite number > 0, or tours
+        ``rounds`` not an integer >= 0, ``seconds`` not a finite number > 0, ``ride_cp``
+        not a finite number >= 0, or tours
         that do not match ``result``.
     """
     if isinstance(rounds, bool) or not isinstance(rounds, int | np.integer) or rounds < 0:
@@ -616,6 +624,13 @@ def improve_plan(
         or seconds <= 0
     ):
         raise InvalidInputError(f"improve seconds must be a finite number > 0, got {seconds!r}")
+    if (
+        isinstance(ride_cp, bool)
+        or not isinstance(ride_cp, int | float)
+        or not math.isfinite(ride_cp)
+        or ride_cp < 0
+    ):
+        raise InvalidInputError(f"ride_cp must be a finite number >= 0, got {ride_cp!r}")
     t_start = time.perf_counter()
     k = space.n_depots
     if len(tours) != len(result.paths):
@@ -656,7 +671,9 @@ def improve_plan(
         # the ride stage: half of a wall-clock budget at most
         ride_deadline = math.inf if seconds is None else t_start + seconds / 2
         iterations = min(rounds * _RIDE_ITERATIONS_PER_ROUND, _RIDE_MAX_ITERATIONS)
-        staged, ride_report = _ride_stage(search, iterations, ride_deadline, first_key)
+        staged, ride_report = _ride_stage(
+            search, iterations, ride_deadline, first_key, ride_cp=ride_cp
+        )
         if staged is not None:
             search = staged
             applied = True
@@ -760,13 +777,16 @@ def _ride_stage(
     iterations: int,
     deadline: float,
     first_key: tuple[int, float, float],
+    *,
+    ride_cp: float = 0.0,
 ) -> tuple[_Search | None, RideStageReport]:
     """The ride stage: the ride subtasks' schedule optimised on dedicated UAVs, the
     flight-only packages re-allocated around it; the new state if it is better.
 
     1. The ride packages are those whose subtask rides a vehicle in the plan.
     2. :func:`uavhitch.rides.schedule_rides` schedules them, one per UAV (UAVs
-       ``0..R-1``), from ``t = 0``.
+       ``0..R-1``), from ``t = 0``; with ``ride_cp > 0``,
+       :func:`uavhitch.rides_cp.optimise_rides` then searches the exact model from it.
     3. Layer 1 (:func:`uavhitch.allocation.allocate`, ``mct``) allocates every other
        package of the tours to the other ``N - R`` UAVs; then, while it lowers the
        estimated latest end, the last package of the latest flight-only tour moves to
@@ -792,7 +812,7 @@ def _ride_stage(
     )
     n_rides = len(ride_pkgs)
 
-    def report(status: str, reason: str, **kw: float | int | str) -> RideStageReport:
+    def report(status: str, reason: str, **kw: object) -> RideStageReport:
         return RideStageReport(
             status,
             reason,
@@ -821,12 +841,26 @@ def _ride_stage(
     )
     if sched is None:
         return None, report("not better", "a ride package has no path on a UAV of its own")
-    found: dict[str, float | int | str] = {
+    cp_report = None
+    if ride_cp > 0 and time.perf_counter() < deadline:
+        sched, cp = optimise_rides(
+            space,
+            sched,
+            times,
+            planner=search.planner,
+            options=search.options,
+            counters=search.counters,
+            effort=ride_cp,
+            deadline=deadline,
+        )
+        cp_report = cp.to_dict()
+    found: dict[str, object] = {
         "iterations": sched.iterations,
         "accepted": sched.accepted,
         "stopped": sched.stopped,
         "ride_makespan_first": sched.first_makespan,
         "ride_makespan": sched.makespan,
+        "cp": cp_report,
     }
     ride_set = set(ride_pkgs)
     others = sorted(g for u in old for _, g, _ in u.rows if g is not None and g not in ride_set)

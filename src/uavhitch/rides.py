@@ -144,6 +144,10 @@ class RideStageReport:
         Flight-only packages moved onto the ride UAVs after their ride.
     seconds
         Wall-clock seconds spent.
+    cp
+        What the exact-model search did after the LNS
+        (:class:`uavhitch.rides_cp.RideCpReport` as a dict; ``None`` when it did not
+        run: ``ride_cp = 0``).
     """
 
     status: str
@@ -158,8 +162,9 @@ class RideStageReport:
     makespan_after: float = math.nan
     filled: int = 0
     seconds: float = 0.0
+    cp: dict[str, float | int | str | None] | None = None
 
-    def to_dict(self) -> dict[str, float | int | str | None]:
+    def to_dict(self) -> dict[str, object]:
         """The report as a JSON-ready dict (``None`` for numbers not computed)."""
 
         def num(x: float) -> float | None:
@@ -178,6 +183,7 @@ class RideStageReport:
             "makespan_after_s": num(self.makespan_after),
             "filled": self.filled,
             "seconds": self.seconds,
+            "cp": self.cp,
         }
 
 

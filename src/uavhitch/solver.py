@@ -375,6 +375,12 @@ def _rides_line(report: FeedbackReport) -> list[str]:
         f" {r.ride_makespan_first:,.1f} s -> {r.ride_makespan:,.1f} s ({r.iterations}"
         f" iterations, {r.stopped}); plan {r.makespan_after:,.1f} s, {r.status}"
     )
+    cp = r.cp
+    if cp is not None:
+        line += (
+            f"; CP-SAT over {cp['ways']} ways: {cp['status']}"
+            f" ({cp['makespan_before_s']:,.1f} s -> {cp['makespan_after_s']:,.1f} s)"
+        )
     return [line]
 
 
@@ -424,6 +430,7 @@ def solve(
     allocation_time_limit: float | None = None,
     improve_rounds: int = 0,
     improve_seconds: float | None = None,
+    improve_ride_cp: float = 0.0,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> Solution:
     """Plan a scenario end to end: Stage I → Layer 1 → Layer 2 (the paper's Algorithm 1).
@@ -466,6 +473,11 @@ def solve(
         Optional wall-clock budget of the feedback, in seconds (the plan then depends
         on the machine's speed; ``None``: only ``improve_rounds`` limits it). Given
         alone (``improve_rounds=0``) the rounds are unlimited.
+    improve_ride_cp
+        CP-SAT's deterministic time for the feedback's ride stage to search the exact
+        model of the ride subtasks' schedule after its LNS
+        (:func:`uavhitch.rides_cp.optimise_rides`; ``0``, the default: off). Needs
+        ``improve_rounds`` or ``improve_seconds``; deterministic.
     progress
         Called as ``progress(stage, done, total)`` during the long stages
         (``"estimate"``: depots done; ``"planning"``: subtasks done), e.g. to draw a bar.
@@ -547,6 +559,7 @@ def solve(
             payment=payment,
             rounds=rounds,
             seconds=improve_seconds,
+            ride_cp=improve_ride_cp,
         )
     t5 = time.perf_counter()
     logger.info(

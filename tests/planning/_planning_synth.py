@@ -84,8 +84,10 @@ def improved_twice(
     mode: str,
     planner: str,
     rounds: int,
+    ride_cp: float = 0.0,
 ):
-    """A random congested instance planned, then improved twice with the same rounds.
+    """A random congested instance planned, then improved twice with the same rounds
+    (and ``ride_cp``).
 
     Returns ``(space, first, best, report, again)``; used by the feedback's and the ride
     stage's property tests, with :func:`assert_never_worse`.
@@ -106,8 +108,12 @@ def improved_twice(
     tours = random_tours(seed, space, n_uavs)
     times = passage_times(space)
     first = plan_tours(space, tours, planner=spec)
-    best, report = improve_plan(space, tours, first, times, planner=spec, rounds=rounds)
-    again, _ = improve_plan(space, tours, first, times, planner=spec, rounds=rounds)
+    best, report = improve_plan(
+        space, tours, first, times, planner=spec, rounds=rounds, ride_cp=ride_cp
+    )
+    again, _ = improve_plan(
+        space, tours, first, times, planner=spec, rounds=rounds, ride_cp=ride_cp
+    )
     return space, first, best, report, again
 
 

@@ -130,6 +130,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="wall-clock budget of the feedback (alone: rounds unlimited); the plan then "
         "depends on the machine's speed",
     )
+    algo.add_argument(
+        "--improve-ride-cp",
+        type=float,
+        default=0.0,
+        metavar="DTIME",
+        help="with the feedback: CP-SAT deterministic time for the ride subtasks' "
+        "schedule as an exact model after the ride stage's LNS (0: off; 3 takes about "
+        "3 minutes of CPU at 10,000 packages); deterministic",
+    )
     out = parser.add_argument_group("output")
     out.add_argument("--out", type=Path, default=Path("plan.json"), help="plan file")
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
@@ -333,6 +342,13 @@ def _check_args(args: argparse.Namespace) -> None:
         maximum=lim.MAX_IMPROVE_ROUNDS,
         why="each round re-plans a few tours; on 10,000 packages a round takes about 0.3 s",
     )
+    lim.check_number(
+        "--improve-ride-cp",
+        args.improve_ride_cp,
+        minimum=0.0,
+        maximum=lim.MAX_IMPROVE_SECONDS,
+        why="deterministic time units: about a minute of CPU each at 10,000 packages",
+    )
     if args.improve_seconds is not None:
         lim.check_number(
             "--improve-seconds",
@@ -507,6 +523,7 @@ def run(args: argparse.Namespace) -> int:
             estimate=args.estimate,
             improve_rounds=args.improve_rounds,
             improve_seconds=args.improve_seconds,
+            improve_ride_cp=args.improve_ride_cp,
             progress=bar,
         )
     finally:
