@@ -539,7 +539,7 @@ def optimise_rides(
     prm.num_workers = 1
     # one thread running CP-SAT's large-neighbourhood subsolvers from the hint, in turn
     # (deterministic: interleave_search); at 10k, 3 units: 1,958.5 s against 2,030.0 s
-    # for the default single-worker search
+    # for the default single-worker search (BENCHMARKS.md)
     prm.interleave_search = True
     prm.use_lns_only = True
     prm.random_seed = int(seed)
