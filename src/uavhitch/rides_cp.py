@@ -69,12 +69,10 @@ from uavhitch.planning import (
 )
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import PathLeg
-from uavhitch.rides import RideSchedule
+from uavhitch.rides import _BARRED, RideSchedule
 
 __all__ = ["RideCpReport", "optimise_rides"]
 
-_BARRED = 1e8
-"""End of the reservations that bar an interchange (s), as in :mod:`uavhitch.rides`."""
 _EPS = 1e-9
 
 

@@ -605,6 +605,22 @@ def _complete_csr(
     return sp.csr_matrix((data.ravel(), indices, indptr), shape=(n, n))
 
 
+def _time_graph(space: SearchSpace, fly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The interchanges joined by a ride faster than ``fly`` between its stops, and the
+    dense graph over them: ``fly`` between every two, lowered by those rides."""
+    e_from, e_to = space.ride_from, space.ride_to
+    ride_time = space.ride_dt + space.ride_wait
+    useful = ride_time < fly[e_from, e_to] if e_from.size else np.zeros(0, dtype=bool)
+    nodes = np.unique(np.concatenate([e_from[useful], e_to[useful]]))
+    local = np.full(space.n_interchanges, -1, dtype=np.int64)
+    local[nodes] = np.arange(nodes.size)
+    dense = fly[np.ix_(nodes, nodes)]
+    if useful.any():
+        a, b = local[e_from[useful]], local[e_to[useful]]
+        dense[a, b] = np.minimum(dense[a, b], ride_time[useful])
+    return nodes, dense
+
+
 class _StaticBounds:
     """The small graphs behind :meth:`SearchSpace.time_bound` and
     :meth:`SearchSpace.flight_bound` (built once per space, on first use).
@@ -618,16 +634,8 @@ class _StaticBounds:
         n_i = space.n_interchanges
         fly = space.fly_ii
         e_from, e_to = space.ride_from, space.ride_to
-        ride_time = space.ride_dt + space.ride_wait
         # time: the rides faster than flying between their stops, over the stops they join
-        useful = ride_time < fly[e_from, e_to] if e_from.size else np.zeros(0, dtype=bool)
-        nodes = np.unique(np.concatenate([e_from[useful], e_to[useful]]))
-        local = np.full(n_i, -1, dtype=np.int64)
-        local[nodes] = np.arange(nodes.size)
-        dense = fly[np.ix_(nodes, nodes)]
-        if useful.any():
-            a, b = local[e_from[useful]], local[e_to[useful]]
-            dense[a, b] = np.minimum(dense[a, b], ride_time[useful])
+        nodes, dense = _time_graph(space, fly)
         self.t_nodes = nodes
         self.t_fly = fly[:, nodes]
         self.t_dense = dense
@@ -697,16 +705,7 @@ class _WeightedBounds:
     def __init__(self, space: SearchSpace, weight: float) -> None:
         self.scale = 1.0 + weight
         fly = space.fly_ii * self.scale
-        e_from, e_to = space.ride_from, space.ride_to
-        ride_time = space.ride_dt + space.ride_wait
-        useful = ride_time < fly[e_from, e_to] if e_from.size else np.zeros(0, dtype=bool)
-        nodes = np.unique(np.concatenate([e_from[useful], e_to[useful]]))
-        local = np.full(space.n_interchanges, -1, dtype=np.int64)
-        local[nodes] = np.arange(nodes.size)
-        dense = fly[np.ix_(nodes, nodes)]
-        if useful.any():
-            a, b = local[e_from[useful]], local[e_to[useful]]
-            dense[a, b] = np.minimum(dense[a, b], ride_time[useful])
+        nodes, dense = _time_graph(space, fly)
         self.nodes = nodes
         self.fly = fly[:, nodes]
         self.graph = _goal_csr(dense.T)
