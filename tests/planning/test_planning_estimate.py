@@ -288,58 +288,132 @@ def test_bucket_search_refuses_limited_or_instant_rides() -> None:
         est._bucket_search(space, np.arange(1), [300.0], 1, False, tg, None)
 
 
-@settings(max_examples=40, deadline=None)
+def _bucket_labels(rng, n_i, n, *, ties):
+    """Random labels of one time bucket (node, time, flight); ``ties``: many repeated
+    times and flights, and some labels repeated exactly."""
+    nodes = rng.integers(0, n_i, n)
+    times = rng.uniform(500.0, 560.0, n)
+    flights = rng.uniform(0.0, 250.0, n)
+    if ties:
+        times = np.round(times / 7.0) * 7.0
+        flights = np.round(flights / 25.0) * 25.0
+        j = rng.integers(0, n, max(2, n // 4))
+        nodes[j[1:]], times[j[1:]], flights[j[1:]] = nodes[j[0]], times[j[0]], flights[j[0]]
+    return nodes, times, flights
+
+
+def _pareto(labels):
+    """The labels (place, time, flight) that no other dominates (no later time, no more
+    flight, less of one), each once."""
+    keep = set()
+    for w, t, f in labels:
+        if not any(w2 == w and t2 <= t and f2 <= f and (t2, f2) != (t, f) for w2, t2, f2 in labels):
+            keep.add((w, t, f))
+    return keep
+
+
+def _check_moves(got, passing):
+    """``got`` (arrays place, time, flight) holds only moves that pass, every undominated
+    one of them, and for each that passes one no worse at the same place."""
+    got = list(zip(*(a.tolist() for a in got), strict=True))
+    assert set(got) <= set(passing)
+    assert _pareto(passing) <= set(got)
+    for w, t, f in passing:
+        assert any(w2 == w and t2 <= t and f2 <= f for w2, t2, f2 in got)
+
+
+@settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 10**6),
-    n_i=st.integers(2, 60),
+    n_i=st.integers(2, 40),
     reverse=st.booleans(),
-    co_located=st.booleans(),
+    ties=st.booleans(),
 )
-def test_flights_on_skipping_cells_keep_every_flight_that_passes(
-    seed, n_i, reverse, co_located
+def test_staircases_flights_on_and_rides_keep_every_move_that_can_matter(
+    seed, n_i, reverse, ties
 ) -> None:
-    """``_Ranges.fly_pruned`` (whole cells of boarding interchanges skipped against
-    ``cap`` and ``need``) returns, of the flights that pass the search's tests
-    (``flight < cap``, ``time < need``), exactly those of ``fly_many``, values bit
-    for bit; with some targets at another's position and caps at the edge."""
+    """The bucket's staircases (``_Stairs``: per node the labels no other of the node
+    dominates, time rising and flight falling), their flights on to the boarders
+    (``_Boarders.fly_on``) and their rides (``_ride_on``) against brute force over every
+    label, boarder and ride: every move they return passes the search's tests with the
+    same sums bit for bit, and of the moves that pass, every undominated one is
+    returned and every other has one no worse at the same interchange; with caps at
+    the edge of a move, ties and repeated labels."""
     from uavhitch.planning import estimate as est
 
     space = random_space(seed, n_interchanges=n_i, n_routes=max(1, n_i // 2), n_depots=2)
-    if co_located:
-        xy = space.interchange_xy.copy()
-        xy[n_i // 2 :] = xy[: n_i - n_i // 2]
-        space = SearchSpace(
-            depot_xy=space.depot_xy,
-            package_xy=space.package_xy,
-            interchange_xy=xy,
-            wait=space.wait,
-            routes=space.routes,
-            uav_speed=space.uav_speed,
-            flight_budget=space.flight_budget,
-        )
-    limit = est._limit(space.flight_budget)
-    tg = est._Targets(space, np.arange(space.n_points), limit)
-    ranges = tg.flights(reverse)
     rng = np.random.default_rng(seed)
-    n = 50
-    nodes = rng.integers(0, n_i, n)
-    times = rng.uniform(0, 2000.0, n)
-    flights = rng.uniform(0, limit, n)
-    cap = rng.uniform(0, limit, n_i)
-    cap[rng.random(n_i) < 0.2] = math.inf
-    need = rng.uniform(0, 3000.0, n_i)
-    if n_i > 2:  # a flight that lands exactly on a cap
-        j = int(np.flatnonzero(ranges.start[1:] > ranges.start[:-1])[0]) if ranges.fly.size else 0
-        if ranges.fly.size:
-            nodes[0] = j
-            w, x = int(ranges.target[ranges.start[j]]), float(ranges.fly[ranges.start[j]])
-            cap[w] = flights[0] + x
+    limit = est._limit(space.flight_budget)
+    nodes, times, flights = _bucket_labels(rng, n_i, int(rng.integers(1, 120)), ties=ties)
+    stairs = est._Stairs(nodes, times, flights)
+    kept = list(
+        zip(stairs.nodes.tolist(), stairs.times.tolist(), stairs.flights.tolist(), strict=True)
+    )
+    labels = list(zip(nodes.tolist(), times.tolist(), flights.tolist(), strict=True))
+    assert set(kept) <= set(labels) and _pareto(labels) <= set(kept)
+    for u, t, f in labels:
+        assert any(u2 == u and t2 <= t and f2 <= f for u2, t2, f2 in kept)
+    for g in range(stairs.first.size):
+        a, z = int(stairs.first[g]), int(stairs.end[g])
+        assert (stairs.nodes[a:z] == stairs.node[g]).all()
+        assert (np.diff(stairs.times[a:z]) >= 0).all() and (np.diff(stairs.flights[a:z]) < 0).all()
+    assert np.unique(stairs.node).size == stairs.node.size
+    minf = rng.uniform(50.0, limit, n_i)
+    minf[rng.random(n_i) < 0.3] = math.inf
+    hfl = rng.uniform(0.0, 300.0, n_i)
+    hfl[rng.random(n_i) < 0.1] = math.inf
+    need = rng.uniform(500.0, 2500.0, n_i)
+    need[rng.random(n_i) < 0.2] = -math.inf
+    e_start = space.rev_start if reverse else space.ride_start
+    board = est._Boarders(space, np.flatnonzero(e_start[1:] > e_start[:-1]))
+    if kept and board.nodes.size:  # a flight that lands exactly on a cap
+        u, t, f = kept[0]
+        w = int(board.nodes[int(rng.integers(0, board.nodes.size))])
+        if w != u:
+            minf[w] = f + space.fly_ii[u, w]
+    passing = []
+    for u, t, f in kept:
+        for w in board.nodes.tolist():
+            if w == u:
+                continue
+            x = space.fly_ii[u, w]
+            ff, ft = f + x, t + x
+            if ff < minf[w] and ff + hfl[w] <= limit and ft < need[w]:
+                passing.append((w, ft, ff))
+    _check_moves(board.fly_on(stairs, limit, minf, hfl, need), passing)
+    if reverse:
+        edges = (space.rev_start, space.rev_to, space.rev_cost, None)
+    else:
+        edges = (space.ride_start, space.ride_to, space.ride_wait, space.ride_dt)
+    for g in range(stairs.first.size):  # rides whose leanest label passes just so
+        u, f = int(stairs.node[g]), float(stairs.flights[stairs.end[g] - 1])
+        if edges[0][u + 1] > edges[0][u]:
+            v = int(edges[1][edges[0][u]])
+            if rng.random() < 0.5:
+                minf[v], hfl[v] = np.nextafter(f, math.inf), 0.0
+            else:
+                minf[v], hfl[v] = math.inf, limit - f
+    passing = []
+    for u, t, f in kept:
+        for e in range(int(edges[0][u]), int(edges[0][u + 1])):
+            v = int(edges[1][e])
+            ts = t + edges[2][e] if reverse else (t + edges[2][e]) + edges[3][e]
+            if f + hfl[v] <= limit and ts < need[v] and f < minf[v]:
+                passing.append((v, ts, f))
+    _check_moves(est._ride_on(stairs, edges, limit, minf, hfl, need), passing)
 
-    def passing(w, t, f):
-        ok = (f < cap[w]) & (t < need[w])
-        return sorted(zip(w[ok].tolist(), t[ok].tolist(), f[ok].tolist(), strict=True))
 
-    full = ranges.fly_many(nodes, times, flights, limit)
-    pruned = ranges.fly_pruned(nodes, times, flights, limit, cap, need)
-    assert passing(*pruned) == passing(*full)
-    assert pruned[0].size <= full[0].size
+def test_least_before_each_in_its_run() -> None:
+    from uavhitch.planning import estimate as est
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 7, 300):
+        nodes = np.sort(rng.integers(0, max(1, n // 40), n))
+        values = rng.uniform(0, 10, n)
+        values[rng.random(n) < 0.2] = math.inf
+        want = np.full(n, math.inf)
+        for i in range(n):
+            prior = [values[j] for j in range(i) if nodes[j] == nodes[i]]
+            if prior:
+                want[i] = min(prior)
+        assert np.array_equal(est._least_before(nodes, values), want)

@@ -213,7 +213,7 @@ class _Targets:
         self.hfl = np.full(n_i, math.inf)
         self.hfl_rev = np.full(n_i, math.inf)
         self.space, self.limit = space, limit
-        self._flights: dict[bool, _Ranges] = {}
+        self._boarders: dict[tuple[str, bool], _Boarders] = {}
         self._cache: dict[tuple[str, bool], np.ndarray | None] = {}
         self._key: np.ndarray | None = None
         if n_i == 0 or n_t == 0:
@@ -264,128 +264,143 @@ class _Targets:
             self._key = self.fly + owner * self.offset
         return self._key
 
-    def flights(self, reverse: bool) -> _Ranges:
-        """Per interchange, the flights within ``limit`` to the other interchanges where a
-        ride leaves (arrives, ``reverse``), sorted by flight time: where a label that
-        arrives by ride flies on to (a flight arrival can only board)."""
-        if reverse not in self._flights:
-            space = self.space
-            n_i = space.n_interchanges
-            e_start = space.rev_start if reverse else space.ride_start
-            boarders = np.flatnonzero(e_start[1:] > e_start[:-1])
-            rows = space.fly_ii[:, boarders]
-            order = np.argsort(rows, axis=1, kind="stable")
-            srt = np.take_along_axis(rows, order, axis=1)
-            keep = (srt <= self.limit) & (boarders[order] != np.arange(n_i)[:, None])
-            start = np.zeros(n_i + 1, dtype=np.int64)
-            start[1:] = np.cumsum(keep.sum(axis=1))
-            self._flights[reverse] = _Ranges(
-                start, boarders[order[keep]], srt[keep], self.limit, space.interchange_xy
-            )
-        return self._flights[reverse]
+    def boarders(self, reverse: bool) -> _Boarders:
+        """The interchanges where a ride leaves (arrives, ``reverse``) and the flights to
+        them (:class:`_Boarders`). Cached."""
+        key = ("board", reverse)
+        if key not in self._boarders:
+            e_start = self.space.rev_start if reverse else self.space.ride_start
+            self._boarders[key] = _Boarders(self.space, np.flatnonzero(e_start[1:] > e_start[:-1]))
+        return self._boarders[key]
 
 
-class _Ranges:
-    """Per interchange, ``(target, flight)`` pairs sorted by flight (CSR ``start``).
+class _Stairs:
+    """Labels of one bucket as Pareto staircases per node: sorted by node, then time,
+    and kept only where the flight is below that of every faster label at the node (so
+    within a node the time rises and the flight falls strictly). Group ``g`` holds the
+    labels ``first[g]:end[g]`` at ``node[g]``."""
 
-    The same pairs are also grouped by the cell of a grid over the targets (about 8
-    targets a cell; ``g_*``, CSR ``g_start`` over ``(interchange, cell)``), with the
-    shortest flight from each interchange into each cell (``mind``), so that
-    :meth:`fly_pruned` can skip whole cells.
-    """
+    def __init__(self, nodes: np.ndarray, times: np.ndarray, flights: np.ndarray) -> None:
+        # by time, then stably by node (a radix sort on small integers); labels of one
+        # node at the same time may come in any order: one that another of them
+        # dominates may then stay, which is harmless (it is a real label)
+        order = np.argsort(times)
+        small = np.int16 if nodes.size == 0 or int(nodes.max()) < 2**15 else np.int64
+        order = order[np.argsort(nodes[order].astype(small), kind="stable")]
+        nodes, times, flights = nodes[order], times[order], flights[order]
+        keep = flights < _least_before(nodes, flights)
+        self.nodes, self.times, self.flights = nodes[keep], times[keep], flights[keep]
+        self.first, self.end = _groups(self.nodes)
+        self.node = self.nodes[self.first]
+        # one sorted key per order (time rising, flight falling along a group), the
+        # groups kept apart by more than their spans
+        n = self.nodes.size
+        g = np.repeat(np.arange(self.first.size), self.end - self.first)
+        self._t = (float(self.times.min()), float(self.times.max())) if n else (0.0, 0.0)
+        self._f = (float(self.flights.min()), float(self.flights.max())) if n else (0.0, 0.0)
+        self._ot = (self._t[1] - self._t[0]) + 4.0
+        self._of = (self._f[1] - self._f[0]) + 4.0
+        self._kt = self.times + g * self._ot
+        self._kf = g * self._of - self.flights
 
-    def __init__(
+    def within(
+        self, group: np.ndarray, t_below: np.ndarray, f_below: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per ``(group, t_below, f_below)``, the range ``lo:hi`` of the group's labels
+        with time ``< t_below`` and flight ``< f_below``, widened by :data:`_MARGIN` on
+        both sides (a superset: the caller tests the labels exactly). A contiguous
+        range, as the time rises and the flight falls along a group."""
+        (t0, t1), (f0, f1), ot, of = self._t, self._f, self._ot, self._of
+        qt = np.clip(t_below + _MARGIN, t0 - 1.0, t1 + 1.0) + group * ot
+        qf = group * of - np.clip(f_below + _MARGIN, f0 - 1.0, f1 + 1.0)
+        hi = np.searchsorted(self._kt, qt, side="right")
+        lo = np.searchsorted(self._kf, qf, side="left")
+        first, end = self.first[group], self.end[group]
+        lo = np.clip(lo, first, end)
+        hi = np.clip(hi, lo, end)
+        return lo, hi
+
+
+def _least_of(
+    n: int, at: np.ndarray, key: np.ndarray, then: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per slot ``0..n-1``, the least ``key`` of the items ``at`` it and, of the items
+    with that key, the least ``then`` (``inf`` where there is none)."""
+    least = np.full(n, math.inf)
+    np.minimum.at(least, at, key)
+    tie = key == least[at]
+    second = np.full(n, math.inf)
+    np.minimum.at(second, at[tie], then[tie])
+    return least, second
+
+
+def _undominated(t: np.ndarray, f: np.ndarray, dt: np.ndarray, df: np.ndarray) -> np.ndarray:
+    """Where ``(t, f)`` is not strictly dominated by ``(dt, df)`` (no later time, no more
+    flight, and less of one)."""
+    return ~((dt <= t) & (df <= f) & ((dt < t) | (df < f)))
+
+
+class _Boarders:
+    """The interchanges where a ride leaves (``nodes``; arrives, in the reversed graph)
+    and the flight from every interchange to each (``fly``, interchanges × boarders,
+    ``inf`` from a boarder to itself): where a ride arrival flies on to
+    (:meth:`fly_on`)."""
+
+    def __init__(self, space: SearchSpace, nodes: np.ndarray) -> None:
+        self.nodes = nodes
+        self.fly = space.fly_ii[:, nodes]  # a copy
+        self.fly[nodes, np.arange(nodes.size)] = math.inf
+
+    def fly_on(
         self,
-        start: np.ndarray,
-        target: np.ndarray,
-        fly: np.ndarray,
+        st: _Stairs,
         limit: float,
-        xy: np.ndarray | None = None,
-    ):
-        self.start, self.target, self.fly = start, target, fly
-        self.offset = 2.0 * limit + 16.0  # more than any flight kept
-        n_i = start.size - 1
-        owner = np.repeat(np.arange(n_i), np.diff(start))
-        self.key = fly + owner * self.offset  # sorted (rounding is monotone)
-        self.limit = limit
-        self.targets = np.unique(target)
-        side = max(1, math.ceil(math.sqrt(self.targets.size / 8.0)))
-        if xy is None or self.targets.size == 0:
-            side = 1
-            cell = np.zeros(n_i, dtype=np.int64)
-        else:
-            lo = xy[self.targets].min(axis=0)
-            span = np.maximum(xy[self.targets].max(axis=0) - lo, 1e-9)
-            cxy = np.clip(((xy - lo) / span * side).astype(np.int64), 0, side - 1)
-            cell = cxy[:, 0] * side + cxy[:, 1]
-        n_c = side * side
-        self.n_cells, self.cell_of = n_c, cell
-        # by interchange and cell, then flight (the lists are sorted by interchange, then
-        # flight: a stable sort on the group keeps that order within each group)
-        group = owner * n_c + cell[target]
-        order = np.argsort(group, kind="stable")
-        self.g_target, self.g_fly, self.g_key = target[order], fly[order], self.key[order]
-        self.g_start = np.searchsorted(group[order], np.arange(n_i * n_c + 1))
-        by_cell = np.argsort(cell[self.targets], kind="stable")
-        self.t_sorted = self.targets[by_cell]  # the targets by cell, and each cell's first
-        self.t_cut = np.searchsorted(cell[self.t_sorted], np.arange(n_c))
-        self.t_full = np.bincount(cell[self.targets], minlength=n_c) > 0
-        first = self.g_start[:-1]
-        mind = np.full(n_i * n_c, math.inf)
-        full = self.g_start[1:] > first
-        mind[full] = self.g_fly[first[full]]
-        self.mind = mind.reshape(n_i, n_c)
-
-    def fly_pruned(
-        self,
-        nodes: np.ndarray,
-        times: np.ndarray,
-        flights: np.ndarray,
-        limit: float,
-        cap: np.ndarray,
+        minf: np.ndarray,
+        hfl: np.ndarray,
         need: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`fly_many` less flights that no target's ``cap`` and ``need`` admit.
+        """The flights from the ride arrivals ``st`` to every boarder ``w`` that pass the
+        search's tests (``flight < minf[w]``, ``flight + hfl[w] <= limit``, ``time <
+        need[w]``), less some that another of these flights dominates.
 
-        Returns the flights of :meth:`fly_many` except some of those to a target ``w``
-        with ``flights + fly >= cap[w]`` or ``times + fly >= need[w]``: a cell of
-        targets is skipped for a label when even its shortest flight into the cell
-        reaches the largest ``cap`` (``need``) of the cell (less a margin of
-        :data:`_MARGIN` for rounding). Every flight it skips fails those tests, so
-        the flights that pass them are exactly those of :meth:`fly_many`.
+        A flight adds the same ``x`` to a label's time and flight, so the flights from
+        one node to ``w`` are that node's staircase shifted. One array over (nodes ×
+        boarders) tests the staircases whole: the leanest label (the last) against the
+        flight tests, the fastest (the first) against the time test. It also gives, per
+        boarder, the leanest and the fastest flight of all (``L``, ``Q``): a flight
+        that either dominates is dropped (it would fail the dominance test where it
+        lands; where ``L`` or ``Q`` fails a test, so does every flight it dominates).
+        Against ``Q`` a node's flights that survive are those with less flight than
+        ``Q``'s, against ``L`` those earlier than ``L``: with the tests, one range of
+        the staircase (:meth:`_Stairs.within`), then tested exactly with the sums
+        ``time + x`` and ``flight + x`` of the other searches.
         """
-        n_c = self.n_cells
-        c_cap = np.full(n_c, -math.inf)
-        c_need = np.full(n_c, -math.inf)
-        full, cut, ts = self.t_full, self.t_cut[self.t_full], self.t_sorted
-        c_cap[full] = np.maximum.reduceat(cap[ts], cut)
-        c_need[full] = np.maximum.reduceat(need[ts], cut)
-        md = self.mind[nodes]
-        fly_in = md + flights[:, None]
-        ok = (fly_in < c_cap[None, :] + _MARGIN) & (fly_in <= limit + _MARGIN)
-        ok &= md + times[:, None] < c_need[None, :] + _MARGIN
-        r, c = np.nonzero(ok)
-        g = nodes[r] * n_c + c
-        lo = self.g_start[g]
-        idx, owner = _ranges(lo, self.g_start[g + 1] - lo)
-        rr = r[owner]
-        # the cut of fly_many, the same float comparison
-        keep = self.g_key[idx] <= (limit - flights[rr]) + nodes[rr] * self.offset
-        idx, rr = idx[keep], rr[keep]
-        x = self.g_fly[idx]
-        return self.g_target[idx], times[rr] + x, flights[rr] + x
-
-    def fly_many(
-        self, nodes: np.ndarray, times: np.ndarray, flights: np.ndarray, limit: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Every flight from the labels ``(nodes, times, flights)`` that keeps the
-        flight within ``limit``: ``(targets, times + fly, flights + fly)``."""
-        lo = self.start[nodes]
-        hi = np.searchsorted(self.key, (limit - flights) + nodes * self.offset, side="right")
-        hi = np.clip(hi, lo, self.start[nodes + 1])
+        b = self.nodes
+        n_b = b.size
+        mb, hb, nb = minf[b], hfl[b], need[b]
+        first, last = st.first, st.end - 1
+        t_q, f_q = st.times[first], st.flights[first]  # the fastest label of each node
+        t_l, f_l = st.times[last], st.flights[last]  # the leanest
+        d = self.fly[st.node]
+        cap = np.minimum(mb, limit - hb)
+        lean = f_l[:, None] + d
+        flat = np.flatnonzero(lean < cap + _MARGIN)  # (node, boarder) pairs to look at
+        gi = flat // n_b
+        wj = flat - gi * n_b
+        x = d.ravel()[flat]
+        # per boarder the leanest flight L (the earliest of equals) and the fastest Q
+        lean_f, lean_t = lean.ravel()[flat], t_l[gi] + x
+        fast_t, fast_f = t_q[gi] + x, f_q[gi] + x
+        lf, lt = _least_of(n_b, wj, lean_f, lean_t)
+        qt, qf = _least_of(n_b, wj, fast_t, fast_f)
+        lo, hi = st.within(gi, np.minimum(nb, lt)[wj] - x, np.minimum(cap, qf)[wj] - x)
         idx, owner = _ranges(lo, hi - lo)
-        x = self.fly[idx]
-        return self.target[idx], times[owner] + x, flights[owner] + x
+        w, x = wj[owner], x[owner]
+        ff = st.flights[idx] + x
+        ft = st.times[idx] + x
+        ok = (ff < mb[w]) & (ff + hb[w] <= limit) & (ft < nb[w])
+        ok &= _undominated(ft, ff, lt[w], lf[w]) & _undominated(ft, ff, qt[w], qf[w])
+        return b[w[ok]], ft[ok], ff[ok]
 
 
 def _ranges(first: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -396,6 +411,39 @@ def _ranges(first: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarr
     ends = np.cumsum(length)
     offs = np.arange(total) - np.repeat(ends - length, length)
     return first[owner] + offs, owner
+
+
+def _groups(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each run of equal ``nodes`` starts and ends (``first``, ``end``)."""
+    n = nodes.size
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    first = np.flatnonzero(np.r_[True, nodes[1:] != nodes[:-1]])
+    return first, np.r_[first[1:], n].astype(np.int64)
+
+
+def _least_before(nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """For ``values`` in runs of equal ``nodes``, the least value before each one in its
+    run (``inf`` for the first): a scan by doubling, exact (only minima of the values)."""
+    n = nodes.size
+    out = np.full(n, math.inf)
+    if n == 0:
+        return out
+    first, end = _groups(nodes)
+    pos = np.arange(n) - np.repeat(first, end - first)  # place in the run
+    m = values.astype(float, copy=True)  # least of the run up to here, inclusive
+    longest = int((end - first).max())
+    shift = np.empty(n)
+    s = 1
+    while s < longest:
+        shift[:s] = math.inf
+        shift[s:] = m[:-s]
+        shift[pos < s] = math.inf
+        np.minimum(m, shift, out=m)
+        s *= 2
+    out[1:] = m[:-1]
+    out[pos == 0] = math.inf
+    return out
 
 
 def _group_min_before(node: np.ndarray, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -594,6 +642,58 @@ def _label_search(
     return best
 
 
+def _ride_on(
+    st: _Stairs,
+    edges: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None],
+    limit: float,
+    minf: np.ndarray,
+    hfl: np.ndarray,
+    need: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every ride from the labels ``st`` (``edges``: CSR start, destination, cost and,
+    forward, vehicle time) that passes the search's tests (``flight + hfl[v] <=
+    limit``, ``time < need[v]``, ``flight < minf[v]`` at the destination ``v``), less
+    some that another of these rides dominates.
+
+    As :meth:`_Boarders.fly_on`, by staircases: a ride adds the same time to every
+    label of a node, so per (node, edge) the leanest label decides the flight tests,
+    the fastest the time test, and per destination the leanest and the fastest ride
+    of all (``L``, ``Q``) drop what they dominate; what is left of a staircase is one
+    range, tested exactly with the sums of :func:`_label_search`: ``(t + wait) + dt``
+    forward, ``t + cost`` reversed.
+    """
+    e_start, e_dest, e_cost, e_dt = edges
+
+    def arrive(t: np.ndarray, e: np.ndarray) -> np.ndarray:
+        ts = t + e_cost[e]
+        return ts if e_dt is None else ts + e_dt[e]
+
+    lo_e = e_start[st.node]
+    edge, g = _ranges(lo_e, e_start[st.node + 1] - lo_e)
+    dest = e_dest[edge]
+    first, last = st.first[g], st.end[g] - 1
+    t_q, f_q = arrive(st.times[first], edge), st.flights[first]  # the fastest's ride
+    t_l, f_l = arrive(st.times[last], edge), st.flights[last]  # the leanest's
+    cap = np.minimum(minf, limit - hfl)
+    live = f_l < cap[dest] + _MARGIN
+    edge, g, dest = edge[live], g[live], dest[live]
+    t_q, f_q, t_l, f_l = t_q[live], f_q[live], t_l[live], f_l[live]
+    n_i = minf.size
+    lf, lt = _least_of(n_i, dest, f_l, t_l)
+    qt, qf = _least_of(n_i, dest, t_q, f_q)
+    cost = t_l - st.times[last[live]]  # about the ride's time (the margin covers it)
+    f_cap = np.minimum(cap, qf)[dest]
+    t_cap = np.minimum(need, lt)[dest] - cost
+    lo, hi = st.within(g, t_cap, f_cap)
+    idx, owner = _ranges(lo, hi - lo)
+    edge, v = edge[owner], dest[owner]
+    ts = arrive(st.times[idx], edge)
+    fs = st.flights[idx]
+    ok = (fs + hfl[v] <= limit) & (ts < need[v]) & (fs < minf[v])
+    ok &= _undominated(ts, fs, lt[v], lf[v]) & _undominated(ts, fs, qt[v], qf[v])
+    return v[ok], ts[ok], fs[ok]
+
+
 def _bucket_search(
     space: SearchSpace,
     starts: np.ndarray,
@@ -611,17 +711,19 @@ def _bucket_search(
 
     1. the ride arrivals of the bucket that no label of an earlier bucket at their node
        with no more flight, nor one of the bucket with no later time and no more
-       flight, dominates make their last hop to the targets in range and fly to every
-       interchange within the flight limit where a ride leaves (a per-interchange
-       sorted list, :meth:`_Targets.flights`);
-    2. the flight arrivals of the bucket (those just made included) that no earlier
-       label, no ride arrival of the bucket and no other flight arrival of it dominates
-       board;
-    3. every ride from both lands in a later bucket.
+       flight, dominates (a Pareto staircase per node, :class:`_Stairs`) make their
+       last hop to the targets in range and fly to every interchange within the flight
+       limit where a ride leaves (:meth:`_Boarders.fly_on`);
+    2. with the flight arrivals of the bucket (those just made included) that no
+       earlier label dominates, they make one staircase per node again, and
+    3. every ride from it (:func:`_ride_on`) lands in a later bucket.
 
-    Labels of an earlier bucket are no later than those of a later one, so the test
-    against the least flight at the node in earlier buckets is exact, as is the prefix
-    minimum within a bucket sorted by time. Buckets after every wanted target's
+    The flights and the rides leave whole staircases at a time and drop on the way
+    what a flight (ride) of the same bucket to the same interchange dominates (only
+    dominated labels: the minima are unchanged). Labels of an earlier bucket are no
+    later than those of a later one, so the test against the least flight at the
+    node in earlier buckets is exact, as is the prefix minimum within a bucket sorted
+    by time. Buckets after every wanted target's
     arrival cannot improve it: the search stops there (where the rounds of
     :func:`_label_search` go on until no label is left, which on dense transit is most
     of the work). What is kept contains every Pareto-optimal label, and the sums are
@@ -668,13 +770,14 @@ def _bucket_one(
         hi = np.searchsorted(key, (lim - reach_at[u]) + u * offset, side="right") + 1
         idx, _ = _ranges(lo, np.clip(hi, lo, tg.start[u + 1]) - lo)
         want[tg.pkg[idx]] = True
+    edges: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]
     if reverse:
-        e_start, e_dest, e_cost, e_dt = space.rev_start, space.rev_to, space.rev_cost, None
+        edges = (space.rev_start, space.rev_to, space.rev_cost, None)
     else:
-        e_start, e_dest = space.ride_start, space.ride_to
-        e_cost, e_dt = space.ride_wait, space.ride_dt
+        edges = (space.ride_start, space.ride_to, space.ride_wait, space.ride_dt)
+    e_start = edges[0]
     degree = e_start[1:] - e_start[:-1]
-    flights = tg.flights(reverse)
+    board = tg.boarders(reverse)
     width = space.min_ride * (1.0 - 1e-9)  # a ride always ends in a later bucket
     minf = np.full(n_i, math.inf)  # least flight of a label at the node, earlier buckets
     hop_f = np.full(n_i, math.inf)  # least flight of a ride arrival at the node
@@ -745,11 +848,8 @@ def _bucket_one(
         keep = (rt < need[rn]) & (rf < minf[rn])
         rn, rt, rf = rn[keep], rt[keep], rf[keep]
         if rn.size:
-            order = np.lexsort((rf, rt, rn))
-            rn, rt, rf = rn[order], rt[order], rf[order]
-            before, rank = _group_min_before(rn, rf)
-            keep = rank < before
-            rn, rt, rf = rn[keep], rt[keep], rf[keep]
+            st = _Stairs(rn, rt, rf)
+            rn, rt, rf = st.nodes, st.times, st.flights
             expanded += rn.size
             # the flight of the previous (faster) ride arrival at the node
             prev = hop_f[rn]
@@ -758,40 +858,22 @@ def _bucket_one(
             for lim, b in zip(limits, best, strict=True):
                 _hop_beyond(tg, rn, rt, rf, prev, lim, b)
             np.minimum.at(hop_f, rn, rf)
-            cap = np.minimum(minf, limit - hfl)  # a flight on must arrive below both
-            fw, ft_, ff_ = flights.fly_pruned(rn, rt, rf, limit, cap, need)
-            ok = (ff_ + hfl[fw] <= limit) & (ft_ < need[fw]) & (ff_ < minf[fw])
-            add(pool_f, fw[ok], ft_[ok], ff_[ok], k)
-        # 2. the flight arrivals of the bucket, against its ride arrivals too
+            fw, ft_, ff_ = board.fly_on(st, limit, minf, hfl, need)
+            add(pool_f, fw, ft_, ff_, k)
+        # 2. the flight arrivals of the bucket, with its ride arrivals: one staircase per
+        # node (what either dominates drops out: its rides would be dominated)
         fn, ft, ff = take(pool_f, k)
         keep = (ft < need[fn]) & (ff < minf[fn])
         fn, ft, ff = fn[keep], ft[keep], ff[keep]
-        if fn.size:
-            alln = np.concatenate([rn, fn])
-            is_f = np.concatenate([np.zeros(rn.size, bool), np.ones(fn.size, bool)])
-            allf = np.concatenate([rf, ff])
-            order = np.lexsort((is_f, allf, np.concatenate([rt, ft]), alln))
-            before, rank = _group_min_before(alln[order], allf[order])
-            sel = order[is_f[order] & (rank < before)] - rn.size
-            fn, ft, ff = fn[sel], ft[sel], ff[sel]
-            expanded += fn.size
-        # 3. every ride from the ride and the flight arrivals of the bucket
-        np.minimum.at(minf, rn, rf)
-        np.minimum.at(minf, fn, ff)
-        bn = np.concatenate([rn, fn])
-        if bn.size:
-            bt = np.concatenate([rt, ft])
-            bf = np.concatenate([rf, ff])
-            lo = e_start[bn]
-            edge, owner = _ranges(lo, e_start[bn + 1] - lo)
-            dest = e_dest[edge]
-            # the same sums as _label_search: (t + wait) + dt, or t + (wait + dt) reversed
-            ts = bt[owner] + e_cost[edge]
-            if e_dt is not None:
-                ts = ts + e_dt[edge]
-            fs = bf[owner]
-            ok = (fs + hfl[dest] <= limit) & (ts < need[dest]) & (fs < minf[dest])
-            add(pool_r, dest[ok], ts[ok], fs[ok], k + 1)
+        if rn.size + fn.size:
+            st = _Stairs(
+                np.concatenate([rn, fn]), np.concatenate([rt, ft]), np.concatenate([rf, ff])
+            )
+            expanded += st.nodes.size
+            np.minimum.at(minf, st.nodes, st.flights)
+            # 3. every ride from them
+            dn, dt, df = _ride_on(st, edges, limit, minf, hfl, need)
+            add(pool_r, dn, dt, df, k + 1)
         horizon = horizon_now()
         since += 1
         if since >= period:
@@ -806,7 +888,8 @@ def _bucket_one(
 #: ``(interchanges x wanted targets) >> _NEED_SHIFT`` buckets (at least every bucket).
 _NEED_SHIFT = 14
 
-#: Margin (s) of the cell tests of :meth:`_Ranges.fly_pruned`: far more than the
+#: Margin (s) of the tests that only narrow what is then tested exactly
+#: (:meth:`_Stairs.within`, the (node, boarder) and (node, ride) pairs): far more than the
 #: rounding of any sum of flight times here.
 _MARGIN = 1e-6
 
