@@ -35,7 +35,7 @@ from scipy.sparse.csgraph import dijkstra
 from uavhitch.errors import InvalidInputError
 from uavhitch.network.projection import parse_crs
 from uavhitch.network.routes import path_from_predecessors
-from uavhitch.plan import Plan, PlanRoad, PlanRoute, RideLeg
+from uavhitch.plan import Plan, PlanNode, PlanRoad, PlanRoute, RideLeg
 
 __all__ = ["add_geometry", "carry_geometry", "road_id_kind", "without_geometry"]
 
@@ -146,10 +146,20 @@ def add_geometry(plan: Plan, scenario: Any) -> Plan:
         )
     else:
         lonlat = [(None, None)] * len(nids)
-    nodes_out = {
-        nid: dataclasses.replace(plan.nodes[nid], lon=lo, lat=la, road_node=str(road_of[nid]))
-        for nid, (lo, la) in zip(nids, lonlat, strict=True)
-    }
+    nodes_out = {}
+    for nid, (lo, la) in zip(nids, lonlat, strict=True):
+        n = plan.nodes[nid]  # PlanNode(...) rather than replace(): one call per package
+        nodes_out[nid] = PlanNode(
+            kind=n.kind,
+            x=n.x,
+            y=n.y,
+            wait=n.wait,
+            payment=n.payment,
+            lon=lo,
+            lat=la,
+            road_node=str(road_of[nid]),
+            release=n.release,
+        )
 
     # ---- route paths
     by_id = {r.id: r for r in network.routes}
@@ -182,16 +192,20 @@ def add_geometry(plan: Plan, scenario: Any) -> Plan:
         )
 
     # ---- ride paths
+    # only subtasks with a ride change; the others (most, at scale) are kept as they are
     uavs = []
     for u in plan.uavs:
-        subtasks = []
-        for s in u.subtasks:
-            legs = tuple(
-                _ride_with_path(leg, routes_out[leg.route]) if isinstance(leg, RideLeg) else leg
-                for leg in s.legs
-            )
-            subtasks.append(dataclasses.replace(s, legs=legs))
-        uavs.append(dataclasses.replace(u, subtasks=tuple(subtasks)))
+        subtasks = list(u.subtasks)
+        changed = False
+        for k, s in enumerate(subtasks):
+            if any(type(leg) is RideLeg for leg in s.legs):
+                legs = tuple(
+                    _ride_with_path(leg, routes_out[leg.route]) if type(leg) is RideLeg else leg
+                    for leg in s.legs
+                )
+                subtasks[k] = dataclasses.replace(s, legs=legs)
+                changed = True
+        uavs.append(dataclasses.replace(u, subtasks=tuple(subtasks)) if changed else u)
     logger.debug("geometry: %d road nodes, %d edges, crs %s", len(ids), len(edges), crs)
     return dataclasses.replace(
         plan, crs=crs, road=road, nodes=nodes_out, routes=routes_out, uavs=tuple(uavs)

@@ -338,6 +338,12 @@ class Plan:
         The optional fields (``crs``, ``road``, lon/lat, road ids and paths) appear
         only when set, so a plan without them has exactly the version-1 form.
         """
+        return self._as_dict(lazy_uavs=False)
+
+    def _as_dict(self, *, lazy_uavs: bool) -> dict[str, Any]:
+        """:meth:`to_dict`; with ``lazy_uavs`` the ``uavs`` entry is a :class:`_Uavs`
+        that :func:`dumps_plan_dict` writes straight from the schedules (the same text
+        as their dicts, without building ~10 dicts per delivery)."""
         out: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
@@ -355,9 +361,14 @@ class Plan:
         out["routes"] = {rid: _route_to_dict(r) for rid, r in self.routes.items()}
         if self.road is not None:
             out["road"] = _road_to_dict(self.road)
-        out["uavs"] = [
-            {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]} for u in self.uavs
-        ]
+        out["uavs"] = (
+            _Uavs(self.uavs)
+            if lazy_uavs
+            else [
+                {"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]}
+                for u in self.uavs
+            ]
+        )
         out["failed"] = [
             {"package": f.package, "uav": f.uav, "reason": f.reason} for f in self.failed
         ]
@@ -372,7 +383,7 @@ class Plan:
         Indented by one space per level like ``json.dumps(indent=1)``, except that the
         long arrays of the optional geometry (road columns, paths) stay on one line.
         """
-        return dumps_plan_dict(self.to_dict())
+        return dumps_plan_dict(self._as_dict(lazy_uavs=True))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Plan:
@@ -711,7 +722,7 @@ def _scalar(v: Any) -> str | None:
         return "false"
     if v is None:
         return "null"
-    if t is dict or t is list or t is _Inline:
+    if t is dict or t is list or t is _Inline or t is _Uavs:
         return None
     raise _Unusual
 
@@ -745,6 +756,9 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
     t = type(value)
     if t is _Inline:
         out.append(json.dumps(list(value), allow_nan=False))
+        return
+    if t is _Uavs:
+        out.append(_uavs_text(value, nl))
         return
     if t is dict:
         if not value:
@@ -798,11 +812,114 @@ def _write_indented(value: Any, nl: str, out: list[str]) -> None:
     out.append(last)
 
 
+class _Uavs(list):
+    """A plan's :class:`UavSchedule` list that :func:`dumps_plan_dict` writes directly."""
+
+    def dicts(self) -> list[dict[str, Any]]:
+        """The schedules' JSON form, as :meth:`Plan.to_dict` gives it."""
+        return [{"id": u.id, "subtasks": [_subtask_to_dict(s) for s in u.subtasks]} for u in self]
+
+
+def _text(v: Any) -> str:
+    """The JSON text of a scalar field (``_Unusual`` for anything else)."""
+    t = type(v)
+    if t is str:
+        return _escape(v)
+    if t is float and v - v == 0.0:  # finite
+        return _float_repr(v)
+    text = _scalar(v)
+    if text is None:
+        raise _Unusual
+    return text
+
+
+def _template(inner: str, first: str | None, *keys: str) -> str:
+    """``{`` and ``"key": %s`` per key, each on a line ``inner``, for a ``%`` format."""
+    items = ([first] if first is not None else []) + [f'"{k}": %s' for k in keys]
+    return "{" + inner + ("," + inner).join(items)
+
+
+def _uavs_text(uavs: _Uavs, nl: str) -> str:
+    """The ``indent=1`` text of ``[{"id": ..., "subtasks": [...]}, ...]`` at the level
+    whose newline and indentation is ``nl``: byte for byte what :func:`_write_indented`
+    writes for :meth:`_Uavs.dicts` (checked by the tests), with one ``%`` format per leg
+    instead of a dict per leg."""
+    if not uavs:
+        return "[]"
+    i1, i2, i3, i4, i5, i6 = (nl + " " * k for k in range(1, 7))
+    fly = _template(i6, '"kind": "fly"', "from", "to", "depart", "arrive") + i5 + "}"
+    hold = _template(i6, '"kind": "hold"', "at", "start", "end") + i5 + "}"
+    ride = _template(i6, '"kind": "ride"', "route", "from", "to", "board", "depart", "arrive")
+    sub_head = _template(i4, None, "depot_from", "package", "depot_to", "start", "end")
+    sub_head += "," + i4 + '"legs": '
+    leg_sep, sub_sep, uav_sep = "," + i5, "," + i3, "," + i1
+    text, esc, rep = _text, _escape, _float_repr
+    uav_parts = []
+    for u in uavs:
+        sub_parts = []
+        for s in u.subtasks:
+            leg_parts = []
+            for leg in s.legs:
+                tl = type(leg)
+                if tl is FlyLeg:
+                    a, b, t0, t1 = leg.from_, leg.to, leg.depart, leg.arrive
+                    if (  # the common case inline: two ids and two finite floats
+                        type(t0) is float
+                        and type(t1) is float
+                        and t0 - t0 == 0.0
+                        and t1 - t1 == 0.0
+                        and type(a) is str
+                        and type(b) is str
+                    ):
+                        leg_parts.append(fly % (esc(a), esc(b), rep(t0), rep(t1)))
+                    else:
+                        leg_parts.append(fly % (text(a), text(b), text(t0), text(t1)))
+                elif tl is HoldLeg:
+                    leg_parts.append(hold % (text(leg.at), text(leg.start), text(leg.end)))
+                elif tl is RideLeg:
+                    head = ride % (
+                        text(leg.route),
+                        text(leg.from_),
+                        text(leg.to),
+                        text(leg.board),
+                        text(leg.depart),
+                        text(leg.arrive),
+                    )
+                    if leg.slots is not None:
+                        head += "," + i6 + '"slots": ' + text(leg.slots)
+                    if leg.path is not None:
+                        head += "," + i6 + '"path": ' + json.dumps(list(leg.path), allow_nan=False)
+                    leg_parts.append(head + i5 + "}")
+                else:
+                    raise _Unusual
+            legs = "[" + i5 + leg_sep.join(leg_parts) + i4 + "]" if leg_parts else "[]"
+            sub_parts.append(
+                sub_head
+                % (
+                    text(s.depot_from),
+                    text(s.package),
+                    text(s.depot_to),
+                    text(s.start),
+                    text(s.end),
+                )
+                + legs
+                + i3
+                + "}"
+            )
+        subs = "[" + i3 + sub_sep.join(sub_parts) + i2 + "]" if sub_parts else "[]"
+        uav_parts.append(
+            "{" + i2 + '"id": ' + text(u.id) + "," + i2 + '"subtasks": ' + subs + i1 + "}"
+        )
+    return "[" + i1 + uav_sep.join(uav_parts) + nl + "]"
+
+
 def _dumps_slow(data: Mapping[str, Any]) -> str:
     """:func:`dumps_plan_dict` through ``json.dumps`` (placeholders for the inline arrays)."""
     inline: list[list[Any]] = []
 
     def swap(value: Any) -> Any:
+        if isinstance(value, _Uavs):
+            return [swap(u) for u in value.dicts()]
         if isinstance(value, _Inline):
             inline.append(list(value))
             return f"\x00uavhitch-inline-{len(inline) - 1}"

@@ -4,7 +4,12 @@ from network_helpers import grid_graph
 from scipy.spatial.distance import cdist, pdist
 
 from uavhitch.errors import InvalidInputError
-from uavhitch.network.interchanges import node_road_class, node_xy, select_interchanges
+from uavhitch.network.interchanges import (
+    node_road_class,
+    node_road_classes,
+    node_xy,
+    select_interchanges,
+)
 
 
 def covering_radius(graph, chosen):
@@ -58,6 +63,21 @@ def test_node_road_class_is_most_major():
     graph.edges[2, 0, 0]["highway"] = "residential"
     assert node_road_class(graph, 0) == "motorway"
     assert node_road_class(graph, 3) == "primary"
+
+
+def test_node_road_classes_equal_node_road_class_per_node(coquimbo):
+    graph = grid_graph(3)
+    graph.add_node(99, x=0.0, y=0.0)  # no edge: "road"
+    graph.edges[0, 1, 0]["highway"] = ["residential", "trunk_link"]  # OSMnx list
+    graph.edges[1, 2, 0]["highway"] = "['tertiary', 'secondary']"  # GraphML text
+    graph.edges[3, 4, 0]["highway"] = "cycleway"  # unknown class
+    graph.edges[4, 5, 0]["highway"] = None
+    for g in (graph, coquimbo.road):
+        bulk = node_road_classes(g)
+        assert list(bulk) == list(g.nodes)
+        assert bulk == {n: node_road_class(g, n) for n in g.nodes}
+    assert node_road_classes(graph)[0] == "trunk"
+    assert node_road_classes(graph)[99] == "road"
 
 
 def test_candidates_restricted_to_road_classes():

@@ -38,6 +38,7 @@ from uavhitch.types import INTERCHANGE_METHODS, InterchangeMethod
 __all__ = [
     "FLOW_VEH_PER_HOUR",
     "node_road_class",
+    "node_road_classes",
     "node_xy",
     "select_interchanges",
 ]
@@ -76,6 +77,33 @@ def node_road_class(graph: nx.MultiDiGraph, node: Hashable) -> str:
     return min(classes, key=ROAD_CLASS_RANK.__getitem__) if classes else "road"
 
 
+def node_road_classes(graph: nx.MultiDiGraph) -> dict[Hashable, str]:
+    """:func:`node_road_class` of every node at once, in one pass over the edges.
+
+    Each distinct ``highway`` value is classified once (OSMnx graphs hold a few dozen
+    distinct values over tens of thousands of edges).
+    """
+    rank = ROAD_CLASS_RANK
+    no_class = len(rank)  # "road" when a node has no edge of a known class
+    best: dict[Hashable, int] = dict.fromkeys(graph.nodes, no_class)
+    known: dict[Hashable, int] = {}
+    for u, v, value in graph.edges(data="highway"):
+        try:
+            r = known[value]
+        except KeyError:
+            c = highway_class(value)
+            r = known[value] = rank[c] if c is not None else no_class
+        except TypeError:  # an unhashable value (a list, from OSMnx in memory)
+            c = highway_class(value)
+            r = rank[c] if c is not None else no_class
+        if r < best[u]:
+            best[u] = r
+        if r < best[v]:
+            best[v] = r
+    names = [*rank, "road"]
+    return {n: names[r] for n, r in best.items()}
+
+
 def select_interchanges(
     graph: nx.MultiDiGraph,
     n: int,
@@ -106,7 +134,8 @@ def select_interchanges(
     pool = "road nodes"
     if classes is not None:
         wanted = set(classes)
-        candidates = [v for v in nodes if node_road_class(graph, v) in wanted]
+        of_node = node_road_classes(graph)
+        candidates = [v for v in nodes if of_node[v] in wanted]
         if candidates:
             nodes = candidates
             pool = f"road nodes on classes {', '.join(sorted(wanted))}"
