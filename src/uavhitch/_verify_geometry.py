@@ -188,14 +188,14 @@ class _Geo:
         """Rule 10 on plan nodes; returns node id -> road_node (None when absent/bad)."""
         out: dict[str, str | None] = {}
         nodes = self.d.get("nodes")
-        if not isinstance(nodes, Mapping):
+        if not (type(nodes) is dict or isinstance(nodes, Mapping)):
             return out
         told = False
         if self.proj is not None:
             pairs = [
                 (nd["lon"], nd["lat"])
                 for nd in nodes.values()
-                if isinstance(nd, Mapping)
+                if (type(nd) is dict or isinstance(nd, Mapping))
                 and _num(nd.get("lon"))
                 and _num(nd.get("lat"))
                 and -180.0 <= nd["lon"] <= 180.0
@@ -208,7 +208,7 @@ class _Geo:
                     zip(pairs, zip(px.tolist(), py.tolist(), strict=True), strict=True)
                 )
         for nid, nd in nodes.items():
-            if not isinstance(nd, Mapping):
+            if not (type(nd) is dict or isinstance(nd, Mapping)):
                 continue
             w = f"nodes.{nid}"
             if ("lon" in nd) != ("lat" in nd):
@@ -247,13 +247,15 @@ class _Geo:
             return
         road = self.d["road"]
         w = "road"
-        if not isinstance(road, Mapping):
+        if not (type(road) is dict or isinstance(road, Mapping)):
             self.v.append(f"{w} must be an object")
             return
         if not isinstance(road.get("id_kind"), str):
             self.v.append(f"{w}: id_kind must be a string")
         nodes, edges = road.get("nodes"), road.get("edges")
-        if not isinstance(nodes, Mapping) or not isinstance(edges, Mapping):
+        if not (type(nodes) is dict or isinstance(nodes, Mapping)) or not (
+            type(edges) is dict or isinstance(edges, Mapping)
+        ):
             self.v.append(f"{w}: nodes and edges must be objects of columns")
             return
         ids = nodes.get("id")
@@ -390,10 +392,10 @@ class _Geo:
         """Rule 12; returns route id -> (path ids, stop positions, timing) when valid."""
         out: dict[str, tuple[list[str], list[int], str] | None] = {}
         routes = self.d.get("routes")
-        if not isinstance(routes, Mapping):
+        if not (type(routes) is dict or isinstance(routes, Mapping)):
             return out
         for rid, rd in routes.items():
-            if not isinstance(rd, Mapping):
+            if not (type(rd) is dict or isinstance(rd, Mapping)):
                 continue
             w = f"routes.{rid}"
             timing = rd.get("timing", "road")
@@ -471,17 +473,27 @@ class _Geo:
         if not isinstance(uavs, list):
             return
         raw = self.d.get("routes")
-        raw_routes: Mapping[str, Any] = raw if isinstance(raw, Mapping) else {}
+        raw_routes: Mapping[str, Any] = (
+            raw if (type(raw) is dict or isinstance(raw, Mapping)) else {}
+        )
         for k, ud in enumerate(uavs):
-            if not isinstance(ud, Mapping) or not isinstance(ud.get("subtasks"), list):
+            if not (type(ud) is dict or isinstance(ud, Mapping)) or not isinstance(
+                ud.get("subtasks"), list
+            ):
                 continue
             uid = ud.get("id")
             label = f"uavs[{k}] ({uid})" if isinstance(uid, str) else f"uavs[{k}]"
             for j, sd in enumerate(ud["subtasks"]):
-                if not isinstance(sd, Mapping) or not isinstance(sd.get("legs"), list):
+                if not (type(sd) is dict or isinstance(sd, Mapping)) or not isinstance(
+                    sd.get("legs"), list
+                ):
                     continue
                 for i, ld in enumerate(sd["legs"]):
-                    if not isinstance(ld, Mapping) or ld.get("kind") != "ride" or "path" not in ld:
+                    if (
+                        not (type(ld) is dict or isinstance(ld, Mapping))
+                        or ld.get("kind") != "ride"
+                        or "path" not in ld
+                    ):
                         continue
                     a, b, rid = ld.get("from"), ld.get("to"), ld.get("route")
                     w = f"{label} subtask {j} leg {i} (ride {rid} {a}→{b})"
@@ -499,8 +511,12 @@ class _Geo:
                             )
                     route = routes.get(rid) if isinstance(rid, str) else None
                     rd = raw_routes.get(rid) if isinstance(rid, str) else None
-                    timing = rd.get("timing", "road") if isinstance(rd, Mapping) else "road"
-                    if route is not None and isinstance(rd, Mapping):
+                    timing = (
+                        rd.get("timing", "road")
+                        if (type(rd) is dict or isinstance(rd, Mapping))
+                        else "road"
+                    )
+                    if route is not None and (type(rd) is dict or isinstance(rd, Mapping)):
                         rpath, pos, _ = route
                         stops = rd.get("stops", [])
                         if a in stops and b in stops:

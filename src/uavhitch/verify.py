@@ -275,7 +275,7 @@ def load_plan_data(plan: PlanSource) -> Mapping[str, Any]:
     data: Any
     if isinstance(plan, Plan):
         data, source = plan.to_dict(), "plan"
-    elif isinstance(plan, Mapping):
+    elif type(plan) is dict or isinstance(plan, Mapping):
         data, source = plan, "plan"
     elif isinstance(plan, Path) or (
         isinstance(plan, str) and not plan.lstrip().startswith(("{", "["))
@@ -298,7 +298,7 @@ def load_plan_data(plan: PlanSource) -> Mapping[str, Any]:
         raise InvalidInputError(
             f"cannot verify a {type(plan).__name__}: give a Plan, a mapping, JSON text or a path"
         )
-    if not isinstance(data, Mapping):
+    if not (type(data) is dict or isinstance(data, Mapping)):
         raise InvalidInputError(
             f"{source} is not a uavhitch plan: its top level is {_json_type(data)}, not an object"
         )
@@ -350,7 +350,7 @@ def _json_type(x: Any) -> str:
         return "a number"
     if isinstance(x, str):
         return "a string"
-    if isinstance(x, Mapping):
+    if type(x) is dict or isinstance(x, Mapping):
         return "an object"
     if isinstance(x, (list, tuple)):
         return "an array"
@@ -414,11 +414,62 @@ class _Route:
     scheduled: bool = False  # has a timetable: a bus, not a paid crowdsourced vehicle
 
 
-@dataclass
+_BEGIN_KEY = {"fly": "depart", "hold": "start", "ride": "board"}
+_FINISH_KEY = {"fly": "arrive", "hold": "end", "ride": "arrive"}
+
+
 class _Leg:
-    kind: str | None
-    label: str
-    fields: dict[str, Any]  # well-formed fields only (strings and finite floats)
+    """One leg as read: its kind, the well-formed fields, and where it is.
+
+    ``label`` (``uavs[2] (u2) subtask 3 leg 1 (fly i4→g7)``) is made only when a
+    message needs it: a plan of 100,000 deliveries has 200,000 legs and, when valid,
+    not one message.
+    """
+
+    __slots__ = (
+        "_label",
+        "_where",
+        "begin",
+        "begin_at",
+        "end_at",
+        "fields",
+        "finish",
+        "flight",
+        "kind",
+    )
+    _label: str | None
+    _where: tuple[tuple[str, int] | None, Mapping[str, Any] | None]
+
+    def __init__(
+        self,
+        kind: str | None,
+        fields: dict[str, Any],
+        *,
+        label: str | None = None,
+        where: tuple[str, int] | None = None,
+        raw: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.kind = kind
+        self.fields = fields  # well-formed fields only (strings and finite floats)
+        self._label = label
+        self._where = (where, raw)
+        # fields holds strings under string keys and floats under number keys only
+        get = fields.get
+        if kind == "hold":
+            self.begin_at: str | None = get("at")
+            self.end_at: str | None = self.begin_at
+        else:
+            self.begin_at, self.end_at = get("from"), get("to")
+        self.begin: float | None = get(_BEGIN_KEY[kind]) if kind in _BEGIN_KEY else None
+        self.finish: float | None = get(_FINISH_KEY[kind]) if kind in _FINISH_KEY else None
+        self.flight: float | None = None  # distance / speed of a fly leg, once checked
+
+    @property
+    def label(self) -> str:
+        if self._label is None:
+            (w, i), raw = self._where  # type: ignore[misc]
+            self._label = _leg_label(f"{w} leg {i}", self.kind, raw or {})
+        return self._label
 
     def s(self, key: str) -> str | None:
         value = self.fields.get(key)
@@ -428,23 +479,21 @@ class _Leg:
         value = self.fields.get(key)
         return value if isinstance(value, float) else None
 
-    @property
-    def begin_at(self) -> str | None:
-        return self.s("at") if self.kind == "hold" else self.s("from")
 
-    @property
-    def end_at(self) -> str | None:
-        return self.s("at") if self.kind == "hold" else self.s("to")
+def _leg_label(w: str, kind: str | None, ld: Mapping[str, Any]) -> str:
+    """``w`` with what the leg is: ``(fly i4→g7)``, ``(hold at i4)``, ``(ride r1 i4→i9)``."""
 
-    @property
-    def begin(self) -> float | None:
-        key = {"fly": "depart", "hold": "start", "ride": "board"}.get(self.kind or "")
-        return self.t(key) if key else None
+    def name(key: str) -> str:
+        value = ld.get(key)
+        return value if isinstance(value, str) else "?"
 
-    @property
-    def finish(self) -> float | None:
-        key = {"fly": "arrive", "hold": "end", "ride": "arrive"}.get(self.kind or "")
-        return self.t(key) if key else None
+    if kind == "fly":
+        return f"{w} (fly {name('from')}→{name('to')})"
+    if kind == "hold":
+        return f"{w} (hold at {name('at')})"
+    if kind == "ride":
+        return f"{w} (ride {name('route')} {name('from')}→{name('to')})"
+    return w
 
 
 @dataclass
@@ -528,7 +577,7 @@ class _Checker:
         if key not in parent:
             return None
         value = parent[key]
-        if not isinstance(value, Mapping):
+        if not (type(value) is dict or isinstance(value, Mapping)):
             self.add(f"{where}: {key} must be an object, got {_show(value)}")
             return None
         return value
@@ -629,7 +678,7 @@ class _Checker:
             return nodes
         for nid, nd in raw.items():
             w = f"nodes.{nid}"
-            if not isinstance(nd, Mapping):
+            if not (type(nd) is dict or isinstance(nd, Mapping)):
                 self.add(f"{w} must be an object, got {_show(nd)}")
                 nodes[nid] = _Node(None, None, None, None)
                 continue
@@ -664,7 +713,7 @@ class _Checker:
             return routes
         for rid, rd in raw.items():
             w = f"routes.{rid}"
-            if not isinstance(rd, Mapping):
+            if not (type(rd) is dict or isinstance(rd, Mapping)):
                 self.add(f"{w} must be an object, got {_show(rd)}")
                 routes[rid] = _Route(None, None)
                 continue
@@ -776,7 +825,7 @@ class _Checker:
             return uavs
         for k, ud in enumerate(raw):
             w = f"uavs[{k}]"
-            if not isinstance(ud, Mapping):
+            if not (type(ud) is dict or isinstance(ud, Mapping)):
                 self.add(f"{w} must be an object, got {_show(ud)}")
                 continue
             uid = self.string(ud, "id", w)
@@ -793,7 +842,7 @@ class _Checker:
         return uavs
 
     def read_subtask(self, sd: Any, w: str) -> _Subtask | None:
-        if not isinstance(sd, Mapping):
+        if not (type(sd) is dict or isinstance(sd, Mapping)):
             self.add(f"{w} must be an object, got {_show(sd)}")
             return None
         depot_from = self.string(sd, "depot_from", w)
@@ -811,46 +860,56 @@ class _Checker:
         raw_legs = self.array(sd, "legs", w)
         legs: list[_Leg] | None = None
         if raw_legs is not None:
-            legs = [self.read_leg(ld, f"{w} leg {i}") for i, ld in enumerate(raw_legs)]
+            legs = [self.read_leg(ld, w, i) for i, ld in enumerate(raw_legs)]
         return _Subtask(w, depot_from, package, package_ok, depot_to, start, end, legs)
 
-    def read_leg(self, ld: Any, w: str) -> _Leg:
-        if not isinstance(ld, Mapping):
+    def read_leg(self, ld: Any, sub: str, i: int) -> _Leg:
+        """Leg ``i`` of the subtask labelled ``sub``."""
+        if not (type(ld) is dict or isinstance(ld, Mapping)):
+            w = f"{sub} leg {i}"
             self.add(f"{w} must be an object, got {_show(ld)}")
-            return _Leg(None, w, {})
+            return _Leg(None, {}, label=w)
         kind = ld.get("kind")
         if not isinstance(kind, str) or kind not in _LEG_FIELDS:
+            w = f"{sub} leg {i}"
             got = _show(kind) if "kind" in ld else "nothing"
             self.add(f"{w}: kind must be fly, hold or ride, got {got}")
-            return _Leg(None, w, {})
-
-        def name(key: str) -> str:
-            value = ld.get(key)
-            return value if isinstance(value, str) else "?"
-
-        if kind == "fly":
-            label = f"{w} (fly {name('from')}→{name('to')})"
-        elif kind == "hold":
-            label = f"{w} (hold at {name('at')})"
-        else:
-            label = f"{w} (ride {name('route')} {name('from')}→{name('to')})"
-        fields: dict[str, Any] = {}
+            return _Leg(None, {}, label=w)
         str_keys, num_keys = _LEG_FIELDS[kind]
+        fields: dict[str, Any] = {}
+        fast = True  # every field well-formed: no label, no message
         for key in str_keys:
-            s = self.string(ld, key, label)
-            if s is not None:
-                fields[key] = s
-        for key in num_keys:
-            x = self.number(ld, key, label)
-            if x is not None:
-                fields[key] = x
+            value = ld.get(key)
+            if type(value) is not str:
+                fast = False
+                break
+            fields[key] = value
+        if fast:
+            for key in num_keys:
+                value = ld.get(key)
+                if type(value) is not float or value - value != 0.0:
+                    fast = False
+                    break
+                fields[key] = value
+        if not fast:
+            label = _leg_label(f"{sub} leg {i}", kind, ld)
+            fields = {}
+            for key in str_keys:
+                text = self.string(ld, key, label)
+                if text is not None:
+                    fields[key] = text
+            for key in num_keys:
+                x = self.number(ld, key, label)
+                if x is not None:
+                    fields[key] = x
         if kind == "ride" and "slots" in ld:
             slots = ld["slots"]
             if isinstance(slots, bool) or not isinstance(slots, int) or slots < 0:
+                label = _leg_label(f"{sub} leg {i}", kind, ld)
                 self.add(f"{label}: slots must be an integer >= 0, got {_show(slots)}")
             else:
                 fields["slots"] = slots
-        return _Leg(kind, label, fields)
+        return _Leg(kind, fields, where=(sub, i), raw=ld)
 
     def read_failed(self) -> list[tuple[str, str | None, str | None, bool]] | None:
         """Entries of ``failed`` as (where, package, uav, uav_ok); None if not an array."""
@@ -863,7 +922,7 @@ class _Checker:
         out: list[tuple[str, str | None, str | None, bool]] = []
         for k, fd in enumerate(raw):
             w = f"failed[{k}]"
-            if not isinstance(fd, Mapping):
+            if not (type(fd) is dict or isinstance(fd, Mapping)):
                 self.add(f"{w} must be an object, got {_show(fd)}")
                 out.append((w, None, None, False))
                 continue
@@ -1048,17 +1107,21 @@ class _Checker:
             a, t0 = leg.begin_at, leg.begin
             # the first leg departs where and when the subtask starts, the others begin
             # where and when the previous leg ended
-            verb, at_verb, before = (
-                ("departs", "departs from", "the subtask starts")
-                if j == 0
-                else ("begins", "begins at", f"leg {j - 1} ended")
-            )
-            if a is not None and pos is not None and a != pos:
-                self.add(f"{leg.label}: {at_verb} {a} but {before} at {pos}")
-            if t0 is not None and t is not None and t0 < t - self.abs:
-                self.add(
-                    f"{leg.label}: {verb} at t = {_fmt(t0)} s, before {before} at t = {_fmt(t)} s"
+            place_off = a is not None and pos is not None and a != pos
+            time_off = t0 is not None and t is not None and t0 < t - self.abs
+            if place_off or (time_off and t0 is not None and t is not None):
+                verb, at_verb, before = (
+                    ("departs", "departs from", "the subtask starts")
+                    if j == 0
+                    else ("begins", "begins at", f"leg {j - 1} ended")
                 )
+                if place_off:
+                    self.add(f"{leg.label}: {at_verb} {a} but {before} at {pos}")
+                if time_off and t0 is not None and t is not None:
+                    self.add(
+                        f"{leg.label}: {verb} at t = {_fmt(t0)} s, before {before} at "
+                        f"t = {_fmt(t)} s"
+                    )
             pos, t = leg.end_at, leg.finish
             if sub.package is not None and reached is None and pos == sub.package:
                 reached = j
@@ -1087,7 +1150,7 @@ class _Checker:
                 n = leg.s(key)
                 if n is not None and n not in nodes and self.nodes_ok:
                     self.add(f"{leg.label}: {key} {n} is not a node")
-            expected = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
+            expected = leg.flight = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
             depart, arrive = leg.t("depart"), leg.t("arrive")
             if expected is not None and depart is not None and arrive is not None:
                 got = arrive - depart
@@ -1230,7 +1293,7 @@ class _Checker:
             if leg.kind is None:
                 return
             if leg.kind == "fly":
-                ft = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
+                ft = leg.flight  # check_leg's distance / speed (it checks every leg first)
                 if ft is None:
                     return
                 flights.append(ft)
@@ -1366,7 +1429,7 @@ class _Checker:
         malformed is not compared (the malformation is already a violation).
         """
         raw = self.data.get("metrics")
-        if not isinstance(raw, Mapping):
+        if not (type(raw) is dict or isinstance(raw, Mapping)):
             return
         w = "metrics"
         executed = "execution" in self.data
