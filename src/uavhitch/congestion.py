@@ -98,7 +98,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from uavhitch.errors import InvalidInputError
 from uavhitch.passage import PassageTimes
@@ -999,6 +998,8 @@ class _LP:
         vals = np.concatenate([np.ones(n_var), wv])
         a_ub = sp.csr_matrix((vals, (rows, cols)), shape=(n_dem + n_int, n_var))
         b_ub = np.concatenate([o.mult.astype(float), self.cap * mdl.length])
+        from scipy.optimize import linprog  # imported here: plans without the bound skip it
+
         res = linprog(
             -np.ones(n_var),
             A_ub=a_ub,

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
 
 import numpy as np
 
@@ -258,5 +257,5 @@ def plan_each(
             out.append(SubtaskFailure(req, budget_reason(space, req), time.perf_counter() - t))
             continue
         table.add_all(path.occupancy)
-        out.append(replace(path, seconds=time.perf_counter() - t))
+        out.append(path.timed(time.perf_counter() - t))
     return out

@@ -296,7 +296,12 @@ def build_plan(
     the optional expected payment per hitch of each interchange. The plan's metrics
     (rides, flight, ride, wait and hold times, payment) are summed from the legs.
     """
-    node_id, point_id = _point_index(space)
+    _, point_id = _point_index(space)
+    n_i, k, m = space.n_interchanges, space.n_depots, space.n_packages
+    # node index -> plan id, as _point_index's node_id, looked up rather than formatted
+    names = [f"i{i}" for i in range(n_i)] + [f"d{d}" for d in range(k)]
+    names += [f"g{g}" for g in range(m)]
+    node_id = names.__getitem__
     nodes: dict[str, PlanNode] = {}
     for d, (x, y) in enumerate(space.depot_xy.tolist()):
         nodes[f"d{d}"] = PlanNode("depot", x, y)
@@ -329,10 +334,12 @@ def build_plan(
         for p in paths:
             legs: list[Leg] = []
             for leg in p.legs:
-                legs.append(_plan_leg(space, leg, node_id))
                 if leg.kind == "fly":
+                    legs.append(FlyLeg(names[leg.a], names[leg.b], leg.begin, leg.end))
                     flight += leg.end - leg.begin
-                elif leg.kind == "hold":
+                    continue
+                legs.append(_plan_leg(space, leg, node_id))
+                if leg.kind == "hold":
                     hold += leg.end - leg.begin
                 else:
                     n_rides += 1

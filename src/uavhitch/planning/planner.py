@@ -98,6 +98,20 @@ class SubtaskPath:
     flight: float
     seconds: float = 0.0
 
+    def timed(self, seconds: float) -> SubtaskPath:
+        """This path with ``seconds`` spent on it (``replace(self, seconds=...)``, which
+        costs more than the planning of a straight subtask)."""
+        return SubtaskPath(
+            self.request,
+            self.depot_to,
+            self.end,
+            self.arrive_package,
+            self.legs,
+            self.occupancy,
+            self.flight,
+            seconds,
+        )
+
 
 @dataclass(frozen=True)
 class SubtaskFailure:

@@ -524,7 +524,10 @@ class SearchSpace:
         it. ``inf`` when the space has no ride. Used to recognise in O(1) a subtask
         that the straight flight serves best (:func:`uavhitch.planning._subtask.search_subtask`).
         """
-        return float(self.near_fly[p] + self.min_ride + self.near_fly[q])
+        near = self._cache.get("near_fly_list")
+        if near is None:  # Python floats: the same sums, without numpy's per-item cost
+            near = self._cache["near_fly_list"] = self.near_fly.tolist()
+        return near[p] + self.min_ride + near[q]
 
     def rides_into(self, i: int) -> slice:
         """Slice of the reversed ride arrays (``rev_*``) whose alighting stop is ``i``."""
