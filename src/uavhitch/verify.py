@@ -875,6 +875,18 @@ class _Checker:
             got = _show(kind) if "kind" in ld else "nothing"
             self.add(f"{w}: kind must be fly, hold or ride, got {got}")
             return _Leg(None, {}, label=w)
+        if kind == "fly":  # most legs: the four fields well-formed, nothing to report
+            a, b, t0, t1 = ld.get("from"), ld.get("to"), ld.get("depart"), ld.get("arrive")
+            if (
+                type(a) is str
+                and type(b) is str
+                and type(t0) is float
+                and type(t1) is float
+                and t0 - t0 == 0.0
+                and t1 - t1 == 0.0
+            ):
+                f = {"from": a, "to": b, "depart": t0, "arrive": t1}
+                return _Leg(kind, f, where=(sub, i), raw=ld)
         str_keys, num_keys = _LEG_FIELDS[kind]
         fields: dict[str, Any] = {}
         fast = True  # every field well-formed: no label, no message
@@ -1146,12 +1158,13 @@ class _Checker:
     ) -> None:
         """Rules 4 (flights), 5 (holds) and 6 (rides) for one leg."""
         if leg.kind == "fly":
-            for key in ("from", "to"):
-                n = leg.s(key)
+            f = leg.fields  # strings under "from"/"to", floats under "depart"/"arrive"
+            a, b = f.get("from"), f.get("to")
+            for key, n in (("from", a), ("to", b)):
                 if n is not None and n not in nodes and self.nodes_ok:
                     self.add(f"{leg.label}: {key} {n} is not a node")
-            expected = leg.flight = self.flight_time(leg.s("from"), leg.s("to"), nodes, params)
-            depart, arrive = leg.t("depart"), leg.t("arrive")
+            expected = leg.flight = self.flight_time(a, b, nodes, params)
+            depart, arrive = f.get("depart"), f.get("arrive")
             if expected is not None and depart is not None and arrive is not None:
                 got = arrive - depart
                 if abs(got - expected) > self.dur_tol(expected):
