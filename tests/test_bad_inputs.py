@@ -218,6 +218,8 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ("plan-improve-seconds-1e9", ["plan", "--improve-seconds", "1e9"], 2, "<= 86400 (a day)"),
     ("plan-improve-ride-cp-neg", ["plan", "--improve-ride-cp", "-1"], 2, "must be >= 0"),
     ("plan-improve-ride-cp-nan", ["plan", "--improve-ride-cp", "nan"], 2, "finite number"),
+    ("plan-improve-ride-lns-neg", ["plan", "--improve-ride-lns", "-1"], 2, "must be >= 0"),
+    ("plan-improve-ride-lns-inf", ["plan", "--improve-ride-lns", "inf"], 2, "finite number"),
     (
         "audit-plan-simulate-1e12",
         ["plan", "--simulate", "1000000000000"],

@@ -190,12 +190,13 @@ def test_the_exact_model_reaches_the_proven_optimum_from_the_construction() -> N
     n_uavs=st.integers(3, 8),
     capacity=st.sampled_from([1, 1, 2]),
     mode=st.sampled_from(["per_leg", "round_trip"]),
+    cp_lns=st.sampled_from([(0.5, 0.0), (0.5, 0.3), (0.0, 0.3)]),
 )
 def test_the_exact_model_never_worsens_and_is_deterministic(
-    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str
+    seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str, cp_lns
 ) -> None:
-    """With the exact-model search on: never later, verifies, the same bytes twice; its
-    schedule never ends after the LNS's."""
+    """With the exact-model search on (CP-SAT's, the LNS around it, or both): never
+    later, verifies, the same bytes twice; its schedule never ends after the LNS's."""
     space, first, best, report, again = improved_twice(
         seed,
         n_packages=n_packages,
@@ -204,7 +205,8 @@ def test_the_exact_model_never_worsens_and_is_deterministic(
         mode=mode,
         planner="cabps",
         rounds=1,
-        ride_cp=0.5,
+        ride_cp=cp_lns[0],
+        ride_lns=cp_lns[1],
     )
     assert_never_worse(space, first, best, again)
     assert report.rides is not None
@@ -296,3 +298,192 @@ def test_solve_and_the_cli_report_the_stage(tmp_path: Path, capsys) -> None:
     report = json.loads(capsys.readouterr().out)
     assert report["violations"] == []
     assert report["feedback"]["rides"]["status"] in {"applied", "not better", "skipped"}
+    # the LNS around the exact model, through solve() and the command line
+    lns = uh.solve(scenario, improve_rounds=2, improve_ride_lns=0.3)
+    assert lns.feedback is not None and lns.feedback.rides is not None
+    cp = lns.to_dict()["feedback"]["rides"]["cp"]
+    assert cp is not None and cp["lns_steps"] >= 1
+    assert lns.plan.metrics["makespan"] <= plain.plan.metrics["makespan"] + 1e-9
+    assert verify_plan(lns.plan) == []
+    assert main([*args, "--improve-rounds", "1", "--improve-ride-lns", "0.3"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["violations"] == []
+
+
+def test_the_lns_reaches_the_proven_optimum_from_the_construction() -> None:
+    """The large-neighbourhood search around the model alone (no whole-model solve):
+    from the greedy construction (860 s) to the optimum (826.7 s), conflict-free, the
+    same twice; in the ride stage the plan verifies at the optimum."""
+    space = two_corridors()
+    times = passage_times(space)
+    greedy = schedule_rides(space, [0, 1], times, planner=CABPS, iterations=0)
+    assert greedy is not None and greedy.makespan == pytest.approx(860.0)
+    one, report = optimise_rides(space, greedy, times, planner=CABPS, effort=0.0, lns=0.5)
+    two, _ = optimise_rides(space, greedy, times, planner=CABPS, effort=0.0, lns=0.5)
+    assert report.status == "improved" and report.solver_status == ""
+    assert one.makespan == pytest.approx(OPTIMUM)
+    assert report.lns_steps >= 1 and report.lns_kept >= 1
+    # the construction on the model's integer seconds (each number rounded up)
+    assert 860.0 <= report.lns_before <= 860.0 + 6
+    assert 0 < report.deterministic_time <= 0.5 + 1e-6
+    assert report.lns_steps == 1  # two packages: the step frees both, solved optimally
+    assert [p.legs for p in one.paths] == [p.legs for p in two.paths]
+    d = report.to_dict()
+    assert d["lns_steps"] == report.lns_steps and d["lns_before_s"] == report.lns_before
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    for p in one.paths:  # strict: raises on any overlap at an interchange
+        table.add_all(p.occupancy)
+    # without it, the report has no LNS keys (the JSON of --improve-ride-cp unchanged)
+    _, plain = optimise_rides(space, greedy, times, planner=CABPS, effort=1.0)
+    assert "lns_steps" not in plain.to_dict()
+    first = plan_tours(space, TOURS, planner=CABPS)
+    best, rep = improve_plan(space, TOURS, first, times, planner=CABPS, rounds=1, ride_lns=0.5)
+    assert verify_plan(best.plan) == []
+    assert best.plan.metrics["makespan"] == pytest.approx(OPTIMUM)
+    assert rep.rides is not None and rep.rides.cp is not None
+    assert rep.rides.cp["lns_steps"] == report.lns_steps  # type: ignore[index]
+    with pytest.raises(InvalidInputError, match="ride_lns"):
+        improve_plan(space, TOURS, first, times, planner=CABPS, rounds=1, ride_lns=-1.0)
+
+
+def _random_job_shop(seed: int, n: int, n_ways: int, n_inter: int, max_boards: int = 2):
+    """Random integer ways: per package 1-2 stages, per stage 1-``n_ways`` ways of
+    0-``max_boards`` boardings (occupancy 1-6 s, lags 0-5 s, tails 0-5 s) at
+    ``n_inter`` interchanges."""
+    rng = np.random.default_rng(seed)
+    data = []
+    for _ in range(n):
+        pk = []
+        for _ in range(int(rng.integers(1, 3))):
+            ws = []
+            for _ in range(int(rng.integers(1, n_ways + 1))):
+                bs = tuple(
+                    (int(rng.integers(n_inter)), int(rng.integers(1, 7)), int(rng.integers(6)))
+                    for _ in range(int(rng.integers(0, max_boards + 1)))
+                )
+                ws.append((bs, int(rng.integers(6))))
+            pk.append(ws)
+        data.append(pk)
+    return data
+
+
+def _serial(data, sel, order):
+    """The semi-active schedule of ways ``sel`` with the boardings ``(a, s, k)`` taken in
+    ``order`` (each package's in its chain's order): each at the earliest time after its
+    lag and after every earlier one at its interchange has ended; its boarding times."""
+    boards = [[[0] * len(ws[sel[a][s]][0]) for s, ws in enumerate(pk)] for a, pk in enumerate(data)]
+    last: dict[int, list[tuple[int, int]]] = {}
+    for a, s, k in order:
+        bs = data[a][s][sel[a][s]][0]
+        i, occ, lag = bs[k]
+        if k:
+            prev = boards[a][s][k - 1]
+        else:
+            prev = 0
+            for s0 in range(s):
+                b0, t0 = data[a][s0][sel[a][s0]]
+                prev = (boards[a][s0][-1] if b0 else prev) + t0
+        t = prev + lag
+        busy = last.setdefault(i, [])
+        t = max([t, *(e for _, e in busy)])
+        busy.append((t, t + occ))
+        boards[a][s][k] = t
+    return boards
+
+
+def _in_order(data):
+    """Every boarding of the ways 0, package after package."""
+    return [
+        (a, s, k)
+        for a, pk in enumerate(data)
+        for s, ws in enumerate(pk)
+        for k in range(len(ws[0][0]))
+    ]
+
+
+def _check_int(data, sel, boards, capacity: int) -> None:
+    """Independent checker of an integer schedule: lags, stage order, and at most
+    ``capacity`` occupancies at once at each interchange."""
+    events: dict[int, list[tuple[int, int]]] = {}
+    for a, pk in enumerate(data):
+        end = 0
+        for s, ws in enumerate(pk):
+            bs, tail = ws[sel[a][s]]
+            assert len(boards[a][s]) == len(bs)
+            prev = end
+            for k, (i, occ, lag) in enumerate(bs):
+                t = boards[a][s][k]
+                assert t >= prev + lag
+                events.setdefault(i, []).extend([(t, 1), (t + occ, -1)])
+                prev = t
+            end = prev + tail
+    for ev in events.values():
+        load = 0
+        for _, d in sorted(ev, key=lambda e: (e[0], e[1])):
+            load += d
+            assert load <= capacity
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3))
+def test_the_lns_finds_the_brute_force_optimum_on_tiny_job_shops(seed: int, n: int) -> None:
+    """At most four packages: every step frees them all, so the search is exact; its
+    latest end equals the best semi-active schedule over every choice of ways and every
+    order of the boardings (capacity 1), found by enumeration."""
+    import itertools
+
+    from uavhitch.rides_cp import _int_ends, _lns
+
+    data = _random_job_shop(seed, n, n_ways=2, n_inter=2, max_boards=1)
+
+    def interleavings(chains):
+        # every merge of the chains, each kept in its order
+        if not any(chains):
+            yield ()
+            return
+        for c, chain in enumerate(chains):
+            if chain:
+                rest = [*chains[:c], chain[1:], *chains[c + 1 :]]
+                for tail in interleavings(rest):
+                    yield (chain[0], *tail)
+
+    choices = [list(itertools.product(*[range(len(ws)) for ws in pk])) for pk in data]
+    best = None
+    for combo in itertools.product(*choices):
+        sel = [list(c) for c in combo]
+        chains = [
+            [(a, s, k) for s, ws in enumerate(pk) for k in range(len(ws[sel[a][s]][0]))]
+            for a, pk in enumerate(data)
+        ]
+        for order in interleavings(chains):
+            ends = _int_ends(data, sel, _serial(data, sel, order))
+            if best is None or max(ends) < best:
+                best = max(ends)
+    start = [[0] * len(pk) for pk in data]
+    boards = _serial(data, start, _in_order(data))
+    _check_int(data, start, boards, 1)
+    sel, got, steps, kept, spent = _lns(data, 1, start, boards, effort=0.5, seed=0)
+    _check_int(data, sel, got, 1)
+    assert max(_int_ends(data, sel, got)) == best
+    assert steps >= 1 and 0 <= kept <= steps and spent <= 0.5 + 1e-6
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(5, 12), capacity=st.sampled_from([1, 2]))
+def test_the_lns_is_valid_never_worse_and_deterministic(seed: int, n: int, capacity: int) -> None:
+    """More packages than a step frees: the schedule stays valid (independent checker),
+    never ends later in (latest end, sum of ends), and is the same twice."""
+    from uavhitch.rides_cp import _int_ends, _lns
+
+    data = _random_job_shop(seed, n, n_ways=3, n_inter=3)
+    start = [[0] * len(pk) for pk in data]
+    boards = _serial(data, start, _in_order(data))  # capacity 1's: valid for 2 as well
+    ends = _int_ends(data, start, boards)
+    one = _lns(data, capacity, start, boards, effort=0.6, seed=seed, stall_limit=10)
+    two = _lns(data, capacity, start, boards, effort=0.6, seed=seed, stall_limit=10)
+    assert one == two
+    sel, got = one[0], one[1]
+    _check_int(data, sel, got, capacity)
+    new = _int_ends(data, sel, got)
+    assert (max(new), sum(new)) <= (max(ends), sum(ends))
+    assert one[2] >= 1 and one[3] <= one[2]

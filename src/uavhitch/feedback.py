@@ -567,6 +567,7 @@ def improve_plan(
     seconds: float | None = None,
     ride_stage: bool = True,
     ride_cp: float = 0.0,
+    ride_lns: float = 0.0,
 ) -> tuple[PlanningResult, FeedbackReport]:
     """Lower the makespan of a realised plan by re-allocating around its congestion.
 
@@ -600,6 +601,11 @@ def improve_plan(
         LNS (:func:`uavhitch.rides_cp.optimise_rides`: the ride subtasks as a flexible
         job shop over candidate ways, started from the LNS's schedule, kept only when
         strictly earlier); ``0`` (the default): off.
+    ride_lns
+        Deterministic time of a large-neighbourhood search around that exact model
+        (after its solve, or from the LNS's schedule when ``ride_cp`` is 0: a few
+        packages freed per step, the others kept on their ways and in their order,
+        each sub-model solved by CP-SAT); ``0`` (the default): off.
 
     Returns
     -------
@@ -612,7 +618,7 @@ def improve_plan(
     ------
     InvalidInputError
         ``rounds`` not an integer >= 0, ``seconds`` not a finite number > 0, ``ride_cp``
-        not a finite number >= 0, or tours
+        or ``ride_lns`` not a finite number >= 0, or tours
         that do not match ``result``.
     """
     if isinstance(rounds, bool) or not isinstance(rounds, int | np.integer) or rounds < 0:
@@ -624,13 +630,14 @@ def improve_plan(
         or seconds <= 0
     ):
         raise InvalidInputError(f"improve seconds must be a finite number > 0, got {seconds!r}")
-    if (
-        isinstance(ride_cp, bool)
-        or not isinstance(ride_cp, int | float)
-        or not math.isfinite(ride_cp)
-        or ride_cp < 0
-    ):
-        raise InvalidInputError(f"ride_cp must be a finite number >= 0, got {ride_cp!r}")
+    for name, value in (("ride_cp", ride_cp), ("ride_lns", ride_lns)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+            or value < 0
+        ):
+            raise InvalidInputError(f"{name} must be a finite number >= 0, got {value!r}")
     t_start = time.perf_counter()
     k = space.n_depots
     if len(tours) != len(result.paths):
@@ -672,7 +679,7 @@ def improve_plan(
         ride_deadline = math.inf if seconds is None else t_start + seconds / 2
         iterations = min(rounds * _RIDE_ITERATIONS_PER_ROUND, _RIDE_MAX_ITERATIONS)
         staged, ride_report = _ride_stage(
-            search, iterations, ride_deadline, first_key, ride_cp=ride_cp
+            search, iterations, ride_deadline, first_key, ride_cp=ride_cp, ride_lns=ride_lns
         )
         if staged is not None:
             search = staged
@@ -779,13 +786,14 @@ def _ride_stage(
     first_key: tuple[int, float, float],
     *,
     ride_cp: float = 0.0,
+    ride_lns: float = 0.0,
 ) -> tuple[_Search | None, RideStageReport]:
     """The ride stage: the ride subtasks' schedule optimised on dedicated UAVs, the
     flight-only packages re-allocated around it; the new state if it is better.
 
     1. The ride packages are those whose subtask rides a vehicle in the plan.
     2. :func:`uavhitch.rides.schedule_rides` schedules them, one per UAV (UAVs
-       ``0..R-1``), from ``t = 0``; with ``ride_cp > 0``,
+       ``0..R-1``), from ``t = 0``; with ``ride_cp > 0`` or ``ride_lns > 0``,
        :func:`uavhitch.rides_cp.optimise_rides` then searches the exact model from it.
     3. Layer 1 (:func:`uavhitch.allocation.allocate`, ``mct``) allocates every other
        package of the tours to the other ``N - R`` UAVs; then, while it lowers the
@@ -842,7 +850,7 @@ def _ride_stage(
     if sched is None:
         return None, report("not better", "a ride package has no path on a UAV of its own")
     cp_report = None
-    if ride_cp > 0 and time.perf_counter() < deadline:
+    if (ride_cp > 0 or ride_lns > 0) and time.perf_counter() < deadline:
         sched, cp = optimise_rides(
             space,
             sched,
@@ -852,6 +860,7 @@ def _ride_stage(
             counters=search.counters,
             effort=ride_cp,
             deadline=deadline,
+            lns=ride_lns,
         )
         cp_report = cp.to_dict()
     found: dict[str, object] = {

@@ -46,10 +46,30 @@ interleaved, ``interleave_search``), a fixed ``random_seed`` and a limit on its
 *deterministic* time (``effort``); only an explicit ``deadline`` makes it depend on the
 machine. The schedule is returned only when its latest end is strictly earlier than the
 given one's, and its paths are checked conflict-free on a strict reservation table.
+
+A large-neighbourhood search around the exact model (``lns``, off by default)
+---------------------------------------------------------------------------------
+CP-SAT's own one-thread search spends most of its time on the whole model. With
+``lns > 0``, :func:`_lns` then improves the integer schedule (CP-SAT's, or the given
+one's replayed when ``effort`` is 0) step by step: a step frees a few packages (one
+that ends last, drawn among the latest, and the others that board most often at an
+interchange one of its candidate ways uses, with random ties), keeps every other
+package on its way and in its order at each interchange (its times free, the lags
+and the NoOverlap as before), and solves that sub-model with CP-SAT (one thread,
+``_LNS_STEP`` units of deterministic time, started from the current schedule). Its
+objective is lexicographic, the latest end first, then the sum of the packages'
+ends (one packages' worth of horizon per second of makespan), so that a step may
+also make room without lowering the makespan yet. A step is kept when it is no
+worse in that order. The search stops when the steps' deterministic times add up
+to ``lns``, after ``_LNS_STALL`` steps in a row without a strictly better schedule,
+when a step that frees every package is solved to optimality, or at the
+``deadline``; every draw comes from
+``numpy.random.default_rng(seed)``, so it is deterministic too.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Sequence
@@ -74,6 +94,15 @@ from uavhitch.rides import _BARRED, RideSchedule
 __all__ = ["RideCpReport", "optimise_rides"]
 
 _EPS = 1e-9
+_LNS_STEP = 0.3
+"""CP-SAT's deterministic time per step of :func:`_lns`."""
+_LNS_FREE = (4, 8)
+"""Packages freed per step of :func:`_lns`: ``rng.integers(_LNS_FREE[0], _LNS_FREE[1] + 1)``."""
+_LNS_CRITICAL = 0.7
+"""Probability that a step's first package is one that ends last (otherwise one of the
+eight latest)."""
+_LNS_STALL = 100
+"""Steps in a row without a strictly better schedule after which :func:`_lns` stops."""
 
 
 def _up(x: float) -> int:
@@ -100,7 +129,14 @@ class RideCpReport:
         CP-SAT's bound on the model's optimum, seconds: a bound over the candidate ways
         only, not on every plan.
     deterministic_time
-        CP-SAT's deterministic time spent.
+        CP-SAT's deterministic time spent (the whole model's solve and every step of
+        the large-neighbourhood search).
+    lns_steps, lns_kept
+        Steps of the large-neighbourhood search around the model, and those kept
+        (``lns``; 0 when off).
+    lns_before
+        The integer schedule's latest end when that search started, seconds (the
+        rounded-up model's, NaN when off).
     seconds
         Wall-clock seconds spent (candidates, model, solve, rebuild).
     """
@@ -113,6 +149,9 @@ class RideCpReport:
     model_bound: float = math.nan
     deterministic_time: float = 0.0
     seconds: float = 0.0
+    lns_steps: int = 0
+    lns_kept: int = 0
+    lns_before: float = math.nan
 
     def to_dict(self) -> dict[str, float | int | str | None]:
         """The report as a JSON-ready dict (``None`` for numbers not computed)."""
@@ -129,6 +168,15 @@ class RideCpReport:
             "model_bound_s": num(self.model_bound),
             "deterministic_time": self.deterministic_time,
             "seconds": self.seconds,
+            **(
+                {
+                    "lns_steps": self.lns_steps,
+                    "lns_kept": self.lns_kept,
+                    "lns_before_s": num(self.lns_before),
+                }
+                if self.lns_steps
+                else {}
+            ),
         }
 
 
@@ -419,73 +467,207 @@ def _replay(
     return [(legs[a], clock[a]) for a in range(len(ways))]
 
 
-def optimise_rides(
-    space: SearchSpace,
-    schedule: RideSchedule,
-    times: PassageTimes,
+_IntWay = tuple[tuple[tuple[int, int, int], ...], int]
+"""A way on the model's integer seconds: ``((interchange, occupancy, lag), ...), tail``."""
+
+
+def _integer_ways(ways: Sequence[Sequence[Sequence[_Way]]]) -> list[list[list[_IntWay]]]:
+    """Every candidate way on the model's integer seconds (each number rounded up)."""
+    return [
+        [
+            [(tuple((i, _up(occ), _up(lag)) for i, occ, lag in w.boards), _up(w.tail)) for w in ws]
+            for ws in pk
+        ]
+        for pk in ways
+    ]
+
+
+def _int_stage_ends(
+    data: Sequence[Sequence[Sequence[_IntWay]]],
+    sel: Sequence[Sequence[int]],
+    boards: Sequence[Sequence[Sequence[int]]],
+) -> list[list[int]]:
+    """Every stage's end in the integer schedule ``(sel, boards)``."""
+    out = []
+    for a, pk in enumerate(data):
+        ends, e = [], 0
+        for s, ws in enumerate(pk):
+            bs, tail = ws[sel[a][s]]
+            e = (boards[a][s][-1] if bs else e) + tail
+            ends.append(e)
+        out.append(ends)
+    return out
+
+
+def _int_ends(
+    data: Sequence[Sequence[Sequence[_IntWay]]],
+    sel: Sequence[Sequence[int]],
+    boards: Sequence[Sequence[Sequence[int]]],
+) -> list[int]:
+    """Every package's end in the integer schedule ``(sel, boards)``."""
+    return [e[-1] for e in _int_stage_ends(data, sel, boards)]
+
+
+def _lns(
+    data: Sequence[Sequence[Sequence[_IntWay]]],
+    capacity: int,
+    sel: list[list[int]],
+    boards: list[list[list[int]]],
     *,
-    planner: PlannerSpec,
-    options: PlannerOptions | None = None,
-    counters: SearchCounters | None = None,
-    effort: float = 3.0,
-    depot_choices: int = 8,
+    effort: float,
+    seed: int,
     deadline: float = math.inf,
-    seed: int = 0,
-) -> tuple[RideSchedule, RideCpReport]:
-    """A strictly earlier schedule of ``schedule``'s packages, or ``schedule`` itself.
-
-    Parameters
-    ----------
-    space
-        The search space.
-    schedule
-        A conflict-free schedule (:func:`uavhitch.rides.schedule_rides`): its packages,
-        one per UAV from ``t = 0``; its ways join the candidates and start the search.
-    times
-        Layer 1's passage times (they rank each package's depots).
-    planner
-        The planner that finds the candidate ways (the plan's own).
-    options, counters
-        Planner options; search counters to add to.
-    effort
-        CP-SAT's limit of deterministic time (machine-independent; at 48 ride
-        packages on this project's 2-core machine one unit is about a minute of CPU).
-    depot_choices
-        Depots each way whose best ways join the candidates.
-    deadline
-        Optional :func:`time.perf_counter` instant after which CP-SAT stops (the result
-        then depends on the machine's speed).
-    seed
-        CP-SAT's ``random_seed``.
-
-    Returns
-    -------
-    schedule, report
-        The better schedule (``schedule`` itself unless strictly earlier) and what was
-        done.
-    """
+    stall_limit: int = _LNS_STALL,
+) -> tuple[list[list[int]], list[list[list[int]]], int, int, float]:
+    """A large-neighbourhood search over the integer model from the schedule ``(sel,
+    boards)`` (module docstring): the schedule it ends with (never worse in (latest
+    end, sum of ends)), its steps, the steps kept, and CP-SAT's deterministic time.
+    ``stall_limit``: steps in a row without a strictly better schedule before it stops."""
     from ortools.sat.python import cp_model
 
-    t_start = time.perf_counter()
-    before = schedule.makespan
-    if not schedule.paths or effort <= 0:
-        return schedule, RideCpReport("skipped", makespan_before=before, makespan_after=before)
-    options = options or PlannerOptions()
-    counters = counters if counters is not None else SearchCounters()
-    cands = _Candidates(space, schedule, times, planner, options, counters, depot_choices)
-    ways = cands.ways
-    n_ways = sum(len(ws) for per in ways for ws in per)
-    # the hint: the given schedule's ways (index 0) in its order, on integer times
-    seed_boards = []
-    for path in schedule.paths:
-        rides = [leg.board for leg in path.legs if leg.kind == "ride"]
-        per, k = [], 0
-        for w in _stages(space, path):
-            per.append(rides[k : k + len(w.boards)])
-            k += len(w.boards)
-        seed_boards.append(per)
-    own = [[per[0] for per in pk] for pk in ways]
-    hint_boards, hint_ends = _replay_rounded(space, own, seed_boards)
+    rng = np.random.default_rng(seed)
+    n = len(data)
+    reach = [{i for ws in pk for bs, _ in ws for i, _, _ in bs} for pk in data]
+    ends = _int_ends(data, sel, boards)
+    key = (max(ends), sum(ends))
+    spent = 0.0
+    steps = kept = stall = 0
+    while spent < effort - _EPS and stall < stall_limit and time.perf_counter() < deadline:
+        steps += 1
+        stall += 1
+        order = sorted(range(n), key=lambda a: (-ends[a], a))
+        latest = [a for a in order if ends[a] == key[0]]
+        if rng.random() < _LNS_CRITICAL:
+            c = latest[int(rng.integers(len(latest)))]
+        else:
+            c = order[int(rng.integers(min(8, n)))]
+        size = int(rng.integers(_LNS_FREE[0], _LNS_FREE[1] + 1))
+        near = []
+        for b in range(n):
+            if b == c:
+                continue
+            shared = sum(
+                1 for s, ws in enumerate(data[b]) for i, _, _ in ws[sel[b][s]][0] if i in reach[c]
+            )
+            near.append((-(shared + 2 * rng.random()), b))
+        near.sort()
+        free = {c} | {b for _, b in near[: size - 1]}
+        horizon = key[0]
+        stage_ends = _int_stage_ends(data, sel, boards)
+        m = cp_model.CpModel()
+        makespan = m.new_int_var(0, horizon, "makespan")
+        m.add_hint(makespan, key[0])
+        intervals: dict[int, list[cp_model.IntervalVar]] = {}
+        chains: dict[int, list[tuple[int, int, int, int, cp_model.IntVar]]] = {}
+        xs_of: dict[tuple[int, int], list[cp_model.IntVar]] = {}
+        vs_of: dict[tuple[int, int, int], list[cp_model.IntVar]] = {}
+        pkg_ends = []
+        for a, pk in enumerate(data):
+            prev_end: cp_model.IntVar | int = 0
+            for s, ws in enumerate(pk):
+                end = m.new_int_var(0, horizon, f"end_{a}_{s}")
+                m.add_hint(end, stage_ends[a][s])
+                options = range(len(ws)) if a in free else (sel[a][s],)
+                xs = []
+                for w in options:
+                    bs, tail = ws[w]
+                    x = None
+                    if a in free:
+                        x = m.new_bool_var(f"x_{a}_{s}_{w}")
+                        m.add_hint(x, w == sel[a][s])
+                        xs.append(x)
+                    prev: cp_model.IntVar | int = prev_end
+                    vs = []
+                    for k, (i, occ, lag) in enumerate(bs):
+                        v = m.new_int_var(0, horizon, f"b_{a}_{s}_{w}_{k}")
+                        if w == sel[a][s]:
+                            m.add_hint(v, boards[a][s][k])
+                        ct = m.add(v >= prev + lag)
+                        if x is not None:
+                            ct.only_enforce_if(x)
+                        if occ > 0:
+                            if x is not None:
+                                iv = m.new_optional_fixed_size_interval_var(v, occ, x, "")
+                            else:  # kept: its order at the interchange too
+                                iv = m.new_fixed_size_interval_var(v, occ, "")
+                                chains.setdefault(i, []).append((boards[a][s][k], a, s, k, v))
+                            intervals.setdefault(i, []).append(iv)
+                        vs.append(v)
+                        prev = v
+                    ct = m.add(end >= prev + tail)
+                    if x is not None:
+                        ct.only_enforce_if(x)
+                    vs_of[a, s, w] = vs
+                if xs:
+                    m.add_exactly_one(xs)
+                    xs_of[a, s] = xs
+                prev_end = end
+            m.add(makespan >= prev_end)
+            pkg_ends.append(prev_end)
+        for i in sorted(chains):
+            chain = sorted(chains[i], key=lambda e: e[:4])
+            for p, q in itertools.pairwise(chain):
+                m.add(q[4] >= p[4])
+        for i in sorted(intervals):
+            if capacity == 1:
+                m.add_no_overlap(intervals[i])
+            else:
+                m.add_cumulative(intervals[i], [1] * len(intervals[i]), capacity)
+        # lexicographic: the latest end, then the sum of ends (at most n * horizon)
+        m.minimize(makespan * (n * horizon + 1) + sum(pkg_ends))
+        solver = cp_model.CpSolver()
+        prm = solver.parameters
+        prm.num_workers = 1
+        prm.random_seed = int(rng.integers(1 << 30))
+        prm.max_deterministic_time = max(_EPS, min(_LNS_STEP, effort - spent))
+        if math.isfinite(deadline):
+            prm.max_time_in_seconds = max(0.0, deadline - time.perf_counter())
+        status = solver.solve(m)
+        spent += float(solver.deterministic_time)
+        name = solver.status_name(status)
+        if name not in {"OPTIMAL", "FEASIBLE"}:
+            continue
+        new_sel = [
+            [
+                next(w for w, x in enumerate(xs_of[a, s]) if solver.value(x))
+                if a in free
+                else sel[a][s]
+                for s in range(len(pk))
+            ]
+            for a, pk in enumerate(data)
+        ]
+        new_boards = [
+            [[int(solver.value(v)) for v in vs_of[a, s, w]] for s, w in enumerate(per)]
+            for a, per in enumerate(new_sel)
+        ]
+        new_ends = _int_ends(data, new_sel, new_boards)
+        new_key = (max(new_ends), sum(new_ends))
+        if new_key <= key:
+            if new_key < key:
+                stall = 0
+            sel, boards, ends, key = new_sel, new_boards, new_ends, new_key
+            kept += 1
+        if name == "OPTIMAL" and len(free) == n:
+            break  # the whole model solved: nothing better exists over these ways
+    return sel, boards, steps, kept, spent
+
+
+def _solve_whole(
+    space: SearchSpace,
+    ways: Sequence[Sequence[Sequence[_Way]]],
+    own: Sequence[Sequence[_Way]],
+    hint_boards: Sequence[Sequence[Sequence[float]]],
+    hint_ends: Sequence[Sequence[float]],
+    before: float,
+    effort: float,
+    deadline: float,
+    seed: int,
+) -> tuple[str, float, float, list[list[int]] | None, list[list[list[int]]] | None]:
+    """The whole model solved by CP-SAT from the hint: its status name, bound,
+    deterministic time, and (when it has a solution) the way and the integer boarding
+    times chosen per package and stage."""
+    from ortools.sat.python import cp_model
+
     horizon = _up(before) + 1 + sum(_up(w.duration) for pk in own for w in pk)
     m = cp_model.CpModel()
     makespan = m.new_int_var(0, horizon, "makespan")
@@ -546,28 +728,126 @@ def optimise_rides(
         prm.max_time_in_seconds = max(0.0, deadline - time.perf_counter())
     status = solver.solve(m)
     name = solver.status_name(status)
+    if name not in {"OPTIMAL", "FEASIBLE"}:
+        return name, math.nan, float(solver.deterministic_time), None, None
+    pick = [[next(n for n, x in enumerate(xs) if solver.value(x)) for xs in per] for per in chosen]
+    boards = [
+        [[int(solver.value(v)) for v in starts[a][s][n]] for s, n in enumerate(per)]
+        for a, per in enumerate(pick)
+    ]
+    bound = float(solver.best_objective_bound)
+    return name, bound, float(solver.deterministic_time), pick, boards
+
+
+def optimise_rides(
+    space: SearchSpace,
+    schedule: RideSchedule,
+    times: PassageTimes,
+    *,
+    planner: PlannerSpec,
+    options: PlannerOptions | None = None,
+    counters: SearchCounters | None = None,
+    effort: float = 3.0,
+    depot_choices: int = 8,
+    deadline: float = math.inf,
+    seed: int = 0,
+    lns: float = 0.0,
+) -> tuple[RideSchedule, RideCpReport]:
+    """A strictly earlier schedule of ``schedule``'s packages, or ``schedule`` itself.
+
+    Parameters
+    ----------
+    space
+        The search space.
+    schedule
+        A conflict-free schedule (:func:`uavhitch.rides.schedule_rides`): its packages,
+        one per UAV from ``t = 0``; its ways join the candidates and start the search.
+    times
+        Layer 1's passage times (they rank each package's depots).
+    planner
+        The planner that finds the candidate ways (the plan's own).
+    options, counters
+        Planner options; search counters to add to.
+    effort
+        CP-SAT's limit of deterministic time (machine-independent; at 48 ride
+        packages on this project's 2-core machine one unit is about a minute of CPU).
+    depot_choices
+        Depots each way whose best ways join the candidates.
+    deadline
+        Optional :func:`time.perf_counter` instant after which CP-SAT stops (the result
+        then depends on the machine's speed).
+    seed
+        CP-SAT's ``random_seed``, and the large-neighbourhood search's.
+    lns
+        Deterministic time of the large-neighbourhood search around the model
+        (:func:`_lns`, after the whole model's solve; ``0``, the default: off). With
+        ``effort = 0`` it starts from the given schedule.
+
+    Returns
+    -------
+    schedule, report
+        The better schedule (``schedule`` itself unless strictly earlier) and what was
+        done.
+    """
+    t_start = time.perf_counter()
+    before = schedule.makespan
+    if not schedule.paths or (effort <= 0 and lns <= 0):
+        return schedule, RideCpReport("skipped", makespan_before=before, makespan_after=before)
+    options = options or PlannerOptions()
+    counters = counters if counters is not None else SearchCounters()
+    cands = _Candidates(space, schedule, times, planner, options, counters, depot_choices)
+    ways = cands.ways
+    n_ways = sum(len(ws) for per in ways for ws in per)
+    # the hint: the given schedule's ways (index 0) in its order, on integer times
+    seed_boards = []
+    for path in schedule.paths:
+        rides = [leg.board for leg in path.legs if leg.kind == "ride"]
+        per, k = [], 0
+        for w in _stages(space, path):
+            per.append(rides[k : k + len(w.boards)])
+            k += len(w.boards)
+        seed_boards.append(per)
+    own = [[per[0] for per in pk] for pk in ways]
+    hint_boards, hint_ends = _replay_rounded(space, own, seed_boards)
+    name, bound, dtime = "", math.nan, 0.0
+    pick: list[list[int]] | None = None
+    int_boards: list[list[list[int]]] | None = None
+    if effort > 0:
+        name, bound, dtime, pick, int_boards = _solve_whole(
+            space, ways, own, hint_boards, hint_ends, before, effort, deadline, seed
+        )
+    steps = kept = 0
+    lns_before = math.nan
+    if lns > 0 and time.perf_counter() < deadline:
+        if pick is None or int_boards is None:  # from the given schedule's ways
+            pick = [[0] * len(pk) for pk in ways]
+            int_boards = [[[int(t) for t in ts] for ts in per] for per in hint_boards]
+        data = _integer_ways(ways)
+        lns_before = float(max(_int_ends(data, pick, int_boards)))
+        pick, int_boards, steps, kept, spent = _lns(
+            data, space.capacity, pick, int_boards, effort=lns, seed=seed, deadline=deadline
+        )
+        dtime += spent
 
     def report(status_: str, after: float) -> RideCpReport:
-        bound = solver.best_objective_bound if name in {"OPTIMAL", "FEASIBLE"} else math.nan
         return RideCpReport(
             status_,
             ways=n_ways,
             solver_status=name,
             makespan_before=before,
             makespan_after=after,
-            model_bound=float(bound),
-            deterministic_time=float(solver.deterministic_time),
+            model_bound=bound,
+            deterministic_time=dtime,
             seconds=time.perf_counter() - t_start,
+            lns_steps=steps,
+            lns_kept=kept,
+            lns_before=lns_before,
         )
 
-    if name not in {"OPTIMAL", "FEASIBLE"}:
+    if pick is None or int_boards is None:
         return schedule, report("no better", before)
-    pick = [[next(n for n, x in enumerate(xs) if solver.value(x)) for xs in per] for per in chosen]
     sel = [[ways[a][s][n] for s, n in enumerate(per)] for a, per in enumerate(pick)]
-    cp_boards = [
-        [[float(solver.value(v)) for v in starts[a][s][n]] for s, n in enumerate(per)]
-        for a, per in enumerate(pick)
-    ]
+    cp_boards = [[[float(t) for t in ts] for ts in per] for per in int_boards]
     replayed = _replay(space, sel, cp_boards)
     paths = []
     for a, path in enumerate(schedule.paths):

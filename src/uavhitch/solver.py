@@ -431,6 +431,7 @@ def solve(
     improve_rounds: int = 0,
     improve_seconds: float | None = None,
     improve_ride_cp: float = 0.0,
+    improve_ride_lns: float = 0.0,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> Solution:
     """Plan a scenario end to end: Stage I → Layer 1 → Layer 2 (the paper's Algorithm 1).
@@ -478,6 +479,9 @@ def solve(
         model of the ride subtasks' schedule after its LNS
         (:func:`uavhitch.rides_cp.optimise_rides`; ``0``, the default: off). Needs
         ``improve_rounds`` or ``improve_seconds``; deterministic.
+    improve_ride_lns
+        Deterministic time of a large-neighbourhood search around that exact model
+        (``improve_plan(ride_lns=...)``; ``0``, the default: off); deterministic.
     progress
         Called as ``progress(stage, done, total)`` during the long stages
         (``"estimate"``: depots done; ``"planning"``: subtasks done), e.g. to draw a bar.
@@ -560,6 +564,7 @@ def solve(
             rounds=rounds,
             seconds=improve_seconds,
             ride_cp=improve_ride_cp,
+            ride_lns=improve_ride_lns,
         )
     t5 = time.perf_counter()
     logger.info(

@@ -85,9 +85,10 @@ def improved_twice(
     planner: str,
     rounds: int,
     ride_cp: float = 0.0,
+    ride_lns: float = 0.0,
 ):
     """A random congested instance planned, then improved twice with the same rounds
-    (and ``ride_cp``).
+    (and ``ride_cp``, ``ride_lns``).
 
     Returns ``(space, first, best, report, again)``; used by the feedback's and the ride
     stage's property tests, with :func:`assert_never_worse`.
@@ -108,12 +109,9 @@ def improved_twice(
     tours = random_tours(seed, space, n_uavs)
     times = passage_times(space)
     first = plan_tours(space, tours, planner=spec)
-    best, report = improve_plan(
-        space, tours, first, times, planner=spec, rounds=rounds, ride_cp=ride_cp
-    )
-    again, _ = improve_plan(
-        space, tours, first, times, planner=spec, rounds=rounds, ride_cp=ride_cp
-    )
+    kw = {"rounds": rounds, "ride_cp": ride_cp, "ride_lns": ride_lns}
+    best, report = improve_plan(space, tours, first, times, planner=spec, **kw)
+    again, _ = improve_plan(space, tours, first, times, planner=spec, **kw)
     return space, first, best, report, again
 
 

@@ -139,6 +139,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "schedule as an exact model after the ride stage's LNS (0: off; 3 takes about "
         "3 minutes of CPU at 10,000 packages); deterministic",
     )
+    algo.add_argument(
+        "--improve-ride-lns",
+        type=float,
+        default=0.0,
+        metavar="DTIME",
+        help="with the feedback: CP-SAT deterministic time for a large-neighbourhood "
+        "search around that exact model (a few ride packages re-solved at a time; 0: "
+        "off; 25 takes about 5 minutes of CPU at 10,000 packages); deterministic",
+    )
     out = parser.add_argument_group("output")
     out.add_argument("--out", type=Path, default=Path("plan.json"), help="plan file")
     out.add_argument("--plot", type=Path, metavar="FILE.png", help="draw city, routes, paths")
@@ -349,6 +358,13 @@ def _check_args(args: argparse.Namespace) -> None:
         maximum=lim.MAX_IMPROVE_SECONDS,
         why="deterministic time units: about a minute of CPU each at 10,000 packages",
     )
+    lim.check_number(
+        "--improve-ride-lns",
+        args.improve_ride_lns,
+        minimum=0.0,
+        maximum=lim.MAX_IMPROVE_SECONDS,
+        why="deterministic time units: about 10-14 s of CPU each at 10,000 packages",
+    )
     if args.improve_seconds is not None:
         lim.check_number(
             "--improve-seconds",
@@ -524,6 +540,7 @@ def run(args: argparse.Namespace) -> int:
             improve_rounds=args.improve_rounds,
             improve_seconds=args.improve_seconds,
             improve_ride_cp=args.improve_ride_cp,
+            improve_ride_lns=args.improve_ride_lns,
             progress=bar,
         )
     finally:
