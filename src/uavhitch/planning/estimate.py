@@ -393,7 +393,12 @@ class _Boarders:
         fast_t, fast_f = t_q[gi] + x, f_q[gi] + x
         lf, lt = _least_of(n_b, wj, lean_f, lean_t)
         qt, qf = _least_of(n_b, wj, fast_t, fast_f)
-        lo, hi = st.within(gi, np.minimum(nb, lt)[wj] - x, np.minimum(cap, qf)[wj] - x)
+        # a pair whose leanest flight is not below Q's, or whose fastest is not before
+        # L's, is dominated whole (a margin: these only narrow what is tested exactly)
+        t_cap, f_cap = np.minimum(nb, lt)[wj], np.minimum(cap, qf)[wj]
+        alive = np.flatnonzero((lean_f <= f_cap + _MARGIN) & (fast_t <= t_cap + _MARGIN))
+        gi, wj, x = gi[alive], wj[alive], x[alive]
+        lo, hi = st.within(gi, t_cap[alive] - x, f_cap[alive] - x)
         idx, owner = _ranges(lo, hi - lo)
         w, x = wj[owner], x[owner]
         ff = st.flights[idx] + x
@@ -684,7 +689,9 @@ def _ride_on(
     cost = t_l - st.times[last[live]]  # about the ride's time (the margin covers it)
     f_cap = np.minimum(cap, qf)[dest]
     t_cap = np.minimum(need, lt)[dest] - cost
-    lo, hi = st.within(g, t_cap, f_cap)
+    alive = np.flatnonzero((f_l <= f_cap + _MARGIN) & (t_q <= t_cap + cost + _MARGIN))
+    edge, g, dest = edge[alive], g[alive], dest[alive]
+    lo, hi = st.within(g, t_cap[alive], f_cap[alive])
     idx, owner = _ranges(lo, hi - lo)
     edge, v = edge[owner], dest[owner]
     ts = arrive(st.times[idx], edge)
