@@ -328,9 +328,10 @@ def _check_moves(got, passing):
     n_i=st.integers(2, 40),
     reverse=st.booleans(),
     ties=st.booleans(),
+    radix=st.booleans(),
 )
 def test_staircases_flights_on_and_rides_keep_every_move_that_can_matter(
-    seed, n_i, reverse, ties
+    seed, n_i, reverse, ties, radix
 ) -> None:
     """The bucket's staircases (``_Stairs``: per node the labels no other of the node
     dominates, time rising and flight falling), their flights on to the boarders
@@ -338,14 +339,17 @@ def test_staircases_flights_on_and_rides_keep_every_move_that_can_matter(
     label, boarder and ride: every move they return passes the search's tests with the
     same sums bit for bit, and of the moves that pass, every undominated one is
     returned and every other has one no worse at the same interchange; with caps at
-    the edge of a move, ties and repeated labels."""
+    the edge of a move, ties and repeated labels; the staircases built both ways (one
+    lexsort for few labels, a radix sort and the doubling scan for many)."""
     from uavhitch.planning import estimate as est
 
     space = random_space(seed, n_interchanges=n_i, n_routes=max(1, n_i // 2), n_depots=2)
     rng = np.random.default_rng(seed)
     limit = est._limit(space.flight_budget)
     nodes, times, flights = _bucket_labels(rng, n_i, int(rng.integers(1, 120)), ties=ties)
-    stairs = est._Stairs(nodes, times, flights)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(est, "_FEW", 0 if radix else 10**9)
+        stairs = est._Stairs(nodes, times, flights)
     kept = list(
         zip(stairs.nodes.tolist(), stairs.times.tolist(), stairs.flights.tolist(), strict=True)
     )

@@ -281,14 +281,20 @@ class _Stairs:
     labels ``first[g]:end[g]`` at ``node[g]``."""
 
     def __init__(self, nodes: np.ndarray, times: np.ndarray, flights: np.ndarray) -> None:
-        # by time, then stably by node (a radix sort on small integers); labels of one
-        # node at the same time may come in any order: one that another of them
-        # dominates may then stay, which is harmless (it is a real label)
-        order = np.argsort(times)
-        small = np.int16 if nodes.size == 0 or int(nodes.max()) < 2**15 else np.int64
-        order = order[np.argsort(nodes[order].astype(small), kind="stable")]
-        nodes, times, flights = nodes[order], times[order], flights[order]
-        keep = flights < _least_before(nodes, flights)
+        if nodes.size < _FEW:  # by node, time, flight; fewer numpy calls
+            order = np.lexsort((flights, times, nodes))
+            nodes, times, flights = nodes[order], times[order], flights[order]
+            before, rank = _group_min_before(nodes, flights)
+            keep = rank < before
+        else:
+            # by time, then stably by node (a radix sort on small integers); labels of
+            # one node at the same time may come in any order: one that another of
+            # them dominates may then stay, which is harmless (it is a real label)
+            order = np.argsort(times)
+            small = np.int16 if int(nodes.max()) < 2**15 else np.int64
+            order = order[np.argsort(nodes[order].astype(small), kind="stable")]
+            nodes, times, flights = nodes[order], times[order], flights[order]
+            keep = flights < _least_before(nodes, flights)
         self.nodes, self.times, self.flights = nodes[keep], times[keep], flights[keep]
         self.first, self.end = _groups(self.nodes)
         self.node = self.nodes[self.first]
@@ -311,14 +317,13 @@ class _Stairs:
         both sides (a superset: the caller tests the labels exactly). A contiguous
         range, as the time rises and the flight falls along a group."""
         (t0, t1), (f0, f1), ot, of = self._t, self._f, self._ot, self._of
-        qt = np.clip(t_below + _MARGIN, t0 - 1.0, t1 + 1.0) + group * ot
-        qf = group * of - np.clip(f_below + _MARGIN, f0 - 1.0, f1 + 1.0)
+        qt = np.minimum(np.maximum(t_below + _MARGIN, t0 - 1.0), t1 + 1.0) + group * ot
+        qf = group * of - np.minimum(np.maximum(f_below + _MARGIN, f0 - 1.0), f1 + 1.0)
         hi = np.searchsorted(self._kt, qt, side="right")
         lo = np.searchsorted(self._kf, qf, side="left")
-        first, end = self.first[group], self.end[group]
-        lo = np.clip(lo, first, end)
-        hi = np.clip(hi, lo, end)
-        return lo, hi
+        # the searches stay within the group's keys (the gaps between groups are wider
+        # than the clipped queries stray): no clip to the group needed
+        return lo, np.maximum(hi, lo)
 
 
 def _least_of(
@@ -418,13 +423,24 @@ def _ranges(first: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return first[owner] + offs, owner
 
 
+#: Below this many labels :class:`_Stairs` sorts with one lexsort and ranks (fewer numpy
+#: calls); from it on with a radix sort and :func:`_least_before` (less work per label).
+_FEW = 1024
+
+
 def _groups(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Where each run of equal ``nodes`` starts and ends (``first``, ``end``)."""
     n = nodes.size
     if n == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    first = np.flatnonzero(np.r_[True, nodes[1:] != nodes[:-1]])
-    return first, np.r_[first[1:], n].astype(np.int64)
+    starts = np.empty(n, dtype=bool)
+    starts[0] = True
+    np.not_equal(nodes[1:], nodes[:-1], out=starts[1:])
+    first = np.flatnonzero(starts)
+    end = np.empty_like(first)
+    end[:-1] = first[1:]
+    end[-1] = n
+    return first, end
 
 
 def _least_before(nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
