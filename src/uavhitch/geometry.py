@@ -146,20 +146,13 @@ def add_geometry(plan: Plan, scenario: Any) -> Plan:
         )
     else:
         lonlat = [(None, None)] * len(nids)
-    nodes_out = {}
-    for nid, (lo, la) in zip(nids, lonlat, strict=True):
-        n = plan.nodes[nid]  # PlanNode(...) rather than replace(): one call per package
-        nodes_out[nid] = PlanNode(
-            kind=n.kind,
-            x=n.x,
-            y=n.y,
-            wait=n.wait,
-            payment=n.payment,
-            lon=lo,
-            lat=la,
-            road_node=str(road_of[nid]),
-            release=n.release,
+    # PlanNode(**fields) rather than replace(): one call per package, every field kept
+    nodes_out = {
+        nid: PlanNode(
+            **{**vars(plan.nodes[nid]), "lon": lo, "lat": la, "road_node": str(road_of[nid])}
         )
+        for nid, (lo, la) in zip(nids, lonlat, strict=True)
+    }
 
     # ---- route paths
     by_id = {r.id: r for r in network.routes}

@@ -116,19 +116,17 @@ class PlanningResult:
         return "\n".join(lines)
 
 
-def _point_index(space: SearchSpace) -> tuple[Callable[[int], str], Callable[[int], str]]:
+def _point_index(space: SearchSpace) -> tuple[list[str], Callable[[int], str]]:
+    """Plan ids by node index (interchanges ``i…``, depots ``d…``, packages ``g…``),
+    a list looked up per leg rather than formatted, and the id of a point index."""
     n_i, k = space.n_interchanges, space.n_depots
-
-    def node_id(x: int) -> str:
-        if x < n_i:
-            return f"i{x}"
-        p = x - n_i
-        return f"d{p}" if p < k else f"g{p - k}"
+    names = [f"i{i}" for i in range(n_i)] + [f"d{d}" for d in range(k)]
+    names += [f"g{g}" for g in range(space.n_packages)]
 
     def point_id(p: int) -> str:
-        return f"d{p}" if p < k else f"g{p - k}"
+        return names[n_i + p]
 
-    return node_id, point_id
+    return names, point_id
 
 
 def plan_tours(
@@ -296,12 +294,7 @@ def build_plan(
     the optional expected payment per hitch of each interchange. The plan's metrics
     (rides, flight, ride, wait and hold times, payment) are summed from the legs.
     """
-    _, point_id = _point_index(space)
-    n_i, k, m = space.n_interchanges, space.n_depots, space.n_packages
-    # node index -> plan id, as _point_index's node_id, looked up rather than formatted
-    names = [f"i{i}" for i in range(n_i)] + [f"d{d}" for d in range(k)]
-    names += [f"g{g}" for g in range(m)]
-    node_id = names.__getitem__
+    names, point_id = _point_index(space)
     nodes: dict[str, PlanNode] = {}
     for d, (x, y) in enumerate(space.depot_xy.tolist()):
         nodes[f"d{d}"] = PlanNode("depot", x, y)
@@ -334,12 +327,10 @@ def build_plan(
         for p in paths:
             legs: list[Leg] = []
             for leg in p.legs:
+                legs.append(_plan_leg(space, leg, names))
                 if leg.kind == "fly":
-                    legs.append(FlyLeg(names[leg.a], names[leg.b], leg.begin, leg.end))
                     flight += leg.end - leg.begin
-                    continue
-                legs.append(_plan_leg(space, leg, node_id))
-                if leg.kind == "hold":
+                elif leg.kind == "hold":
                     hold += leg.end - leg.begin
                 else:
                     n_rides += 1
@@ -390,11 +381,11 @@ def build_plan(
 _build_plan = build_plan  # the former private name (online mode imports it)
 
 
-def _plan_leg(space: SearchSpace, leg: PathLeg, node_id: Callable[[int], str]) -> Leg:
+def _plan_leg(space: SearchSpace, leg: PathLeg, names: Sequence[str]) -> Leg:
     if leg.kind == "fly":
-        return FlyLeg(node_id(leg.a), node_id(leg.b), leg.begin, leg.end)
+        return FlyLeg(names[leg.a], names[leg.b], leg.begin, leg.end)
     if leg.kind == "hold":
-        return HoldLeg(node_id(leg.a), leg.begin, leg.end)
+        return HoldLeg(names[leg.a], leg.begin, leg.end)
     return RideLeg(
-        space.routes[leg.route].id, node_id(leg.a), node_id(leg.b), leg.board, leg.depart, leg.end
+        space.routes[leg.route].id, names[leg.a], names[leg.b], leg.board, leg.depart, leg.end
     )
