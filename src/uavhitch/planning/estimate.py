@@ -30,6 +30,7 @@ operations, instead of ``3K`` searches over every package.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 
@@ -134,8 +135,9 @@ def passage_times_for(
     # unlimited rides that all take time: whole time buckets at a time, which stops at
     # the last target's arrival (dense transit); otherwise rounds of rides
     search = _bucket_search if max_rides is None and space.min_ride > 0 else _label_search
-    for lo in range(0, k, _BLOCK):
-        block = np.arange(lo, min(k, lo + _BLOCK))
+    size = _DEFER_BLOCK if search is _bucket_search and _defers(space) else _BLOCK
+    for lo in range(0, k, size):
+        block = np.arange(lo, min(k, lo + size))
         # repositions (T̄, the same for every leg budget)
         if depots is not None:
             (to,) = search(space, block, [_limit(whole)], max_rides, False, depots, counters)
@@ -180,6 +182,9 @@ def estimate_passage_times(
 #: Depots searched at once (one label search over all their labels: the numpy calls
 #: are shared, the arrays stay small).
 _BLOCK = 16
+#: Depots searched at once by :func:`_bucket_search` when it defers the last hop (small
+#: transit: arrays of about ``_DEFER_BLOCK x`` interchanges x boarders numbers).
+_DEFER_BLOCK = 64
 #: Candidate flight labels built at once (memory: a few arrays of this many numbers).
 _FLIGHT_CHUNK = 1 << 20
 
@@ -363,6 +368,7 @@ class _Boarders:
         minf: np.ndarray,
         hfl: np.ndarray,
         need: np.ndarray,
+        n_i: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The flights from the ride arrivals ``st`` to every boarder ``w`` that pass the
         search's tests (``flight < minf[w]``, ``flight + hfl[w] <= limit``, ``time <
@@ -379,38 +385,56 @@ class _Boarders:
         ``Q``'s, against ``L`` those earlier than ``L``: with the tests, one range of
         the staircase (:meth:`_Stairs.within`), then tested exactly with the sums
         ``time + x`` and ``flight + x`` of the other searches.
+
+        ``n_i``: the labels of several starts at once, node ``j * n_i + u`` being
+        interchange ``u`` of start ``j`` (``minf``, ``hfl`` and ``need`` then per such
+        node; the starts never meet: ``L`` and ``Q`` are per start and boarder).
         """
         b = self.nodes
         n_b = b.size
-        mb, hb, nb = minf[b], hfl[b], need[b]
+        n_i = minf.size if n_i is None else n_i
+        n_s = minf.size // n_i
         first, last = st.first, st.end - 1
         t_q, f_q = st.times[first], st.flights[first]  # the fastest label of each node
         t_l, f_l = st.times[last], st.flights[last]  # the leanest
-        d = self.fly[st.node]
+        if n_s == 1:
+            gj, gu = None, st.node
+        else:
+            gj, gu = np.divmod(st.node, n_i)
+        d = self.fly[gu]
+        hb = hfl[b]
+        mb = minf.reshape(n_s, n_i)[:, b]  # (starts, boarders)
+        nb = need.reshape(n_s, n_i)[:, b]
         cap = np.minimum(mb, limit - hb)
         lean = f_l[:, None] + d
-        flat = np.flatnonzero(lean < cap + _MARGIN)  # (node, boarder) pairs to look at
+        # (node, boarder) pairs to look at
+        flat = np.flatnonzero(lean < (cap if gj is None else cap[gj]) + _MARGIN)
         gi = flat // n_b
         wj = flat - gi * n_b
         x = d.ravel()[flat]
+        slot = wj if gj is None else gj[gi] * n_b + wj  # (start, boarder)
         # per boarder the leanest flight L (the earliest of equals) and the fastest Q
         lean_f, lean_t = lean.ravel()[flat], t_l[gi] + x
         fast_t, fast_f = t_q[gi] + x, f_q[gi] + x
-        lf, lt = _least_of(n_b, wj, lean_f, lean_t)
-        qt, qf = _least_of(n_b, wj, fast_t, fast_f)
+        lf, lt = _least_of(n_s * n_b, slot, lean_f, lean_t)
+        qt, qf = _least_of(n_s * n_b, slot, fast_t, fast_f)
+        mb, nb, cap = mb.reshape(-1), nb.reshape(-1), cap.reshape(-1)
         # a pair whose leanest flight is not below Q's, or whose fastest is not before
         # L's, is dominated whole (a margin: these only narrow what is tested exactly)
-        t_cap, f_cap = np.minimum(nb, lt)[wj], np.minimum(cap, qf)[wj]
+        t_cap, f_cap = np.minimum(nb, lt)[slot], np.minimum(cap, qf)[slot]
         alive = np.flatnonzero((lean_f <= f_cap + _MARGIN) & (fast_t <= t_cap + _MARGIN))
-        gi, wj, x = gi[alive], wj[alive], x[alive]
+        gi, slot, x = gi[alive], slot[alive], x[alive]
         lo, hi = st.within(gi, t_cap[alive] - x, f_cap[alive] - x)
         idx, owner = _ranges(lo, hi - lo)
-        w, x = wj[owner], x[owner]
+        w, x = slot[owner], x[owner]
         ff = st.flights[idx] + x
         ft = st.times[idx] + x
-        ok = (ff < mb[w]) & (ff + hb[w] <= limit) & (ft < nb[w])
+        hw = hb[w] if gj is None else hb[w % n_b]
+        ok = (ff < mb[w]) & (ff + hw <= limit) & (ft < nb[w])
         ok &= _undominated(ft, ff, lt[w], lf[w]) & _undominated(ft, ff, qt[w], qf[w])
-        return b[w[ok]], ft[ok], ff[ok]
+        w = w[ok]
+        dest = b[w] if gj is None else (w // n_b) * n_i + b[w % n_b]
+        return dest, ft[ok], ff[ok]
 
 
 def _ranges(first: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -670,6 +694,7 @@ def _ride_on(
     minf: np.ndarray,
     hfl: np.ndarray,
     need: np.ndarray,
+    n_i: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every ride from the labels ``st`` (``edges``: CSR start, destination, cost and,
     forward, vehicle time) that passes the search's tests (``flight + hfl[v] <=
@@ -681,7 +706,8 @@ def _ride_on(
     the fastest the time test, and per destination the leanest and the fastest ride
     of all (``L``, ``Q``) drop what they dominate; what is left of a staircase is one
     range, tested exactly with the sums of :func:`_label_search`: ``(t + wait) + dt``
-    forward, ``t + cost`` reversed.
+    forward, ``t + cost`` reversed. ``n_i``: several starts at once, as in
+    :meth:`_Boarders.fly_on` (``minf``, ``hfl``, ``need`` per node ``j * n_i + u``).
     """
     e_start, e_dest, e_cost, e_dt = edges
 
@@ -689,9 +715,13 @@ def _ride_on(
         ts = t + e_cost[e]
         return ts if e_dt is None else ts + e_dt[e]
 
-    lo_e = e_start[st.node]
-    edge, g = _ranges(lo_e, e_start[st.node + 1] - lo_e)
-    dest = e_dest[edge]
+    if n_i is None or n_i == minf.size:
+        src, node = None, st.node
+    else:
+        src, node = np.divmod(st.node, n_i)
+    lo_e = e_start[node]
+    edge, g = _ranges(lo_e, e_start[node + 1] - lo_e)
+    dest = e_dest[edge] if src is None else src[g] * n_i + e_dest[edge]
     first, last = st.first[g], st.end[g] - 1
     t_q, f_q = arrive(st.times[first], edge), st.flights[first]  # the fastest's ride
     t_l, f_l = arrive(st.times[last], edge), st.flights[last]  # the leanest's
@@ -699,9 +729,9 @@ def _ride_on(
     live = f_l < cap[dest] + _MARGIN
     edge, g, dest = edge[live], g[live], dest[live]
     t_q, f_q, t_l, f_l = t_q[live], f_q[live], t_l[live], f_l[live]
-    n_i = minf.size
-    lf, lt = _least_of(n_i, dest, f_l, t_l)
-    qt, qf = _least_of(n_i, dest, t_q, f_q)
+    n_nodes = minf.size
+    lf, lt = _least_of(n_nodes, dest, f_l, t_l)
+    qt, qf = _least_of(n_nodes, dest, t_q, f_q)
     cost = t_l - st.times[last[live]]  # about the ride's time (the margin covers it)
     f_cap = np.minimum(cap, qf)[dest]
     t_cap = np.minimum(need, lt)[dest] - cost
@@ -725,6 +755,7 @@ def _bucket_search(
     reverse: bool,
     tg: _Targets,
     counters: SearchCounters | None,
+    defer: bool | None = None,
 ) -> list[np.ndarray]:
     """:func:`_label_search` with unlimited rides, a whole time bucket at a time (exact).
 
@@ -752,66 +783,84 @@ def _bucket_search(
     of the work). What is kept contains every Pareto-optimal label, and the sums are
     the same as in :func:`_label_search`, so the numbers are too
     (``tests/planning/test_planning_estimate.py``, bit for bit).
+
+    The starts are searched together (a label's node is ``j * I + u`` for interchange
+    ``u`` of the ``j``-th start; the starts never meet), one bucket of all of them at a
+    time, so the numpy calls are shared. ``defer`` (default: at most
+    :data:`_DEFER_INTERCHANGES` interchanges) leaves the last hop to the end: the search
+    then runs until no label is left, without the horizon and the pruning times, and
+    the ride arrivals it kept hop to the targets in one array operation. On small
+    transit networks (a city's 134 interchanges, thousands of targets) the labels are
+    few and the wanted targets and the pruning times cost more than they save; a label
+    that they would have pruned cannot lower an arrival (nor can a later one it
+    dominates, which they prune too), so the numbers are the same.
     """
     if max_rides is not None or not space.min_ride > 0:
         raise InvalidInputError("the bucketed search needs unlimited rides that take time")
+    if defer is None:
+        defer = _defers(space)
+    if defer:
+        return _bucket_many(space, starts, limits, reverse, tg, counters, True)
+    # with the horizon and pruning times, one start at a time (dense transit: the
+    # arrays of one start's bucket are large already)
     out = [np.zeros((starts.size, tg.points.size)) for _ in limits]
     for j, s in enumerate(starts.tolist()):
-        for lim_out, row in zip(
-            out, _bucket_one(space, s, limits, reverse, tg, counters), strict=True
-        ):
-            lim_out[j] = row
+        rows = _bucket_many(space, np.array([s]), limits, reverse, tg, counters, False)
+        for lim_out, row in zip(out, rows, strict=True):
+            lim_out[j] = row[0]
     return out
 
 
-def _bucket_one(
+#: At most this many interchanges: :func:`_bucket_search` searches every start of a block
+#: together and leaves the last hop to the end (``defer``).
+_DEFER_INTERCHANGES = 256
+
+
+def _defers(space: SearchSpace) -> bool:
+    """Whether :func:`_bucket_search` defers the last hop on ``space`` by default."""
+    return space.n_interchanges <= _DEFER_INTERCHANGES
+
+
+def _bucket_many(
     space: SearchSpace,
-    start: int,
+    starts: np.ndarray,
     limits: Sequence[float],
     reverse: bool,
     tg: _Targets,
     counters: SearchCounters | None,
+    defer: bool,
 ) -> list[np.ndarray]:
-    """One start of :func:`_bucket_search`: one array of arrivals per flight limit."""
+    """The starts of :func:`_bucket_search` together: one ``(starts, targets)`` array of
+    arrivals per flight limit."""
     n_i = space.n_interchanges
+    n_s, n_t = int(starts.size), int(tg.points.size)
     limit = max(limits)
-    direct = 0.0 + space.fly_points(start, tg.points)
+    direct = np.zeros((n_s, n_t))
+    for j, s in enumerate(starts.tolist()):
+        direct[j] = 0.0 + space.fly_points(s, tg.points)
     best = [np.where(direct <= lim, direct, math.inf) for lim in limits]
     if counters is not None:
-        counters.searches += 1
-    if n_i == 0 or space.ride_to.size == 0 or tg.points.size == 0:
+        counters.searches += n_s
+    if n_i == 0 or space.ride_to.size == 0 or n_t == 0 or n_s == 0:
         return best
-    hfl = tg.hfl_rev if reverse else tg.hfl
-    row0 = space.fly_pi[start]
-    # the targets that the static least flight (rides free) leaves in reach: waited for
-    reach_at = space.flight_bound(row0, reverse=not reverse)
-    key, offset = tg.key(), tg.offset
-    wanted = [np.isfinite(b) for b in best]
-    for lim, want in zip(limits, wanted, strict=True):
-        u = np.flatnonzero(reach_at <= lim)
-        lo = tg.start[u]
-        hi = np.searchsorted(key, (lim - reach_at[u]) + u * offset, side="right") + 1
-        idx, _ = _ranges(lo, np.clip(hi, lo, tg.start[u + 1]) - lo)
-        want[tg.pkg[idx]] = True
+    n_c = n_s * n_i  # the nodes: start j's interchange u is j * n_i + u
+    hfl = np.tile(tg.hfl_rev if reverse else tg.hfl, n_s)
+    row0 = (0.0 + space.fly_pi[starts]).reshape(-1)
     edges: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]
     if reverse:
         edges = (space.rev_start, space.rev_to, space.rev_cost, None)
     else:
         edges = (space.ride_start, space.ride_to, space.ride_wait, space.ride_dt)
     e_start = edges[0]
-    degree = e_start[1:] - e_start[:-1]
+    degree = np.tile(e_start[1:] - e_start[:-1], n_s)
     board = tg.boarders(reverse)
     width = space.min_ride * (1.0 - 1e-9)  # a ride always ends in a later bucket
-    minf = np.full(n_i, math.inf)  # least flight of a label at the node, earlier buckets
-    hop_f = np.full(n_i, math.inf)  # least flight of a ride arrival at the node
+    minf = np.full(n_c, math.inf)  # least flight of a label at the node, earlier buckets
+    hop_f = np.full(n_c, math.inf)  # least flight of a ride arrival at the node
     pool_r: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
     pool_f: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    hops: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     pushed = expanded = 0
-
-    def horizon_now() -> float:
-        return max(
-            (float(b[w].max()) if w.any() else -math.inf) for b, w in zip(best, wanted, strict=True)
-        )
 
     def add(pool: dict, nodes: np.ndarray, ts: np.ndarray, fs: np.ndarray, floor: int) -> None:
         nonlocal pushed
@@ -836,39 +885,75 @@ def _bucket_one(
             return parts[0]
         return tuple(np.concatenate(c) for c in zip(*parts, strict=True))  # type: ignore[return-value]
 
-    lbt = tg.time_bounds(reverse)
+    if defer:
+        wanted: list[np.ndarray] = []
+        horizon = np.full(n_s, math.inf)
+        need = np.full(n_c, math.inf)
+        period = 0
+    else:
+        # the targets that the static least flight (rides free) leaves in reach: waited
+        # for
+        key, offset = tg.key(), tg.offset
+        wanted = [np.isfinite(b) for b in best]
+        for j in range(n_s):
+            reach_at = space.flight_bound(row0[j * n_i : (j + 1) * n_i], reverse=not reverse)
+            for lim, want in zip(limits, wanted, strict=True):
+                u = np.flatnonzero(reach_at <= lim)
+                lo = tg.start[u]
+                hi = np.searchsorted(key, (lim - reach_at[u]) + u * offset, side="right") + 1
+                idx, _ = _ranges(lo, np.clip(hi, lo, tg.start[u + 1]) - lo)
+                want[j, tg.pkg[idx]] = True
+        lbt = tg.time_bounds(reverse)
+        lbt_finite = lbt is not None and bool(np.isfinite(lbt).all())
 
-    def need_now() -> np.ndarray:
-        # per interchange, the time before which a label there may still improve a
-        # wanted target: max_q best[q] - lbt[:, q] (a label at or after it cannot)
-        if lbt is None:
-            return np.full(n_i, horizon)
-        out = np.full(n_i, -math.inf)
-        for b, w in zip(best, wanted, strict=True):
-            if w.any():
-                bw = b[w]
-                tol = 1e-7 * np.maximum(1.0, np.abs(bw))  # for the bounds' rounding
-                np.maximum(out, (bw + tol - lbt[:, w]).max(axis=1), out=out)
-        return out
+        def horizon_now() -> np.ndarray:
+            out = np.full(n_s, -math.inf)
+            for b, w in zip(best, wanted, strict=True):
+                for j in range(n_s):
+                    if w[j].any():
+                        out[j] = max(out[j], float(b[j][w[j]].max()))
+            return out
 
-    horizon = horizon_now()
-    need = need_now()
-    # need only falls as ``best`` does, so a stale one prunes less, never wrongly: it is
-    # recomputed every ``period`` buckets, so that its (I, wanted targets) pass costs
-    # about as much as a few buckets of labels (at 10,000 addresses it did 3 ms per
-    # bucket, eight times the rest of the search)
-    n_want = max((int(w.sum()) for w in wanted), default=0)
-    period = max(1, (n_i * n_want) >> _NEED_SHIFT)
+        def need_now() -> np.ndarray:
+            # per interchange, the time before which a label there may still improve a
+            # wanted target: max_q best[q] - lbt[:, q] (a label at or after it cannot)
+            if lbt is None:
+                return np.repeat(horizon, n_i)
+            out = np.full((n_s, n_i), -math.inf)
+            for j in range(n_s):
+                for b, w in zip(best, wanted, strict=True):
+                    if w[j].any():
+                        bw = b[j][w[j]]
+                        if lbt_finite and not np.isfinite(bw).all():
+                            out[j] = math.inf  # what the sum below gives (no inf - inf)
+                            break
+                        tol = 1e-7 * np.maximum(1.0, np.abs(bw))  # for the bounds' rounding
+                        np.maximum(out[j], (bw + tol - lbt[:, w[j]]).max(axis=1), out=out[j])
+            return out.reshape(-1)
+
+        horizon = horizon_now()
+        need = need_now()
+        # need only falls as ``best`` does, so a stale one prunes less, never wrongly: it
+        # is recomputed every ``period`` buckets, so that its (I, wanted targets) pass
+        # costs about as much as a few buckets of labels (at 10,000 addresses it did 3 ms
+        # per bucket, eight times the rest of the search)
+        n_want = max((int(w[j].sum()) for w in wanted for j in range(n_s)), default=0)
+        period = max(1, (n_i * n_want) >> _NEED_SHIFT)
     since = 0
     nd0 = np.flatnonzero((row0 + hfl <= limit) & (row0 < need) & (degree > 0))
     add(pool_f, nd0, 0.0 + row0[nd0], 0.0 + row0[nd0], 0)
+    flat_best = [b.reshape(-1) for b in best]
     while pool_r or pool_f:
         k = min(min(pool_r, default=2**62), min(pool_f, default=2**62))
-        if k * width > horizon + 1.0:  # every label of the bucket is later
+        if k * width > float(horizon.max()) + 1.0:  # every label of the bucket is later
             break
         # 1. the ride arrivals of the bucket: last hop, then flights on
         rn, rt, rf = take(pool_r, k)
         keep = (rt < need[rn]) & (rf < minf[rn])
+        on = None
+        if n_s > 1 and not defer:  # the starts whose horizon the bucket is beyond stop
+            on = k * width <= horizon + 1.0
+            keep &= on[rn // n_i]
         rn, rt, rf = rn[keep], rt[keep], rf[keep]
         if rn.size:
             st = _Stairs(rn, rt, rf)
@@ -878,15 +963,20 @@ def _bucket_one(
             prev = hop_f[rn]
             same = rn[1:] == rn[:-1]
             prev[1:][same] = rf[:-1][same]
-            for lim, b in zip(limits, best, strict=True):
-                _hop_beyond(tg, rn, rt, rf, prev, lim, b)
+            if defer:
+                hops.append((rn, rt, rf, prev))
+            else:
+                for lim, b in zip(limits, flat_best, strict=True):
+                    _hop_beyond(tg, rn, rt, rf, prev, lim, b, n_i)
             np.minimum.at(hop_f, rn, rf)
-            fw, ft_, ff_ = board.fly_on(st, limit, minf, hfl, need)
+            fw, ft_, ff_ = board.fly_on(st, limit, minf, hfl, need, n_i)
             add(pool_f, fw, ft_, ff_, k)
         # 2. the flight arrivals of the bucket, with its ride arrivals: one staircase per
         # node (what either dominates drops out: its rides would be dominated)
         fn, ft, ff = take(pool_f, k)
         keep = (ft < need[fn]) & (ff < minf[fn])
+        if on is not None:
+            keep &= on[fn // n_i]
         fn, ft, ff = fn[keep], ft[keep], ff[keep]
         if rn.size + fn.size:
             st = _Stairs(
@@ -895,19 +985,24 @@ def _bucket_one(
             expanded += st.nodes.size
             np.minimum.at(minf, st.nodes, st.flights)
             # 3. every ride from them
-            dn, dt, df = _ride_on(st, edges, limit, minf, hfl, need)
+            dn, dt, df = _ride_on(st, edges, limit, minf, hfl, need, n_i)
             add(pool_r, dn, dt, df, k + 1)
-        horizon = horizon_now()
-        since += 1
-        if since >= period:
-            need, since = need_now(), 0
+        if not defer:
+            horizon = horizon_now()
+            since += 1
+            if since >= period:
+                need, since = need_now(), 0
+    if hops:
+        hn, ht, hf, _ = (np.concatenate(c) for c in zip(*hops, strict=True))
+        for lim, b in zip(limits, best, strict=True):
+            _hop_all(tg, hn, ht, hf, lim, b, n_i)
     if counters is not None:
         counters.labels_pushed += pushed
         counters.labels_expanded += expanded
     return best
 
 
-#: :func:`_bucket_one` recomputes its per-interchange pruning times every
+#: :func:`_bucket_many` recomputes its per-interchange pruning times every
 #: ``(interchanges x wanted targets) >> _NEED_SHIFT`` buckets (at least every bucket).
 _NEED_SHIFT = 14
 
@@ -925,24 +1020,130 @@ def _hop_beyond(
     prev: np.ndarray,
     lim: float,
     best: np.ndarray,
+    n_i: int,
 ) -> None:
     """The last hop of ride arrivals ``(nodes, times, flights)`` to the targets at
     flight in ``(lim - prev, lim - flight]`` (the nearer ones an earlier arrival with
     flight ``prev`` serves no later; one more on each side, for rounding: the budget is
-    then tested exactly), lowering ``best``."""
+    then tested exactly), lowering ``best``: the flat ``(starts, targets)`` arrivals,
+    node ``j * n_i + u`` being interchange ``u`` of start ``j``. In pieces of about
+    :data:`_HOP_CHUNK` (arrival, target) pairs."""
     use = flights <= lim
     if not use.any():
         return
     nodes, times, flights, prev = nodes[use], times[use], flights[use], prev[use]
-    lo_seg, hi_seg = tg.start[nodes], tg.start[nodes + 1]
-    key, off = tg.key(), nodes * tg.offset
+    src, u = np.divmod(nodes, n_i)
+    lo_seg, hi_seg = tg.start[u], tg.start[u + 1]
+    key, off = tg.key(), u * tg.offset
     hi = np.minimum(np.searchsorted(key, (lim - flights) + off, side="right") + 1, hi_seg)
     lo = np.searchsorted(key, (lim - prev) + off, side="left") - 1
     lo = np.clip(np.where(np.isfinite(prev), lo, lo_seg), lo_seg, hi_seg)
-    idx, owner = _ranges(lo, np.maximum(hi - lo, 0))
-    x = tg.fly[idx]
-    ok = flights[owner] + x <= lim
-    np.minimum.at(best, tg.pkg[idx[ok]], times[owner[ok]] + x[ok])
+    length = np.maximum(hi - lo, 0)
+    base = src * tg.points.size
+    cuts = [0, length.size]
+    total = int(length.sum())
+    if total > _HOP_CHUNK:
+        at = np.searchsorted(np.cumsum(length), np.arange(_HOP_CHUNK, total, _HOP_CHUNK))
+        cuts = np.unique(np.r_[0, at, length.size]).tolist()
+    for a, z in itertools.pairwise(cuts):
+        idx, owner = _ranges(lo[a:z], length[a:z])
+        owner += a
+        x = tg.fly[idx]
+        ok = flights[owner] + x <= lim
+        owner, idx, x = owner[ok], idx[ok], x[ok]
+        np.minimum.at(best, base[owner] + tg.pkg[idx], times[owner] + x)
+
+
+def _hop_all(
+    tg: _Targets,
+    nodes: np.ndarray,
+    times: np.ndarray,
+    flights: np.ndarray,
+    lim: float,
+    best: np.ndarray,
+    n_i: int,
+) -> None:
+    """The last hop of every ride arrival ``(nodes, times, flights)`` of a search to the
+    targets in range, lowering ``best`` (``(starts, targets)``; node ``j * n_i + u`` is
+    interchange ``u`` of start ``j``). The arrivals at each node come in the order the
+    search kept them: time rising, flight falling (one staircase).
+
+    Per node the arrival that serves a target at flight ``x`` is the first whose flight
+    ``f`` has ``f + x <= lim`` (the fastest that reaches it): arrival ``i`` serves
+    the targets of the interchange's list (sorted by flight) from the count the one
+    before reaches to its own, both counted exactly. Then per interchange one array
+    over (starts with an arrival there × its targets up to the farthest any reaches):
+    ``time + x`` against the arrivals so far, a target once per start, so no
+    scatter-minimum is needed. The same sums and the same minima as :func:`_hop_beyond`.
+    """
+    use = flights <= lim
+    if not use.any():
+        return
+    nodes, times, flights = nodes[use], times[use], flights[use]
+    n_s = best.shape[0]
+    src, u = np.divmod(nodes, n_i)
+    # by interchange, then start; the order within a node is kept
+    order = np.argsort(u * n_s + src, kind="stable")
+    nodes, times, flights, src, u = (a[order] for a in (nodes, times, flights, src, u))
+    a_seg, z_seg = tg.start[u], tg.start[u + 1]
+    fly = tg.fly
+    q = np.searchsorted(tg.key(), (lim - flights) + u * tg.offset, side="right")
+    q = np.minimum(np.maximum(q, a_seg), z_seg)
+    while True:  # exactly: the targets with flights + x <= lim are a prefix of the list
+        up = np.flatnonzero(q < z_seg)
+        up = up[flights[up] + fly[q[up]] <= lim]
+        if not up.size:
+            break
+        q[up] += 1
+    while True:
+        down = np.flatnonzero(q > a_seg)
+        down = down[flights[down] + fly[q[down] - 1] > lim]
+        if not down.size:
+            break
+        q[down] -= 1
+    q -= a_seg  # the count within the interchange's list
+    first, end = _groups(nodes)
+    # per arrival the targets it serves: from what the one before reaches to its own
+    count = np.diff(q, prepend=0)
+    count[first] = q[first]
+    # one row per node: its arrivals' times, then inf up to the interchange's longest
+    gu = u[first]
+    reach = q[end - 1]
+    u_first, u_end = _groups(gu)
+    longest = np.maximum.reduceat(reach, u_first)
+    row_len = np.repeat(longest, u_end - u_first)
+    n_a, n_g = nodes.size, first.size
+    where_arrival = np.arange(n_a) + np.repeat(np.arange(n_g), end - first)
+    seg_t = np.full(n_a + n_g, math.inf)
+    seg_n = np.zeros(n_a + n_g, dtype=np.int64)
+    seg_t[where_arrival] = times
+    seg_n[where_arrival] = count
+    seg_n[end + np.arange(n_g)] = row_len - reach  # the padding after each node's row
+    segs = np.r_[0, end + np.arange(1, n_g + 1)]  # each node's segments end after its pad
+    every = np.arange(n_s)
+    by_target = np.ascontiguousarray(best.T)  # rows of starts: one gather per target
+    for k, (g0, g1) in enumerate(zip(u_first.tolist(), u_end.tolist(), strict=True)):
+        width = int(longest[k])
+        if width == 0:
+            continue
+        at = int(tg.start[gu[g0]])
+        x, pkg = fly[at : at + width], tg.pkg[at : at + width]
+        s0, s1 = int(segs[g0]), int(segs[g1])
+        served = np.repeat(seg_t[s0:s1], seg_n[s0:s1]).reshape(g1 - g0, width)
+        cand = x[:, None] + served.T  # (targets, starts here)
+        rows = src[first[g0:g1]]
+        cur = by_target[pkg]
+        if rows.size == n_s and (rows == every).all():
+            np.minimum(cur, cand, out=cur)
+        else:
+            cur[:, rows] = np.minimum(cur[:, rows], cand)
+        by_target[pkg] = cur
+    best[...] = by_target.T
+
+
+#: (arrival, target) pairs of one piece of :func:`_hop_beyond` (memory: a few arrays of
+#: this many numbers).
+_HOP_CHUNK = 1 << 21
 
 
 def _hop(
