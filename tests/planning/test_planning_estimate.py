@@ -225,16 +225,19 @@ def test_bad_max_rides_and_budgets() -> None:
     short_waits=st.booleans(),
     fast=st.booleans(),
     bounds=st.booleans(),
+    defer=st.booleans(),
 )
 def test_bucket_search_equals_the_rounds_of_rides(
-    seed, n_i, n_routes, budget, co_located, short_waits, fast, bounds
+    seed, n_i, n_routes, budget, co_located, short_waits, fast, bounds, defer
 ) -> None:
     """The bucketed search (unlimited rides, a whole time bucket at a time, stopping at
     the last arrival) gives the arrivals of the rounds of rides bit for bit, forward and
     reversed, for two flight limits at once, to packages and to depots; with co-located
     packages, with waits short against the flights (many buckets), with vehicles faster
     than the UAV (rides shorten the static time bounds that prune labels no target can
-    use) and without those bounds (``bounds=False``: the horizon alone)."""
+    use) and without those bounds (``bounds=False``: the horizon alone); one start at a
+    time and every start together, with the last hop in each bucket or deferred to the
+    end (``defer``: every start together, no horizon, one array per interchange)."""
     from uavhitch.planning import estimate as est
 
     space = random_space(
@@ -273,10 +276,12 @@ def test_bucket_search_equals_the_rounds_of_rides(
         for reverse in (False, True):
             if not bounds:  # as when the bounds would cost too much
                 tg._cache[("lbt", reverse)] = None
-            ours = est._bucket_search(space, starts, lims, None, reverse, tg, None)
+            ours = est._bucket_search(space, starts, lims, None, reverse, tg, None, defer)
             theirs = est._label_search(space, starts, lims, None, reverse, tg, None)
-            for a, b in zip(ours, theirs, strict=True):
+            together = est._bucket_many(space, starts, lims, reverse, tg, None, defer)
+            for a, b, c in zip(ours, theirs, together, strict=True):
                 assert np.array_equal(a, b)
+                assert np.array_equal(c, b)
 
 
 def test_bucket_search_refuses_limited_or_instant_rides() -> None:
@@ -421,3 +426,135 @@ def test_least_before_each_in_its_run() -> None:
             if prior:
                 want[i] = min(prior)
         assert np.array_equal(est._least_before(nodes, values), want)
+
+
+def _edge_space(seed: int, n_inter: int, n_routes: int, n_depots: int, n_packages: int):
+    """A random space whose packages include the edge cases of the last hop: parcels on
+    a depot, many on one address, on an interchange, and beyond any flight."""
+    base = random_space(
+        seed,
+        n_interchanges=n_inter,
+        n_routes=n_routes if n_inter >= 2 else 0,
+        n_depots=n_depots,
+        n_packages=n_packages,
+        size=8000.0,
+        vehicle=(0.5, 3.0),
+        wait=(5.0, 120.0),
+        max_stops=8,
+    )
+    rng = np.random.default_rng(seed)
+    pkg = base.package_xy.copy()
+    m = pkg.shape[0]
+    if m:
+        pkg[rng.random(m) < 0.15] = base.depot_xy[0]  # on a depot node
+        many = rng.random(m) < 0.3
+        pkg[many] = pkg[int(np.flatnonzero(many)[0])] if many.any() else pkg[many]
+        far = rng.random(m) < 0.1
+        pkg[far] = 10.0 * 8000.0 + rng.uniform(0, 100.0, (int(far.sum()), 2))  # unreachable
+        if n_inter:
+            on = rng.random(m) < 0.15
+            pkg[on] = base.interchange_xy[rng.integers(0, n_inter, int(on.sum()))]
+    return SearchSpace(
+        depot_xy=base.depot_xy,
+        package_xy=pkg,
+        interchange_xy=base.interchange_xy,
+        wait=base.wait,
+        routes=base.routes,
+        uav_speed=base.uav_speed,
+        flight_budget=base.flight_budget,
+        budget_mode=base.budget_mode,
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_inter=st.integers(0, 24),
+    n_routes=st.integers(0, 10),
+    n_depots=st.integers(1, 6),
+    n_packages=st.integers(0, 40),
+    leg=st.sampled_from([None, 0.3]),
+)
+def test_small_transit_fast_path_equals_the_general_search_and_the_former(
+    seed, n_inter, n_routes, n_depots, n_packages, leg
+) -> None:
+    """Small transit networks take the fast path (every depot searched together, the
+    last hop deferred to one array per interchange): its numbers equal those of the
+    general bucketed search (a depot at a time, the last hop in each bucket, the
+    horizon) bit for bit and the former per-depot searches over every point to 1e-9;
+    with no interchanges or no routes, parcels on depot nodes, many on one address, on
+    interchanges and unreachable ones."""
+    from uavhitch.planning import estimate as est
+
+    space = _edge_space(seed, n_inter, n_routes, n_depots, n_packages)
+    assert est._defers(space)
+    budget = None if leg is None else leg * space.flight_budget
+    fast = estimate_passage_times(space, leg_budget=budget)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(est, "_DEFER_INTERCHANGES", -1)
+        assert not est._defers(space)
+        general = estimate_passage_times(space, leg_budget=budget)
+    assert np.array_equal(fast, general)
+    _same(fast, reference_passage_times(space, leg_budget=budget))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_i=st.integers(2, 12),
+    n_starts=st.integers(1, 4),
+    n_arrivals=st.integers(0, 60),
+    ties=st.booleans(),
+)
+def test_deferred_last_hop_against_brute_force(seed, n_i, n_starts, n_arrivals, ties) -> None:
+    """``_hop_all`` (every ride arrival of a search to every target in range, one array per
+    interchange) against brute force over every (arrival, target) pair with the same sums:
+    ``min(best, time + x)`` where ``flight + x <= lim``; staircases per node as the
+    search keeps them (time rising, flight falling), flights at the edge of the limit,
+    co-located targets; the same as ``_hop_beyond`` (the hop within the buckets)."""
+    from uavhitch.planning import estimate as est
+
+    space = random_space(seed, n_interchanges=n_i, n_routes=1, n_depots=1, n_packages=25)
+    rng = np.random.default_rng(seed)
+    lim = est._limit(space.flight_budget / 2.0)
+    points = np.arange(space.n_depots, space.n_points)
+    tg = est._Targets(space, points, lim)
+    nodes = rng.integers(0, n_starts * n_i, n_arrivals)
+    times = rng.uniform(0.0, 900.0, n_arrivals)
+    flights = rng.uniform(0.0, lim * 1.1, n_arrivals)
+    if ties:
+        times = np.round(times / 50.0) * 50.0
+        flights = np.round(flights / 40.0) * 40.0
+    # some flights that reach a target exactly at the limit
+    for a in range(0, n_arrivals, 2):
+        u = int(nodes[a] % n_i)
+        lo, hi = int(tg.start[u]), int(tg.start[u + 1])
+        if hi > lo:  # and a few ulps either side (where the sorted keys round coarser)
+            x = tg.fly[int(rng.integers(lo, hi))]
+            flights[a] = max(0.0, (lim - x) + int(rng.integers(-20, 21)) * np.spacing(lim))
+    stairs = est._Stairs(nodes, times, flights)
+    n_t = points.size
+    best = np.where(
+        rng.random((n_starts, n_t)) < 0.5, rng.uniform(0, 1500.0, (n_starts, n_t)), math.inf
+    )
+    want = best.copy()
+    fly = space.fly_pi[points]  # (targets, interchanges)
+    for c, t, f in zip(
+        stairs.nodes.tolist(), stairs.times.tolist(), stairs.flights.tolist(), strict=True
+    ):
+        j, u = divmod(c, n_i)
+        for q in range(n_t):
+            x = fly[q, u]
+            if x <= lim and f + x <= lim:
+                want[j, q] = min(want[j, q], t + x)
+    got = best.copy()
+    est._hop_all(tg, stairs.nodes, stairs.times, stairs.flights, lim, got, n_i)
+    assert np.array_equal(got, want)
+    prev = np.full(stairs.nodes.size, math.inf)
+    same = stairs.nodes[1:] == stairs.nodes[:-1]
+    prev[1:][same] = stairs.flights[:-1][same]
+    beyond = best.copy()
+    est._hop_beyond(
+        tg, stairs.nodes, stairs.times, stairs.flights, prev, lim, beyond.reshape(-1), n_i
+    )
+    assert np.array_equal(beyond, want)

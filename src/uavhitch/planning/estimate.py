@@ -185,6 +185,8 @@ _BLOCK = 16
 #: Depots searched at once by :func:`_bucket_search` when it defers the last hop (small
 #: transit: arrays of about ``_DEFER_BLOCK x`` interchanges x boarders numbers).
 _DEFER_BLOCK = 64
+#: (interchange, target) flights :class:`_Targets` reads at once.
+_TARGET_CELLS = 1 << 20
 #: Candidate flight labels built at once (memory: a few arrays of this many numbers).
 _FLIGHT_CHUNK = 1 << 20
 
@@ -199,11 +201,11 @@ class _Targets:
     ``points``: the space's point indices of the targets (for packages one per distinct
     position: parcels at one address share every number, so the searches run over
     addresses and :func:`passage_times_for` copies the result to each parcel). For each
-    interchange ``u``: the targets whose flight from ``u`` fits ``limit`` (a
-    :class:`scipy.spatial.cKDTree` ball query, then the exact flight times of the
-    space), sorted by flight time, in ``pkg``/``fly`` from ``start[u]``; ``hfl[u]``
-    (``hfl_rev[u]``) the least flight from ``u`` to any target with rides free in the
-    graph (the reversed graph): the pruning bound of the searches. Arrays sized
+    interchange ``u``: the targets whose flight from ``u`` fits ``limit`` (the flight
+    times of the space, a few interchanges at a time), sorted by flight time, in
+    ``pkg``/``fly`` from ``start[u]``; ``hfl[u]`` (``hfl_rev[u]``) the least flight
+    from ``u`` to any target with rides free in the graph (the reversed graph): the
+    pruning bound of the searches. Arrays sized
     interchanges × targets within range: never packages × packages.
     """
 
@@ -224,20 +226,18 @@ class _Targets:
         if n_i == 0 or n_t == 0:
             return
         v = space.uav_speed
-        xy = space.points_xy[self.points]
-        tree = cKDTree(xy)
-        radius = limit * v * (1.0 + 1e-9) + 1e-6
-        near = tree.query_ball_point(space.interchange_xy, r=radius)
+        tree = cKDTree(space.points_xy[self.points])
         pkgs, flys, counts = [], [], np.zeros(n_i, dtype=np.int64)
-        for u, lst in enumerate(near):
-            idx = np.asarray(sorted(lst), dtype=np.int64)
-            fl = space.fly_pi[self.points[idx], u] if idx.size else np.zeros(0)
-            keep = fl <= limit
-            idx, fl = idx[keep], fl[keep]
-            order = np.argsort(fl, kind="stable")
-            pkgs.append(idx[order])
-            flys.append(fl[order])
-            counts[u] = idx.size
+        step = max(1, _TARGET_CELLS // n_t)
+        for u0 in range(0, n_i, step):
+            block = np.ascontiguousarray(space.fly_pi[self.points, u0 : u0 + step].T)
+            for u, fl in enumerate(block, start=u0):
+                idx = np.flatnonzero(fl <= limit)
+                fl = fl[idx]
+                order = np.argsort(fl, kind="stable")
+                pkgs.append(idx[order])
+                flys.append(fl[order])
+                counts[u] = idx.size
         self.start[1:] = np.cumsum(counts)
         self.pkg = np.concatenate(pkgs)
         self.fly = np.concatenate(flys)
