@@ -25,7 +25,11 @@ distinct package positions. The numbers equal those of the former per-depot sear
 over the whole point set (``tests/planning/test_planning_estimate.py`` checks it to
 1e-9 on random instances and bit for bit on the bundled city); the work is ``3K``
 label searches over interchanges plus ``O(K · I · addresses in range)`` array
-operations, instead of ``3K`` searches over every package.
+operations, instead of ``3K`` searches over every package. With unlimited rides the
+searches go a time bucket at a time (:func:`_bucket_search`); on small transit networks
+(at most :data:`_DEFER_INTERCHANGES` interchanges, e.g. a city's 134) the depots of a
+block are searched together and the last hop is made once at the end, one array per
+interchange over (addresses in range × depots).
 """
 
 from __future__ import annotations
