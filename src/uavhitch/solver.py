@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from uavhitch._gc import collect_less
 from uavhitch.allocation import Allocation, AllocationMethod, UnservableError, allocate
 from uavhitch.congestion import CongestionBound, congestion_bound
 from uavhitch.errors import InvalidInputError, InvalidScenarioError
@@ -419,6 +420,7 @@ def passage_times(
     return half.where_finite(whole)
 
 
+@collect_less()
 def solve(
     scenario: Scenario,
     *,

@@ -90,6 +90,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uavhitch._gc import collect_less
 from uavhitch._verify_geometry import check_geometry
 from uavhitch.errors import InvalidInputError, PlanInvalidError
 from uavhitch.plan import Plan
@@ -239,6 +240,7 @@ def check_plan(plan: PlanSource, *, rel_tol: float = 1e-6, abs_tol: float = 1e-6
         raise PlanInvalidError(violations)
 
 
+@collect_less()
 def verify_report(
     plan: PlanSource, *, rel_tol: float = 1e-6, abs_tol: float = 1e-6
 ) -> VerificationReport:

@@ -16,6 +16,7 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 
+from uavhitch._gc import collect_less
 from uavhitch._version import __version__
 from uavhitch.errors import InvalidInputError, UavHitchError
 
@@ -57,7 +58,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        code = int(args.func(args))
+        with collect_less():  # a batch run: the plan's objects live to the end
+            code = int(args.func(args))
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
         return code
     except BrokenPipeError:
