@@ -157,6 +157,39 @@ def test_gtfs_timed_bus_routes_are_marked_given_and_still_valid() -> None:
     assert verify_plan(plan) == []
 
 
+@pytest.mark.parametrize("bus_times", ["road", "gtfs"])
+def test_route_paths_equal_full_shortest_path_trees(bus_times: str) -> None:
+    """The limited Dijkstra trees give the paths of full trees from every stop.
+
+    ``add_geometry`` grows each stop's tree only as far as its longest hop (and in
+    full where a timetable's hop is shorter than the road): the paths must be exactly
+    those of one unlimited Dijkstra per stop, and each hop a shortest road path.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    from uavhitch.network.routes import path_from_predecessors
+
+    scenario = _scenario(bus_times=bus_times)
+    plan = solve(scenario, planner="cabps").plan
+    network = scenario.network
+    index = {n: i for i, n in enumerate(network.node_order)}
+    ids = [str(n) for n in network.node_order]
+    by_id = {r.id: r for r in network.routes}
+    given = 0
+    for rid, route in plan.routes.items():
+        stops = [index[network.interchange_nodes[s]] for s in by_id[rid].stops]
+        dist, pred = dijkstra(network.csr, directed=True, indices=stops, return_predecessors=True)
+        expected = [ids[stops[0]]]
+        for k, (a, b) in enumerate(itertools.pairwise(stops)):
+            expected += [ids[i] for i in path_from_predecessors(pred[k], a, b)[1:]]
+        assert list(route.path) == expected, rid
+        hops = np.diff(by_id[rid].times)
+        road = dist[np.arange(len(stops) - 1), stops[1:]]
+        given += int(np.any(road > hops * (1 + 1e-9) + 1e-6))
+    if bus_times == "gtfs":
+        assert given > 0  # the full-tree fallback was exercised
+
+
 # ---------------------------------------------------------------- tampering
 
 

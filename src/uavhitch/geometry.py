@@ -159,14 +159,7 @@ def add_geometry(plan: Plan, scenario: Any) -> Plan:
     missing = [rid for rid in plan.routes if rid not in by_id]
     if missing:
         raise InvalidInputError(f"plan routes not in the scenario's network: {missing[:5]}")
-    stop_nodes = sorted(
-        {index[network.interchange_nodes[s]] for rid in plan.routes for s in by_id[rid].stops}
-    )
-    dist = pred = np.empty((0, len(order)))
-    if stop_nodes:
-        dist, pred = dijkstra(
-            network.csr, directed=True, indices=stop_nodes, return_predecessors=True
-        )
+    stop_nodes, dist, pred = _stop_trees(network, [by_id[rid] for rid in plan.routes], index)
     row = {n: k for k, n in enumerate(stop_nodes)}
     routes_out: dict[str, PlanRoute] = {}
     for rid, route in plan.routes.items():
@@ -203,6 +196,49 @@ def add_geometry(plan: Plan, scenario: Any) -> Plan:
     return dataclasses.replace(
         plan, crs=crs, road=road, nodes=nodes_out, routes=routes_out, uavs=tuple(uavs)
     )
+
+
+def _stop_trees(
+    network: Any, routes: Sequence[Any], index: dict[Hashable, int]
+) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """Shortest-path trees (distances, predecessors) from every stop that starts a hop.
+
+    Each tree is grown only as far as that stop's longest hop needs: a route's hop
+    times are its road times (``timing = "road"``), so a Dijkstra limited to the
+    longest hop from the stop reaches every next stop. Where a hop's road time is
+    longer (a timetable's ``"given"`` times), the stop's tree is grown in full.
+    Returns the stops (CSR indices, sorted; every stop of ``routes``, so that
+    :func:`_route_path` finds a row for each) and the ``(stops, nodes)`` arrays.
+    """
+    interchange = network.interchange_nodes
+    reach: dict[int, float] = {}
+    for route in routes:
+        stops = [index[interchange[s]] for s in route.stops]
+        hops = np.diff(np.asarray(route.times, dtype=np.float64))
+        for k, a in enumerate(stops):
+            need = float(hops[k]) if k < hops.size else 0.0
+            reach[a] = max(reach.get(a, 0.0), need)
+    stop_nodes = sorted(reach)
+    row = {a: r for r, a in enumerate(stop_nodes)}
+    n = len(network.node_order)
+    dist = np.full((len(stop_nodes), n), np.inf)
+    pred = np.full((len(stop_nodes), n), -9999, dtype=np.int32)
+    for r, a in enumerate(stop_nodes):
+        # the margin keeps a hop whose time is its road time inside the limit
+        limit = reach[a] * (1.0 + 1e-9) + 1e-6
+        d, p = dijkstra(
+            network.csr, directed=True, indices=a, return_predecessors=True, limit=limit
+        )
+        dist[r], pred[r] = d, p
+    for route in routes:  # hops longer than their road time allowed: full trees
+        stops = [index[interchange[s]] for s in route.stops]
+        for a, b in itertools.pairwise(stops):
+            r = row[a]
+            if not np.isfinite(dist[r, b]):
+                dist[r], pred[r] = dijkstra(
+                    network.csr, directed=True, indices=a, return_predecessors=True
+                )
+    return stop_nodes, dist, pred
 
 
 def _route_path(
