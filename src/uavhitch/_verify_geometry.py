@@ -173,6 +173,47 @@ class _Geo:
             return False
         return True
 
+    def lonlat_fine(self, nodes: Mapping[str, Any]) -> set[Any]:
+        """Ids of the nodes whose lon/lat :meth:`lonlat_ok` would accept, vectorised.
+
+        Only nodes whose ``lon``, ``lat``, ``x`` and ``y`` are all floats are tried;
+        every other node (and every node that fails here) goes through
+        :meth:`lonlat_ok`, which names its problem.
+        """
+        assert self.proj is not None
+        ids: list[Any] = []
+        rows: list[tuple[float, float, float, float]] = []
+        for nid, nd in nodes.items():
+            if type(nd) is not dict:
+                continue
+            row = (nd.get("lon"), nd.get("lat"), nd.get("x"), nd.get("y"))
+            if all(type(v) is float for v in row):
+                ids.append(nid)
+                rows.append(row)  # type: ignore[arg-type]
+        if not rows:
+            return set()
+        lon, lat, x, y = np.asarray(rows, dtype=np.float64).T
+        with np.errstate(invalid="ignore"):
+            inside = (
+                np.isfinite(lon)
+                & np.isfinite(lat)
+                & np.isfinite(x)
+                & np.isfinite(y)
+                & (lon >= -180.0)
+                & (lon <= 180.0)
+                & (lat >= -90.0)
+                & (lat <= 90.0)
+            )
+            px, py = utm_forward(
+                np.where(inside, lon, 0.0),
+                np.where(inside, lat, 0.0),
+                self.proj.zone,
+                self.proj.south,
+            )
+            off = np.hypot(px - x, py - y)
+            good = inside & (off <= LONLAT_TOL_M)
+        return {nid for nid, ok in zip(ids, good.tolist(), strict=True) if ok}
+
     def need_projection(self, where: str) -> None:
         if self.proj is not None:
             return
@@ -191,11 +232,14 @@ class _Geo:
         if not (type(nodes) is dict or isinstance(nodes, Mapping)):
             return out
         told = False
+        fine: set[Any] = set()  # nodes whose lon/lat pass, checked in one array operation
         if self.proj is not None:
+            fine = self.lonlat_fine(nodes)
             pairs = [
                 (nd["lon"], nd["lat"])
-                for nd in nodes.values()
-                if (type(nd) is dict or isinstance(nd, Mapping))
+                for nid, nd in nodes.items()
+                if nid not in fine
+                and (type(nd) is dict or isinstance(nd, Mapping))
                 and _num(nd.get("lon"))
                 and _num(nd.get("lat"))
                 and -180.0 <= nd["lon"] <= 180.0
@@ -213,6 +257,8 @@ class _Geo:
             w = f"nodes.{nid}"
             if ("lon" in nd) != ("lat" in nd):
                 self.v.append(f"{w}: give both lon and lat or neither")
+            elif nid in fine:
+                pass
             elif "lon" in nd:
                 if self.proj is None and not told:
                     self.need_projection(w)

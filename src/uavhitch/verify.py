@@ -981,7 +981,10 @@ class _Checker:
             for sub in u.subtasks or ():
                 if sub.package is None:
                     continue
-                if self.is_package(sub.package, nodes, sub.label):
+                node = nodes.get(sub.package)  # the common case first: no message to build
+                if (node is not None and node.kind == "package") or self.is_package(
+                    sub.package, nodes, sub.label
+                ):
                     delivered_at.setdefault(sub.package, []).append(sub.label)
         for w, package, _, _ in failed or ():
             if package is not None and self.is_package(package, nodes, w):
@@ -1044,7 +1047,9 @@ class _Checker:
         for sub in subs:
             for key, depot in (("depot_from", sub.depot_from), ("depot_to", sub.depot_to)):
                 if depot is not None:
-                    self.is_kind(depot, "depot", nodes, f"{sub.label}: {key} {depot}")
+                    node = nodes.get(depot)  # the common case first: no message to build
+                    if node is None or node.kind != "depot":
+                        self.is_kind(depot, "depot", nodes, f"{sub.label}: {key} {depot}")
             if sub.start is not None and sub.start < -self.abs:
                 self.add(f"{sub.label}: starts at t = {_fmt(sub.start)} s, before t = 0")
             self.check_start_end(sub.label, sub.start, sub.end)
