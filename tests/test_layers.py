@@ -22,7 +22,7 @@ PACKAGE = SRC / "uavhitch"
 #: Bottom to top. The package root (``uavhitch/__init__``, the user's facade) sits
 #: above everything and nothing may import from it.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "_version"),  # the exception tree; the version
+    ("errors", "_version", "_gc"),  # the exception tree; the version; GC thresholds
     (
         "_io",
         "_limits",
