@@ -46,6 +46,7 @@ __all__ = [
     "budget_reason",
     "plan_each",
     "search_subtask",
+    "straight_subtasks",
 ]
 
 
@@ -197,6 +198,73 @@ def _straight_round_trip(space: SearchSpace, d: int, g: int, t0: float) -> PathR
     )
 
 
+def straight_subtasks(
+    space: SearchSpace, requests: Sequence[SubtaskRequest]
+) -> list[SubtaskPath | None]:
+    """Per request, its path when straight flights are the exact search's answer, else ``None``.
+
+    Per-leg mode, deliveries (``d → g → d'``): both legs fly straight within T̄/2 and
+    each is faster than the lower bound of any way with a ride
+    (:func:`_straight_leg`'s test), so :func:`search_subtask` would return exactly
+    these two flights, whatever the reservations hold, and the path occupies no
+    interchange (it changes nothing for the rest of the round). The tests and times
+    are computed for all requests at once on arrays, with the float operations of
+    :meth:`SearchSpace.fly_point` and :func:`_straight_leg` (the same bits); only the
+    paths found are built one by one. This is how a subtask that direct flight serves
+    costs O(1) (issue 12, item 3). Repositions, round-trip mode and requests that may
+    need a ride get ``None`` (:func:`search_subtask` decides them, straight legs there
+    in O(1) too). Each path's ``seconds`` is an equal share of the time the tests took.
+    """
+    t_start = time.perf_counter()
+    out: list[SubtaskPath | None] = [None] * len(requests)
+    if space.budget_mode != "per_leg" or not math.isfinite(space.min_ride):
+        return out  # no ride at all: _beats_rides never holds (its bound is inf)
+    which = [j for j, r in enumerate(requests) if r.package is not None]
+    if not which:
+        return out
+    n, k = len(which), space.n_depots
+    d = np.fromiter((requests[j].depot_from for j in which), np.int64, n)
+    g = np.fromiter((requests[j].package for j in which), np.int64, n) + k
+    d2 = np.fromiter((requests[j].depot_to for j in which), np.int64, n)
+    t0 = np.fromiter((requests[j].start for j in which), np.float64, n)
+    xy, speed, near = space.points_xy, space.uav_speed, space.near_fly
+    out_b, back_b = space.leg_budgets()
+
+    def straight(p: np.ndarray, q: np.ndarray, budget: float) -> tuple[np.ndarray, np.ndarray]:
+        # fly_point's operations; _straight_leg's tests (with ride_lower_bound's sum)
+        dx, dy = xy[p, 0] - xy[q, 0], xy[p, 1] - xy[q, 1]
+        f = np.sqrt(dx * dx + dy * dy) / speed
+        lb = near[p] + space.min_ride + near[q]
+        ok = (0.0 + f <= budget_limit(budget)) & (f < lb - _MARGIN * np.maximum(1.0, lb))
+        return f, ok
+
+    f1, ok1 = straight(d, g, out_b)
+    f2, ok2 = straight(g, d2, back_b)
+    sel = np.flatnonzero(ok1 & ok2)
+    if sel.size == 0:
+        return out
+    t1 = t0[sel] + f1[sel]
+    t2 = t1 + f2[sel]
+    flight = (0.0 + f1[sel]) + (0.0 + f2[sel])  # _path: the sum of the two legs' flights
+    n_i = space.n_interchanges
+    seconds = (time.perf_counter() - t_start) / sel.size  # each path's share of the tests
+    for j, a, b, c, s0, s1, s2, fl in zip(
+        sel.tolist(),
+        (d[sel] + n_i).tolist(),
+        (g[sel] + n_i).tolist(),
+        (d2[sel] + n_i).tolist(),
+        t0[sel].tolist(),
+        t1.tolist(),
+        t2.tolist(),
+        flight.tolist(),
+        strict=True,
+    ):
+        req = requests[which[j]]
+        legs = (PathLeg("fly", a, b, s0, s1), PathLeg("fly", b, c, s1, s2))
+        out[which[j]] = SubtaskPath(req, req.depot_to, s2, s1, legs, (), fl, seconds)
+    return out
+
+
 def _path(
     request: SubtaskRequest, parts: Sequence[PathResult], depot_to: int, arrive_package: float
 ) -> SubtaskPath:
@@ -235,6 +303,8 @@ def plan_each(
     requests: Sequence[SubtaskRequest],
     table: ReservationTable,
     plan_one: Callable[[SubtaskRequest], SubtaskPath | None],
+    *,
+    known: Sequence[SubtaskPath | None] | None = None,
 ) -> list[Outcome]:
     """Plan ``requests`` one at a time, in the given (priority) order.
 
@@ -244,9 +314,18 @@ def plan_each(
     message, or :func:`budget_reason` for ``None``. Each placed path reserves its
     occupancy in ``table`` (Algorithm 1, line 5) before the next request is planned
     and is never replanned; each outcome carries the wall-clock seconds spent on it.
+
+    ``known``: per request, a path found beforehand that occupies no interchange and
+    that ``plan_one`` would return whatever the table holds (:func:`straight_subtasks`),
+    or ``None``; such paths are taken as they are (with their own ``seconds``).
     """
     out: list[Outcome] = []
-    for req in requests:
+    for j, req in enumerate(requests):
+        if known is not None:
+            hit = known[j]
+            if hit is not None:
+                out.append(hit)
+                continue
         t = time.perf_counter()
         try:
             path = plan_one(req)

@@ -44,6 +44,7 @@ from uavhitch.planning._subtask import (
     SubtaskRequest,
     plan_each,
     search_subtask,
+    straight_subtasks,
 )
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import SearchCounters
@@ -60,11 +61,19 @@ def plan_cabps(
     options: PlannerOptions,
     counters: SearchCounters,
 ) -> list[Outcome]:
-    """The ``cabps`` planner: prioritized exact multi-hop search with reservations."""
+    """The ``cabps`` planner: prioritized exact multi-hop search with reservations.
+
+    The subtasks that straight flights serve best (:func:`straight_subtasks`: the
+    search's own answer, occupying no interchange) are found for the whole round at
+    once; only the others are searched, in priority order.
+    """
+    known = straight_subtasks(space, requests)
+    counters.direct += 2 * sum(p is not None for p in known)  # two straight legs each
     # Alg. 1, lines 3–5: in priority order; each placed path updates I_c, never replanned
     return plan_each(
         space,
         requests,
         table,
         lambda req: search_subtask(space, req, table, max_rides=None, counters=counters),
+        known=known,
     )

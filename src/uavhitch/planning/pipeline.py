@@ -23,10 +23,12 @@ Continuity (decisions where the paper is silent):
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import logging
 import statistics
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,6 +118,22 @@ class PlanningResult:
         return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector (reference counting goes on) and restore
+    its state after. Planning a city-day creates about ten objects per subtask that
+    stay alive; the collector's full passes, triggered by so many survivors, scan every
+    object of the process again each time (at 100,000 packages about a quarter of the
+    planning time went there). The planning objects form no reference cycles."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def _point_index(space: SearchSpace) -> tuple[list[str], Callable[[int], str]]:
     """Plan ids by node index (interchanges ``i…``, depots ``d…``, packages ``g…``),
     a list looked up per leg rather than formatted, and the id of a point index."""
@@ -171,6 +189,32 @@ def plan_tours(
     -------
     PlanningResult
     """
+    # the cyclic garbage collector pauses while the rounds and the plan make their
+    # objects (a path, its legs and a timing per subtask, none in a cycle): each of its
+    # full passes would scan every object of the process again (issue 12, item 3)
+    with _gc_paused():
+        return _plan_tours(
+            space,
+            tours,
+            planner=planner,
+            options=options,
+            payment=payment,
+            unallocated=unallocated,
+            progress=progress,
+        )
+
+
+def _plan_tours(
+    space: SearchSpace,
+    tours: Sequence[Tour],
+    *,
+    planner: str | PlannerSpec | Planner = "cabps",
+    options: PlannerOptions | None = None,
+    payment: np.ndarray | None = None,
+    unallocated: Mapping[int, str] | None = None,
+    progress: Progress | None = None,
+) -> PlanningResult:
+    """:func:`plan_tours` (with the garbage collector paused)."""
     plan_round = resolve_planner(planner)
     name = plan_round.name
     options = options or PlannerOptions()
@@ -227,17 +271,21 @@ def plan_tours(
     n_rounds = max((len(r) for r in parsed), default=0)
     n_subtasks = sum(len(rows) for rows in parsed)
     processed = 0
+    active = list(range(len(parsed)))  # the UAVs whose tour has a subtask in this round
     for rnd in range(n_rounds):
-        requests = []
-        for n, rows in enumerate(parsed):
-            if rnd >= len(rows):
-                continue
-            _d, pkg, d2 = rows[rnd]
+        active = [n for n in active if rnd < len(parsed[n])]
+        keyed: list[tuple[float, int, int | None, int]] = []
+        for n in active:
+            _d, pkg, d2 = parsed[n][rnd]
             if pkg is None and d2 == at_depot[n]:
                 skipped.append(f"u{n} round {rnd}: reposition to d{d2}, where the UAV already is")
                 continue
-            requests.append(SubtaskRequest(n, at_depot[n], pkg, d2, at_time[n], rnd))
-        requests.sort(key=lambda r: (r.start, r.uav))
+            keyed.append((at_time[n], n, pkg, d2))
+        # by start time, then UAV index: distinct, so the rest of a key is never compared
+        keyed.sort()
+        requests = [
+            SubtaskRequest(n, at_depot[n], pkg, d2, start, rnd) for start, n, pkg, d2 in keyed
+        ]
         outcomes = plan_round(space, requests, table, options=options, counters=counters)
         if len(outcomes) != len(requests):
             raise RuntimeError(
@@ -260,7 +308,7 @@ def plan_tours(
             at_time[req.uav] = out.end
             at_depot[req.uav] = out.depot_to
         if progress is not None:
-            processed += sum(1 for rows in parsed if rnd < len(rows))
+            processed += len(active)
             progress("planning", processed, n_subtasks)
     runtime = time.perf_counter() - t_start
     for g in range(m):
@@ -294,18 +342,19 @@ def build_plan(
     the optional expected payment per hitch of each interchange. The plan's metrics
     (rides, flight, ride, wait and hold times, payment) are summed from the legs.
     """
-    names, point_id = _point_index(space)
+    names, _ = _point_index(space)
+    n_i, k = space.n_interchanges, space.n_depots
     nodes: dict[str, PlanNode] = {}
     for d, (x, y) in enumerate(space.depot_xy.tolist()):
-        nodes[f"d{d}"] = PlanNode("depot", x, y)
-    for g, (x, y) in enumerate(space.package_xy.tolist()):
-        nodes[f"g{g}"] = PlanNode("package", x, y)
+        nodes[names[n_i + d]] = PlanNode("depot", x, y)
+    for g, (x, y) in enumerate(space.package_xy.tolist(), start=n_i + k):
+        nodes[names[g]] = PlanNode("package", x, y)
     for i, (x, y) in enumerate(space.interchange_xy.tolist()):
         pay_i = None if payment is None else float(payment[i])
-        nodes[f"i{i}"] = PlanNode("interchange", x, y, float(space.wait[i]), pay_i)
+        nodes[names[i]] = PlanNode("interchange", x, y, float(space.wait[i]), pay_i)
     routes = {
         r.id: PlanRoute(
-            tuple(f"i{s}" for s in r.stops),
+            tuple(names[s] for s in r.stops),
             tuple(float(t) for t in r.times.tolist()),
             departures=(
                 tuple(float(t) for t in r.departures.tolist())
@@ -322,34 +371,39 @@ def build_plan(
     flight = ride = wait = hold = pay = 0.0
     delivery_times: list[float] = []
     subtask_times: list[float] = []
+    depot_names, package_names = names[n_i : n_i + k], names[n_i + k :]
     for n, paths in enumerate(done):
         subtasks = []
         for p in paths:
             legs: list[Leg] = []
-            for leg in p.legs:
-                legs.append(_plan_leg(space, leg, names))
-                if leg.kind == "fly":
+            for leg in p.legs:  # _plan_leg, inline; the sums in leg order
+                kind = leg.kind
+                if kind == "fly":
+                    legs.append(FlyLeg(names[leg.a], names[leg.b], leg.begin, leg.end))
                     flight += leg.end - leg.begin
-                elif leg.kind == "hold":
+                elif kind == "hold":
+                    legs.append(HoldLeg(names[leg.a], leg.begin, leg.end))
                     hold += leg.end - leg.begin
                 else:
+                    legs.append(_plan_leg(space, leg, names))
                     n_rides += 1
                     ride += leg.end - leg.depart
                     wait += leg.depart - leg.board
                     if payment is not None and space.routes[leg.route].wait is None:
                         pay += float(payment[leg.a])  # Stage I pays crowdsourced vehicles only
             req = p.request
+            pkg = req.package
             subtasks.append(
                 Subtask(
-                    depot_from=f"d{req.depot_from}",
-                    package=None if req.package is None else f"g{req.package}",
-                    depot_to=point_id(p.depot_to),
-                    start=req.start,
-                    end=p.end,
-                    legs=tuple(legs),
+                    depot_names[req.depot_from],
+                    None if pkg is None else package_names[pkg],
+                    depot_names[p.depot_to],
+                    req.start,
+                    p.end,
+                    tuple(legs),
                 )
             )
-            if req.package is not None:
+            if pkg is not None:
                 delivery_times.append(p.arrive_package - req.start)
                 subtask_times.append(p.end - req.start)
         uavs.append(UavSchedule(f"u{n}", tuple(subtasks)))
