@@ -101,6 +101,28 @@ def test_straight_leg_is_the_search_answer(params, seed) -> None:
         assert found.stage_ends == fast.stage_ends
 
 
+@settings(max_examples=80, deadline=None)
+@given(_spaces, st.integers(0, 10**6))
+def test_ride_way_bound_is_below_every_way_with_a_ride(params, seed) -> None:
+    """:meth:`SearchSpace.ride_way_bound` never exceeds the time of a way that rides:
+    the search's fastest way when it takes a ride (no budget limit, busy table), and
+    the weak O(1) bound never exceeds it."""
+    space = random_space(vehicle=(1.5, 4.0), wait=(1.0, 30.0), **params)
+    rng = np.random.default_rng(seed)
+    table = _busy_table(space, rng)
+    for _ in range(6):
+        p, q = (int(x) for x in rng.integers(space.n_points, size=2))
+        if p == q:
+            continue
+        bound = space.ride_way_bound(p, q)
+        assert space.ride_lower_bound(p, q) <= bound
+        t0 = float(rng.uniform(0.0, 2000.0))
+        found = multimodal_search(space, p, [[q]], t0, 1e9, table)
+        assert found is not None
+        if any(leg.kind == "ride" for leg in found.legs):
+            assert found.arrival - t0 >= bound * (1 - 1e-12)
+
+
 @settings(max_examples=120, deadline=None)
 @given(_spaces, st.integers(0, 10**6))
 def test_straight_subtasks_equal_search_subtask(params, seed) -> None:

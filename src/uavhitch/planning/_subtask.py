@@ -131,8 +131,14 @@ def search_subtask(
 
 def _beats_rides(space: SearchSpace, straight: float, p: int, q: int) -> bool:
     """Whether flying ``p`` → ``q`` straight (``straight`` s) is faster than any way with a
-    ride, with a margin that no rounding of the search's sums can cross."""
+    ride, with a margin that no rounding of the search's sums can cross: first by the
+    O(1) bound :meth:`SearchSpace.ride_lower_bound`, else by the tighter
+    :meth:`SearchSpace.ride_way_bound` (one pass over the ride edges, far less than a
+    search; with dense transit it answers most legs that fly straight)."""
     lb = space.ride_lower_bound(p, q)
+    if straight < lb - _MARGIN * max(1.0, lb):
+        return True
+    lb = space.ride_way_bound(p, q)
     return straight < lb - _MARGIN * max(1.0, lb)
 
 

@@ -529,6 +529,24 @@ class SearchSpace:
             near = self._cache["near_fly_list"] = self.near_fly.tolist()
         return near[p] + self.min_ride + near[q]
 
+    def ride_way_bound(self, p: int, q: int) -> float:
+        """A tighter lower bound than :meth:`ride_lower_bound` on the time of any ``p`` →
+        ``q`` way that takes a ride, in O(ride edges).
+
+        Such a way flies from ``p`` to the boarding interchange ``a`` of its first ride
+        ``a → b`` (at least ``fly_pi[p, a]``), waits and rides (at least ``W + vehicle
+        time`` of the edge) and goes on from ``b`` at least as long as the static time
+        bound from ``b`` to ``q`` (:meth:`lb_to_point`, cached per ``q``); the bound is
+        the least such sum over the ride edges. ``inf`` when the space has no ride.
+        """
+        if not self.ride_to.size:
+            return math.inf
+        cost = self._cache.get("ride_cost")
+        if cost is None:
+            cost = self._cache["ride_cost"] = self.ride_wait + self.ride_dt
+        ht = self.lb_to_point(q)[0]
+        return float((self.fly_pi[p, self.ride_from] + cost + ht[self.ride_to]).min())
+
     def rides_into(self, i: int) -> slice:
         """Slice of the reversed ride arrays (``rev_*``) whose alighting stop is ``i``."""
         return slice(int(self.rev_start[i]), int(self.rev_start[i + 1]))
