@@ -196,13 +196,13 @@ def test_cabps_equals_the_general_prioritized_loop(params, n_uavs, mode) -> None
 
 
 def test_planning_restores_the_garbage_collector() -> None:
-    """``plan_tours`` pauses the cyclic collector while it builds and leaves its state
-    as it found it (on and off)."""
+    """``plan_tours`` collects garbage less often while it builds (``collect_less``)
+    and leaves the collector as it found it; with the collector off, the same plan."""
     space = random_space(2, n_packages=4)
     tours = random_tours(2, space, 2)
-    assert gc.isenabled()
+    before = gc.get_threshold()
     first = plan_tours(space, tours).plan.to_json()
-    assert gc.isenabled()
+    assert gc.get_threshold() == before and gc.isenabled()
     gc.disable()
     try:
         assert plan_tours(space, tours).plan.to_json() == first

@@ -23,16 +23,15 @@ Continuity (decisions where the paper is silent):
 
 from __future__ import annotations
 
-import contextlib
-import gc
 import logging
 import statistics
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from uavhitch._gc import collect_less
 from uavhitch.errors import InvalidInputError
 from uavhitch.plan import (
     Failure,
@@ -118,22 +117,6 @@ class PlanningResult:
         return "\n".join(lines)
 
 
-@contextlib.contextmanager
-def _gc_paused() -> Iterator[None]:
-    """Pause Python's cyclic garbage collector (reference counting goes on) and restore
-    its state after. Planning a city-day creates about ten objects per subtask that
-    stay alive; the collector's full passes, triggered by so many survivors, scan every
-    object of the process again each time (at 100,000 packages about a quarter of the
-    planning time went there). The planning objects form no reference cycles."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
 def _point_index(space: SearchSpace) -> tuple[list[str], Callable[[int], str]]:
     """Plan ids by node index (interchanges ``i…``, depots ``d…``, packages ``g…``),
     a list looked up per leg rather than formatted, and the id of a point index."""
@@ -147,6 +130,7 @@ def _point_index(space: SearchSpace) -> tuple[list[str], Callable[[int], str]]:
     return names, point_id
 
 
+@collect_less()  # a path, its legs and a timing per subtask live to the end
 def plan_tours(
     space: SearchSpace,
     tours: Sequence[Tour],
@@ -189,32 +173,6 @@ def plan_tours(
     -------
     PlanningResult
     """
-    # the cyclic garbage collector pauses while the rounds and the plan make their
-    # objects (a path, its legs and a timing per subtask, none in a cycle): each of its
-    # full passes would scan every object of the process again (issue 12, item 3)
-    with _gc_paused():
-        return _plan_tours(
-            space,
-            tours,
-            planner=planner,
-            options=options,
-            payment=payment,
-            unallocated=unallocated,
-            progress=progress,
-        )
-
-
-def _plan_tours(
-    space: SearchSpace,
-    tours: Sequence[Tour],
-    *,
-    planner: str | PlannerSpec | Planner = "cabps",
-    options: PlannerOptions | None = None,
-    payment: np.ndarray | None = None,
-    unallocated: Mapping[int, str] | None = None,
-    progress: Progress | None = None,
-) -> PlanningResult:
-    """:func:`plan_tours` (with the garbage collector paused)."""
     plan_round = resolve_planner(planner)
     name = plan_round.name
     options = options or PlannerOptions()
