@@ -405,17 +405,17 @@ class _Boarders:
             gj, gu = None, st.node
         else:
             gj, gu = np.divmod(st.node, n_i)
-        d = self.fly[gu]
         hb = hfl[b]
         mb = minf.reshape(n_s, n_i)[:, b]  # (starts, boarders)
         nb = need.reshape(n_s, n_i)[:, b]
         cap = np.minimum(mb, limit - hb)
-        lean = f_l[:, None] + d
+        lean = self.fly[gu]  # the flights (a copy), then the leanest label's after them
+        np.add(lean, f_l[:, None], out=lean)
         # (node, boarder) pairs to look at
         flat = np.flatnonzero(lean < (cap if gj is None else cap[gj]) + _MARGIN)
         gi = flat // n_b
         wj = flat - gi * n_b
-        x = d.ravel()[flat]
+        x = self.fly[gu[gi], wj]
         slot = wj if gj is None else gj[gi] * n_b + wj  # (start, boarder)
         # per boarder the leanest flight L (the earliest of equals) and the fastest Q
         lean_f, lean_t = lean.ravel()[flat], t_l[gi] + x
@@ -875,7 +875,10 @@ def _bucket_many(
         if keys.min() == keys.max():
             pool.setdefault(int(keys[0]), []).append((nodes, ts, fs))
             return
-        order = np.argsort(keys, kind="stable")
+        span = keys - floor
+        if int(span.max()) < 2**15:  # a radix sort on small integers (the same order)
+            span = span.astype(np.int16)
+        order = np.argsort(span, kind="stable")
         keys, nodes, ts, fs = keys[order], nodes[order], ts[order], fs[order]
         cuts = np.flatnonzero(keys[1:] != keys[:-1]) + 1
         for a, z in zip(np.r_[0, cuts].tolist(), np.r_[cuts, keys.size].tolist(), strict=True):
