@@ -146,3 +146,30 @@ def test_summary(default_network):
     assert -71.36 < lon0 < lon1 < -71.15 and -30.09 < lat0 < lat1 < -29.82
     assert summary["mean_wait_s"] == pytest.approx(float(np.mean(default_network.wait)))
     assert summary["ride_edges"] == len(default_network.ride_edges())
+
+
+def test_road_matrix_built_once_and_rebuilt_for_another_road(monkeypatch):
+    """build_multimodal_network and dataclasses.replace reuse the road's CSR matrix;
+    a copy with another road object gets that road's matrix."""
+    import uavhitch.network.multimodal as mm
+
+    calls = []
+    real = mm.road_csr
+
+    def counting(graph):
+        calls.append(graph)
+        return real(graph)
+
+    monkeypatch.setattr(mm, "road_csr", counting)
+    g = grid_graph(4, 4)
+    net = build_multimodal_network(g, n_interchanges=4, n_routes=3, seed=0)
+    assert len(calls) == 1
+    same = dataclasses.replace(net, wait=net.wait * 2)
+    assert len(calls) == 1 and same.csr is net.csr
+    slower = net.road.copy()
+    for _, _, data in slower.edges(data=True):
+        data["travel_time"] *= 3.0
+    other = dataclasses.replace(net, road=slower)
+    assert len(calls) == 2
+    np.testing.assert_allclose(other.csr.toarray(), 3.0 * net.csr.toarray())
+    np.testing.assert_array_equal(other.csr.toarray(), real(slower)[0].toarray())

@@ -152,6 +152,10 @@ class MultimodalNetwork:
     road_report: RoadGraphReport | None = None
     n_sampled: int | None = None
     transit: TransitReport | None = None
+    #: ``(road, csr, node_order)`` of :func:`road_csr`, kept so that a copy made by
+    #: ``dataclasses.replace`` with the same ``road`` object does not rebuild the matrix
+    #: (about 0.2 s on ``coquimbo-full``); rebuilt whenever ``road`` is another object.
+    _road_matrix: tuple[nx.MultiDiGraph, csr_matrix, tuple] | None = field(default=None, repr=False)
     _csr: csr_matrix = field(init=False, repr=False)
     _nodes: tuple = field(init=False, repr=False)
     _index: dict = field(init=False, repr=False)
@@ -183,7 +187,12 @@ class MultimodalNetwork:
             raise InvalidInputError("invalid multimodal network: " + "; ".join(problems))
         for name in ("interchange_xy", "alpha", "wait"):
             getattr(self, name).setflags(write=False)
-        csr, nodes = road_csr(self.road)
+        known = self._road_matrix
+        if known is not None and known[0] is self.road:
+            csr, nodes = known[1], known[2]
+        else:
+            csr, nodes = road_csr(self.road)
+            object.__setattr__(self, "_road_matrix", (self.road, csr, nodes))
         object.__setattr__(self, "_csr", csr)
         object.__setattr__(self, "_nodes", nodes)
         object.__setattr__(self, "_index", {n: i for i, n in enumerate(nodes)})
@@ -628,4 +637,5 @@ def build_multimodal_network(
         options=options,
         n_sampled=n_sampled,
         transit=transit,
+        _road_matrix=(graph, csr, nodes),
     )
