@@ -124,3 +124,95 @@ def test_parcels_at_one_address_share_nodes_with_the_same_optimum(
     )
     assert circ.cost == pytest.approx(real)
     assert circ.cost == pytest.approx(circ.integer_cost / 10**6)
+
+
+def _priced_instance(seed: int) -> tuple[np.ndarray, list[int], list[int]]:
+    """Asymmetric times with ride-like shortcuts, unreachable pairs and parcels at one
+    address: the cheapest few arcs per package are often not the optimum's."""
+    rng = np.random.default_rng(seed)
+    m, k = int(rng.integers(20, 70)), int(rng.integers(3, 9))
+    t, depots, packages = euclid_instance(m, k, seed=seed, asym=1.5)
+    dg = np.ix_(depots, packages)
+    gd = np.ix_(packages, depots)
+    t[dg] *= np.where(rng.random((k, m)) < 0.15, 0.3, 1.0)  # a ride from some depots
+    t[dg] = np.where(rng.random((k, m)) < 0.2, np.inf, t[dg])
+    t[gd] = np.where(rng.random((m, k)) < 0.2, np.inf, t[gd])
+    for p in range(0, m - 1, 7):  # a few parcels at the address of the one before
+        a, b = packages[p], packages[p + 1]
+        t[b, :], t[:, b] = t[a, :], t[:, a]
+        t[b, b] = t[a, a] = 0.0
+        t[a, b] = t[b, a] = 0.0
+    # every package keeps one finite way in and out
+    for j, p in enumerate(packages):
+        t[depots[j % k], p] = min(t[depots[j % k], p], 9_000.0)
+        t[p, depots[(j + 1) % k]] = min(t[p, depots[(j + 1) % k]], 9_000.0)
+    return np.rint(t), depots, packages
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("hub", [None, 2])
+def test_priced_solve_reaches_the_optimum_of_all_arcs(
+    seed: int, hub: int | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Candidate arcs + pricing: the integer optimum of the whole problem, a valid flow."""
+    import uavhitch.allocation.circulation as circulation
+
+    t, depots, packages = _priced_instance(seed)
+    inst = validate_instance(t, depots, packages, hub or 1)
+    dist = WalkModel.build(inst).dist
+    monkeypatch.setattr(circulation, "_PRICE_MIN_ARCS", 10**12)  # all arcs at once
+    whole = min_cost_circulation(inst, dist, hub_capacity=hub)
+    monkeypatch.setattr(circulation, "_PRICE_MIN_ARCS", 0)
+    monkeypatch.setattr(circulation, "_CANDIDATES", 1)
+    priced = min_cost_circulation(inst, dist, hub_capacity=hub)
+    assert priced.integer_cost == whole.integer_cost
+    assert priced.cost == pytest.approx(whole.cost, rel=1e-9)
+    k = len(depots)
+    bal = np.zeros(k, dtype=np.int64)
+    np.add.at(bal, priced.source, -1)
+    np.add.at(bal, priced.sink, 1)
+    bal += priced.empty.sum(axis=0) - priced.empty.sum(axis=1)
+    bal += priced.starts - priced.ends
+    assert (bal == 0).all()
+    m = len(packages)
+    assert np.isfinite(inst.t_dg[priced.source, np.arange(m)]).all()
+    assert np.isfinite(inst.t_gd[np.arange(m), priced.sink]).all()
+
+
+def test_pricing_rejects_restricted_optima_that_are_not_optimal(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The negative-cycle check fires (the restricted optimum is not always optimal),
+    and never on the optimum of all the arcs."""
+    import uavhitch.allocation.circulation as circulation
+
+    verdicts: list[bool] = []
+    real = circulation._has_negative_cycle
+
+    def record(arcs, flows):  # type: ignore[no-untyped-def]
+        verdicts.append(real(arcs, flows))
+        return verdicts[-1]
+
+    monkeypatch.setattr(circulation, "_has_negative_cycle", record)
+    monkeypatch.setattr(circulation, "_PRICE_MIN_ARCS", 0)
+    monkeypatch.setattr(circulation, "_CANDIDATES", 1)
+    for seed in range(12):
+        t, depots, packages = _priced_instance(seed)
+        inst = validate_instance(t, depots, packages, 2)
+        min_cost_circulation(inst, WalkModel.build(inst).dist, hub_capacity=2)
+    assert True in verdicts and False in verdicts
+    # the optimum over all arcs has no negative residual cycle
+    t, depots, packages = _priced_instance(3)
+    inst = validate_instance(t, depots, packages, 2)
+    dist = WalkModel.build(inst).dist
+    seen: list[tuple[object, np.ndarray]] = []
+    solve = circulation._solve
+
+    def keep(arcs, sel, supplies):  # type: ignore[no-untyped-def]
+        out = solve(arcs, None, supplies)
+        seen.append((arcs, out[0]))
+        return out
+
+    monkeypatch.setattr(circulation, "_solve", keep)
+    min_cost_circulation(inst, dist, hub_capacity=2)
+    assert seen and all(not real(a, f) for a, f in seen)  # type: ignore[arg-type]

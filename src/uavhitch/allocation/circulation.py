@@ -27,6 +27,7 @@ unless that risks overflow in OR-Tools' cost scaling, in which case it shrinks s
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -158,20 +159,20 @@ def min_cost_circulation(
     cap = np.concatenate(caps).astype(np.int64)
     cost = np.concatenate(costs).astype(np.int64)
 
-    smcf = min_cost_flow.SimpleMinCostFlow()
-    smcf.add_arcs_with_capacity_and_unit_cost(tail, head, cap, cost)
     supplies = np.zeros(n_arc_nodes, dtype=np.int64)
     supplies[k : k + n_g] = -count
     supplies[k + n_g : k + 2 * n_g] = count
-    smcf.set_nodes_supplies(np.arange(n_arc_nodes, dtype=np.int32), supplies)
-    status = smcf.solve()
-    if status != smcf.OPTIMAL:
+    arcs = _Arcs(k, n_g, tail, head, cap, cost, dg_d.size, gd_g.size, dd_t.size)
+    flows, status = _solve_priced(
+        arcs, supplies, lambda: (_ranks(g_dg, 0)[dg_d, dg_g], _ranks(g_gd, 1)[gd_g, gd_d])
+    )
+    if status != _OPTIMAL:
         what = "circulation P1" if hub_capacity is None else "open-walk relaxation"
         raise InfeasibleError(
             f"the {what} has no solution (OR-Tools status {status}): some package's "
             "return depots cannot reach its start depots by empty moves"
         )
-    flows = np.asarray(smcf.flows(np.arange(tail.size, dtype=np.int32)))
+    optimal_cost = int((flows * cost).sum())
     n_dg, n_gd, n_dd = dg_d.size, gd_g.size, dd_t.size
     f_dg = flows[:n_dg]
     f_gd = flows[n_dg : n_dg + n_gd]
@@ -195,7 +196,7 @@ def min_cost_circulation(
         "min-cost %s: cost %.6g (integer %d at scale %g)",
         "circulation" if hub_capacity is None else "hub relaxation",
         real,
-        smcf.optimal_cost(),
+        optimal_cost,
         scale,
     )
     for x in (source, sink, empty, starts, ends):
@@ -207,9 +208,163 @@ def min_cost_circulation(
         starts=starts,
         ends=ends,
         cost=real,
-        integer_cost=int(smcf.optimal_cost()),
+        integer_cost=optimal_cost,
         scale=scale,
     )
+
+
+_OPTIMAL = min_cost_flow.SimpleMinCostFlow.OPTIMAL
+#: Candidate arcs per package and direction in the first priced solve; doubled until
+#: the pricing proves the restricted optimum optimal for all arcs.
+_CANDIDATES = 4
+#: Below this many package arcs the whole problem is solved at once.
+_PRICE_MIN_ARCS = 20_000
+#: Above this many depots the pricing (a Floyd-Warshall over the depots) is skipped.
+_PRICE_MAX_DEPOTS = 400
+_BIG = np.int64(2**61)  # "no residual arc" in the depot graph; path costs stay far below
+
+
+@dataclass(frozen=True)
+class _Arcs:
+    """The arcs of :func:`min_cost_circulation`, in its order: ``n_dg`` depot → package
+    entry arcs, ``n_gd`` package exit → depot arcs, ``n_dd`` depot → depot arcs, then
+    any hub arcs (``s_in -> s_out``, ``s_out -> d`` and ``d -> s_in`` for every d)."""
+
+    k: int
+    n_g: int
+    tail: np.ndarray
+    head: np.ndarray
+    cap: np.ndarray
+    cost: np.ndarray
+    n_dg: int
+    n_gd: int
+    n_dd: int
+
+    @property
+    def hub(self) -> bool:
+        return self.tail.size > self.n_dg + self.n_gd + self.n_dd
+
+
+def _solve(arcs: _Arcs, keep: np.ndarray | None, supplies: np.ndarray) -> tuple[np.ndarray, int]:
+    """OR-Tools on the arcs ``keep`` selects (all for ``None``); flows on every arc."""
+    sel = slice(None) if keep is None else keep
+    smcf = min_cost_flow.SimpleMinCostFlow()
+    smcf.add_arcs_with_capacity_and_unit_cost(
+        arcs.tail[sel], arcs.head[sel], arcs.cap[sel], arcs.cost[sel]
+    )
+    smcf.set_nodes_supplies(np.arange(supplies.size, dtype=np.int32), supplies)
+    status = smcf.solve()
+    flows = np.zeros(arcs.tail.size, dtype=np.int64)
+    if status == _OPTIMAL:
+        n = smcf.num_arcs()
+        flows[sel] = np.asarray(smcf.flows(np.arange(n, dtype=np.int32)), dtype=np.int64)
+    return flows, int(status)
+
+
+def _solve_priced(
+    arcs: _Arcs, supplies: np.ndarray, ranks: Callable[[], tuple[np.ndarray, np.ndarray]]
+) -> tuple[np.ndarray, int]:
+    """An optimal flow of all the arcs, solving on a few candidate arcs per package.
+
+    Each package group keeps only its ``L`` cheapest entry and exit arcs (every depot
+    and hub arc stays); the restricted optimum is then *priced*: it is optimal for the
+    whole problem exactly when the residual network of all the arcs has no cycle of
+    negative cost (:func:`_has_negative_cycle`). If it has one, ``L`` doubles, up to
+    the whole problem, which is also solved directly when it is small, when there are
+    too many depots to price, and when a restricted problem has no solution.
+    ``ranks()`` gives each entry and exit arc's rank by time among its package's.
+    The optimum's cost is that of the whole problem; where several flows reach it the
+    one returned may differ from what the whole problem's solve would return.
+    """
+    k = arcs.k
+    if arcs.n_dg + arcs.n_gd < _PRICE_MIN_ARCS or k > _PRICE_MAX_DEPOTS:
+        return _solve(arcs, None, supplies)
+    rank_dg, rank_gd = ranks()  # of each entry / exit arc among its package's
+    rest = np.ones(arcs.tail.size - arcs.n_dg - arcs.n_gd, dtype=bool)
+    size = _CANDIDATES
+    while size < k:
+        keep = np.concatenate([rank_dg < size, rank_gd < size, rest])
+        flows, status = _solve(arcs, keep, supplies)
+        if status == _OPTIMAL and not _has_negative_cycle(arcs, flows):
+            logger.debug("min-cost flow: %d candidate arcs per package priced optimal", size)
+            return flows, status
+        size *= 2
+    return _solve(arcs, None, supplies)
+
+
+def _ranks(times: np.ndarray, axis: int) -> np.ndarray:
+    """Each entry's rank along ``axis`` by time (ties by position, ``inf`` last)."""
+    order = np.argsort(times, axis=axis, kind="stable")
+    rank = np.empty(times.shape, dtype=np.int64)
+    positions = np.arange(times.shape[axis])
+    np.put_along_axis(
+        rank,
+        order,
+        np.expand_dims(positions, 1 - axis).repeat(times.shape[1 - axis], 1 - axis),
+        axis,
+    )
+    return rank
+
+
+def _has_negative_cycle(arcs: _Arcs, flows: np.ndarray) -> bool:
+    """Whether the residual network of ``flows`` over all the arcs has a negative cycle.
+
+    Every residual cycle passes through depots: a package's entry node is reached
+    from depots only and left, backwards, only to the depots that enter it, its exit
+    node likewise. So each pass through a package becomes one arc between depots, and
+    the residual network shrinks to the depots (and the hub's two nodes) with, for
+    each ordered pair, its cheapest such arc: ``d -> d'`` costs ``w[d, g] - w[d', g]``
+    when ``d'`` enters ``g`` and ``d -> g`` has room, and ``w[g, d'] - w[g, d]`` when
+    ``g`` returns to ``d`` and ``g -> d'`` has room. A Floyd-Warshall over those
+    (integer costs, exact) finds a negative cycle if and only if one exists.
+    """
+    k, n_g = arcs.k, arcs.n_g
+    nh = k + (2 if arcs.hub else 0)
+    w = np.full((nh, nh), _BIG, dtype=np.int64)
+    big = np.int64(_BIG)
+    dg = slice(0, arcs.n_dg)
+    gd = slice(arcs.n_dg, arcs.n_dg + arcs.n_gd)
+    # entries: cin[d, g] the cost of d -> g where that arc has room
+    d_in, g_in = arcs.tail[dg], arcs.head[dg] - k
+    c_in, f_in, u_in = arcs.cost[dg], flows[dg], arcs.cap[dg]
+    cin = np.full((k, n_g), big, dtype=np.int64)
+    room = f_in < u_in
+    cin[d_in[room], g_in[room]] = c_in[room]
+    used = f_in > 0
+    for d2 in np.unique(d_in[used]).tolist():
+        sel = used & (d_in == d2)
+        vals = np.where(cin[:, g_in[sel]] < big, cin[:, g_in[sel]] - c_in[sel], big)
+        w[:k, d2] = np.minimum(w[:k, d2], vals.min(axis=1))
+    # exits: cout[g, d] the cost of g -> d where that arc has room
+    g_out, d_out = arcs.tail[gd] - k - n_g, arcs.head[gd]
+    c_out, f_out, u_out = arcs.cost[gd], flows[gd], arcs.cap[gd]
+    cout = np.full((n_g, k), big, dtype=np.int64)
+    room = f_out < u_out
+    cout[g_out[room], d_out[room]] = c_out[room]
+    used = f_out > 0
+    for d1 in np.unique(d_out[used]).tolist():
+        sel = used & (d_out == d1)
+        vals = np.where(cout[g_out[sel], :] < big, cout[g_out[sel], :] - c_out[sel, None], big)
+        w[d1, :k] = np.minimum(w[d1, :k], vals.min(axis=0))
+    # depot and hub arcs: forward where there is room, backward where there is flow
+    rest = slice(arcs.n_dg + arcs.n_gd, None)
+    t, h = arcs.tail[rest], arcs.head[rest]
+    t = np.where(t >= k, t - 2 * n_g, t)  # hub nodes become k and k + 1
+    h = np.where(h >= k, h - 2 * n_g, h)
+    c, f, u = arcs.cost[rest], flows[rest], arcs.cap[rest]
+    fw = f < u
+    np.minimum.at(w, (t[fw], h[fw]), c[fw])
+    bw = f > 0
+    np.minimum.at(w, (h[bw], t[bw]), -c[bw])
+    # Floyd-Warshall; a negative diagonal is a negative cycle
+    np.fill_diagonal(w, np.minimum(np.diagonal(w), 0))
+    limit = np.int64(2**60)
+    for via in range(nh):
+        w = np.minimum(w, w[:, via : via + 1] + w[via : via + 1, :])
+        w[w >= limit] = big
+        if (np.diagonal(w) < 0).any():
+            return True
+    return False
 
 
 def _same_times(t_dg: np.ndarray, t_gd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
