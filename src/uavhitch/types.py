@@ -9,6 +9,8 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Literal, TypeAlias, get_args
 
 __all__ = [
@@ -17,6 +19,7 @@ __all__ = [
     "BUS_WAITS",
     "ESTIMATES",
     "INTERCHANGE_METHODS",
+    "POLICIES",
     "PRICING_SCHEDULES",
     "WAIT_MODELS",
     "BudgetMode",
@@ -57,3 +60,14 @@ Estimate: TypeAlias = Literal["multimodal", "planner"]
 """Layer 1's passage times: on the full multimodal network (the paper), or with the
 planner's own ride limit."""
 ESTIMATES: tuple[Estimate, ...] = get_args(Estimate)
+
+POLICIES: Mapping[str, str] = MappingProxyType(
+    {
+        "open_loop": "the plan's commands, FCFS queues (baseline)",
+        "ordered": "planned order of UAVs at every interchange kept (ADG)",
+        "replan": "rolling-horizon CABPS re-planning with Layer 1 in the loop",
+    }
+)
+"""The execution policies by name (:mod:`uavhitch.execute`), each with one line on what
+it does (read-only); here so that the command line lists them without importing the
+executor."""

@@ -14,7 +14,7 @@ __all__ = ["add_policy_options", "paired_report", "run_policies"]
 
 def add_policy_options(group: Any) -> None:
     """``--policy`` (repeatable), ``--replan-interval``, ``--late-after``, ``--executed-out``."""
-    from uavhitch.execute import POLICIES
+    from uavhitch.types import POLICIES  # not uavhitch.execute: a plan need not load it
 
     names = ", ".join(f"{k} ({v})" for k, v in POLICIES.items())
     group.add_argument(
@@ -48,7 +48,7 @@ def add_policy_options(group: Any) -> None:
 
 def policies_of(args: argparse.Namespace) -> list[str]:
     """The policies asked for, in order, without repeats; refuse unknown names."""
-    from uavhitch.execute import POLICIES
+    from uavhitch.types import POLICIES
 
     out: list[str] = []
     for p in args.policy or ["open_loop"]:

@@ -68,6 +68,7 @@ from uavhitch.plan import Failure, FlyLeg, HoldLeg, Leg, RideLeg
 from uavhitch.planning import SubtaskRequest, search_subtask
 from uavhitch.planning.reservations import ReservationTable
 from uavhitch.planning.search import SearchCounters, multimodal_search
+from uavhitch.types import POLICIES
 
 __all__ = ["POLICIES", "OpenLoop", "Ordered", "Replan", "ReplanOptions", "make_policy"]
 
@@ -771,15 +772,6 @@ _FACTORIES = MappingProxyType(
         "open_loop": lambda index, times, options: OpenLoop(),
         "ordered": lambda index, times, options: Ordered(),
         "replan": _replan,
-    }
-)
-
-#: The policies by name, each with one line on what it does (read-only).
-POLICIES: Mapping[str, str] = MappingProxyType(
-    {
-        "open_loop": "the plan's commands, FCFS queues (baseline)",
-        "ordered": "planned order of UAVs at every interchange kept (ADG)",
-        "replan": "rolling-horizon CABPS re-planning with Layer 1 in the loop",
     }
 )
 
