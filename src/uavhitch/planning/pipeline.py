@@ -182,7 +182,7 @@ def plan_tours(
         if payment.size != space.n_interchanges or not np.isfinite(payment).all():
             raise InvalidInputError(f"payment must hold {space.n_interchanges} finite values")
     parsed: list[list[tuple[int, int | None, int]]] = []
-    seen: dict[int, str] = {}
+    seen: dict[int, int] = {}  # package -> its tour
     for n, tour in enumerate(tours):
         rows = []
         for j, sub in enumerate(tour):
@@ -192,14 +192,20 @@ def plan_tours(
                 raise InvalidInputError(
                     f"tour {n} subtask {j}: expected (d, g, d2), got {sub!r}"
                 ) from None
-            for name_, v in (("d", d), ("d2", d2)):
-                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < k:
-                    raise InvalidInputError(
-                        f"tour {n} subtask {j}: {name_}={v!r} is not a depot index 0..{k - 1}"
-                    )
+            # plain ints in range pass at once (bool is not int here); the rest is checked
+            if not (type(d) is int and type(d2) is int and 0 <= d < k and 0 <= d2 < k):
+                for name_, v in (("d", d), ("d2", d2)):
+                    if (
+                        isinstance(v, bool)
+                        or not isinstance(v, (int, np.integer))
+                        or not 0 <= v < k
+                    ):
+                        raise InvalidInputError(
+                            f"tour {n} subtask {j}: {name_}={v!r} is not a depot index 0..{k - 1}"
+                        )
             pkg: int | None = None
             if g is not None:
-                if (
+                if not (type(g) is int and k <= g < k + m) and (
                     isinstance(g, bool)
                     or not isinstance(g, (int, np.integer))
                     or not k <= g < k + m
@@ -211,9 +217,9 @@ def plan_tours(
                 pkg = int(g) - k
                 if pkg in seen:
                     raise InvalidInputError(
-                        f"package g{pkg} appears twice (in {seen[pkg]} and tour {n})"
+                        f"package g{pkg} appears twice (in tour {seen[pkg]} and tour {n})"
                     )
-                seen[pkg] = f"tour {n}"
+                seen[pkg] = n
             rows.append((int(d), pkg, int(d2)))
         parsed.append(rows)
 

@@ -472,14 +472,21 @@ class SearchSpace:
         hit = self._cache.get(key)
         if hit is None:
             col = self.fly_pi[p]
-            if not self.n_interchanges:
-                hit = (np.zeros(0), np.zeros(0))
-            else:
-                hit = (
-                    self.time_bound(col, reverse=reverse),
-                    self.flight_bound(col, reverse=reverse),
-                )
-            self._cache[key] = hit
+            flight = self.flight_bound(col, reverse=reverse) if self.n_interchanges else np.zeros(0)
+            hit = self._cache[key] = (self._lb_time_to_point(p, reverse), flight)
+        return hit
+
+    def _lb_time_to_point(self, p: int, reverse: bool) -> np.ndarray:
+        """The time half of :meth:`lb_to_point` (cached on its own: the straight-leg test
+        :meth:`ride_way_bound` needs only it, for many points never searched)."""
+        key = ("lb_time", p, reverse)
+        hit = self._cache.get(key)
+        if hit is None:
+            hit = self._cache[key] = (
+                self.time_bound(self.fly_pi[p], reverse=reverse)
+                if self.n_interchanges
+                else np.zeros(0)
+            )
         return hit
 
     def lb_point_to_point(self, p: int, q: int, *, reverse: bool = False) -> tuple[float, float]:
@@ -536,7 +543,7 @@ class SearchSpace:
         Such a way flies from ``p`` to the boarding interchange ``a`` of its first ride
         ``a → b`` (at least ``fly_pi[p, a]``), waits and rides (at least ``W + vehicle
         time`` of the edge) and goes on from ``b`` at least as long as the static time
-        bound from ``b`` to ``q`` (:meth:`lb_to_point`, cached per ``q``); the bound is
+        bound from ``b`` to ``q`` (:meth:`lb_to_point`'s time, cached per ``q``); the bound is
         the least such sum over the ride edges. ``inf`` when the space has no ride.
         """
         if not self.ride_to.size:
@@ -544,7 +551,7 @@ class SearchSpace:
         cost = self._cache.get("ride_cost")
         if cost is None:
             cost = self._cache["ride_cost"] = self.ride_wait + self.ride_dt
-        ht = self.lb_to_point(q)[0]
+        ht = self._lb_time_to_point(q, False)
         return float((self.fly_pi[p, self.ride_from] + cost + ht[self.ride_to]).min())
 
     def rides_into(self, i: int) -> slice:
