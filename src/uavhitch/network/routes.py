@@ -277,8 +277,13 @@ def road_routes(
         raise InvalidInputError("neighbours and max_attempts must be >= 1, snap_m >= 0")
     rng = np.random.default_rng(seed)
     ixy = node_xy[interchange_index]
-    tree = cKDTree(ixy)
     k_query = min(count, neighbours + 1)
+    # each interchange's k_query nearest (itself first), all in one query
+    nearest: list[list[int]] = (
+        np.asarray(cKDTree(ixy).query(ixy, k=k_query)[1]).reshape(count, -1).tolist()
+        if count
+        else []
+    )
     served = _served_by_index(node_xy, interchange_index, snap_m)
     trees: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -297,8 +302,7 @@ def road_routes(
             heading: np.ndarray | None = None
             while len(waypoints) < wanted:
                 current = waypoints[-1]
-                _, near = tree.query(ixy[current], k=k_query)
-                candidates = [int(c) for c in np.atleast_1d(near) if int(c) not in waypoints]
+                candidates = [c for c in nearest[current] if c not in waypoints]
                 if heading is not None:
                     hx, hy = float(heading[0]), float(heading[1])  # no BLAS: same bits on any CPU
                     cx, cy = float(ixy[current, 0]), float(ixy[current, 1])
