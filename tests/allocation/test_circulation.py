@@ -52,6 +52,12 @@ def test_matches_networkx(seed: int, hub: int | None) -> None:
     assert circ.integer_cost == 10**6 * want
     assert circ.cost == pytest.approx(want, abs=1e-6)
     # the solution satisfies P1: every package in/out once, depots balanced
+    _assert_balanced(circ, k)
+    assert circ.starts.sum() <= (hub or 0)
+
+
+def _assert_balanced(circ, k: int) -> None:  # type: ignore[no-untyped-def]
+    """Every package entered and left once; every depot's flow conserved."""
     assert (circ.source >= 0).all() and (circ.sink >= 0).all()
     bal = np.zeros(k, dtype=np.int64)
     np.add.at(bal, circ.source, -1)
@@ -59,7 +65,6 @@ def test_matches_networkx(seed: int, hub: int | None) -> None:
     bal += circ.empty.sum(axis=0) - circ.empty.sum(axis=1)
     bal += circ.starts - circ.ends
     assert (bal == 0).all()
-    assert circ.starts.sum() <= (hub or 0)
 
 
 def test_hub_relaxation_is_cheaper_than_closed_circulation() -> None:
@@ -167,13 +172,7 @@ def test_priced_solve_reaches_the_optimum_of_all_arcs(
     priced = min_cost_circulation(inst, dist, hub_capacity=hub)
     assert priced.integer_cost == whole.integer_cost
     assert priced.cost == pytest.approx(whole.cost, rel=1e-9)
-    k = len(depots)
-    bal = np.zeros(k, dtype=np.int64)
-    np.add.at(bal, priced.source, -1)
-    np.add.at(bal, priced.sink, 1)
-    bal += priced.empty.sum(axis=0) - priced.empty.sum(axis=1)
-    bal += priced.starts - priced.ends
-    assert (bal == 0).all()
+    _assert_balanced(priced, len(depots))
     m = len(packages)
     assert np.isfinite(inst.t_dg[priced.source, np.arange(m)]).all()
     assert np.isfinite(inst.t_gd[np.arange(m), priced.sink]).all()

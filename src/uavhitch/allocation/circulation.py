@@ -324,28 +324,13 @@ def _has_negative_cycle(arcs: _Arcs, flows: np.ndarray) -> bool:
     big = np.int64(_BIG)
     dg = slice(0, arcs.n_dg)
     gd = slice(arcs.n_dg, arcs.n_dg + arcs.n_gd)
-    # entries: cin[d, g] the cost of d -> g where that arc has room
-    d_in, g_in = arcs.tail[dg], arcs.head[dg] - k
-    c_in, f_in, u_in = arcs.cost[dg], flows[dg], arcs.cap[dg]
-    cin = np.full((k, n_g), big, dtype=np.int64)
-    room = f_in < u_in
-    cin[d_in[room], g_in[room]] = c_in[room]
-    used = f_in > 0
-    for d2 in np.unique(d_in[used]).tolist():
-        sel = used & (d_in == d2)
-        vals = np.where(cin[:, g_in[sel]] < big, cin[:, g_in[sel]] - c_in[sel], big)
-        w[:k, d2] = np.minimum(w[:k, d2], vals.min(axis=1))
-    # exits: cout[g, d] the cost of g -> d where that arc has room
-    g_out, d_out = arcs.tail[gd] - k - n_g, arcs.head[gd]
-    c_out, f_out, u_out = arcs.cost[gd], flows[gd], arcs.cap[gd]
-    cout = np.full((n_g, k), big, dtype=np.int64)
-    room = f_out < u_out
-    cout[g_out[room], d_out[room]] = c_out[room]
-    used = f_out > 0
-    for d1 in np.unique(d_out[used]).tolist():
-        sel = used & (d_out == d1)
-        vals = np.where(cout[g_out[sel], :] < big, cout[g_out[sel], :] - c_out[sel, None], big)
-        w[d1, :k] = np.minimum(w[d1, :k], vals.min(axis=0))
+    # a pass through a package entry d -> g -> d' (d' enters g), or through a package
+    # exit d' -> g -> d (g returns to d'): the same table, transposed for the exits
+    entry = _swaps(arcs.tail[dg], arcs.head[dg] - k, arcs.cost[dg], flows[dg], arcs.cap[dg], k, n_g)
+    exit_ = _swaps(
+        arcs.head[gd], arcs.tail[gd] - k - n_g, arcs.cost[gd], flows[gd], arcs.cap[gd], k, n_g
+    )
+    w[:k, :k] = np.minimum(np.minimum(w[:k, :k], entry), exit_.T)
     # depot and hub arcs: forward where there is room, backward where there is flow
     rest = slice(arcs.n_dg + arcs.n_gd, None)
     t, h = arcs.tail[rest], arcs.head[rest]
@@ -365,6 +350,31 @@ def _has_negative_cycle(arcs: _Arcs, flows: np.ndarray) -> bool:
         if (np.diagonal(w) < 0).any():
             return True
     return False
+
+
+def _swaps(
+    depot: np.ndarray,
+    group: np.ndarray,
+    cost: np.ndarray,
+    flow: np.ndarray,
+    cap: np.ndarray,
+    k: int,
+    n_g: int,
+) -> np.ndarray:
+    """``s[a, b]``: the least ``cost(a, g) - cost(b, g)`` over the package groups ``g``
+    that depot ``b`` serves (flow > 0) while the arc between ``a`` and ``g`` has room;
+    ``_BIG`` where there is none. The arcs are given as ``(depot, group)`` pairs."""
+    big = _BIG
+    c = np.full((k, n_g), big, dtype=np.int64)
+    room = flow < cap
+    c[depot[room], group[room]] = cost[room]
+    s = np.full((k, k), big, dtype=np.int64)
+    used = flow > 0
+    for b in np.unique(depot[used]).tolist():
+        sel = used & (depot == b)
+        sub = c[:, group[sel]]
+        s[:, b] = np.where(sub < big, sub - cost[sel], big).min(axis=1)
+    return s
 
 
 def _same_times(t_dg: np.ndarray, t_gd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
