@@ -128,3 +128,18 @@ def assert_never_worse(space, first, best, again) -> None:
     assert {f.package for f in best.plan.failed} <= {f.package for f in first.plan.failed}
     assert len(best.plan.failed) + best.plan.delivered == space.n_packages
     assert best.plan.to_json() == again.plan.to_json()
+
+
+def with_packages(space: SearchSpace, package_xy: np.ndarray) -> SearchSpace:
+    """``space`` with other package positions (the same depots, interchanges, routes,
+    waits, speed, budget and budget mode; capacity and fleet at their defaults)."""
+    return SearchSpace(
+        depot_xy=space.depot_xy,
+        package_xy=package_xy,
+        interchange_xy=space.interchange_xy,
+        wait=space.wait,
+        routes=space.routes,
+        uav_speed=space.uav_speed,
+        flight_budget=space.flight_budget,
+        budget_mode=space.budget_mode,
+    )

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from _estimate_reference import reference_passage_times
-from _planning_synth import random_space
+from _planning_synth import random_space, with_packages
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -136,15 +136,7 @@ def test_many_parcels_at_one_address_and_at_interchanges() -> None:
     interchange get the numbers of the former implementation and equal rows."""
     base = random_space(5, n_interchanges=10, n_routes=6, n_depots=2, n_packages=4)
     pkg = np.vstack([base.package_xy[[0, 0, 0, 1, 1]], base.interchange_xy[[2, 2, 3]]])
-    space = SearchSpace(
-        depot_xy=base.depot_xy,
-        package_xy=pkg,
-        interchange_xy=base.interchange_xy,
-        wait=base.wait,
-        routes=base.routes,
-        uav_speed=base.uav_speed,
-        flight_budget=base.flight_budget,
-    )
+    space = with_packages(base, pkg)
     new = estimate_passage_times(space)
     _same(new, reference_passage_times(space))
     k = space.n_depots
@@ -454,16 +446,7 @@ def _edge_space(seed: int, n_inter: int, n_routes: int, n_depots: int, n_package
         if n_inter:
             on = rng.random(m) < 0.15
             pkg[on] = base.interchange_xy[rng.integers(0, n_inter, int(on.sum()))]
-    return SearchSpace(
-        depot_xy=base.depot_xy,
-        package_xy=pkg,
-        interchange_xy=base.interchange_xy,
-        wait=base.wait,
-        routes=base.routes,
-        uav_speed=base.uav_speed,
-        flight_budget=base.flight_budget,
-        budget_mode=base.budget_mode,
-    )
+    return with_packages(base, pkg)
 
 
 @settings(max_examples=60, deadline=None)
