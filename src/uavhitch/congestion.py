@@ -220,6 +220,24 @@ class _Options:
     demand_per_inter: dict[int, int]
 
 
+@dataclass(frozen=True)
+class _Windows:
+    """Per forced package (rows) and wait class (columns): the first boarding's window
+    on each leg and the least times around it (``inf``: not an option)."""
+
+    pkgs: np.ndarray  # (P,) forced packages
+    inter: np.ndarray  # (C,) interchange of each wait class
+    wait: np.ndarray  # (C,) its occupancy w
+    lo_out: np.ndarray  # (P, C) earliest first boarding of the out leg
+    rem_out: np.ndarray  # (P, C) least time from departing to the end of the round trip
+    to_pkg: np.ndarray  # (P, C) least time from departing to the package (out leg)
+    lo_back: np.ndarray  # (P, C) earliest first boarding of the back leg
+    rem_back: np.ndarray  # (P, C) least time from departing to a depot (back leg)
+    fly_back: np.ndarray  # (P, C) flight from the package to the class's interchange
+    arrive: np.ndarray  # (P,) least arrival at the package (Layer 1's estimate)
+    per_leg: bool
+
+
 def _limit(budget: float) -> float:
     return budget + _BUDGET_TOL * max(1.0, budget)
 
@@ -482,33 +500,26 @@ def _ride_pairs(space: SearchSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return f, t, dt.astype(float), w.astype(float)
 
 
-def _options(
+def _windows(
     space: SearchSpace,
     arrive: np.ndarray,
     back: np.ndarray,
     must: np.ndarray,
     *,
     budget_aware: bool = True,
-) -> _Options:
-    """The forced demands and their first-boarding options (module docstring)."""
+) -> _Windows | None:
+    """Every forced package's first-boarding windows per wait class (module docstring);
+    ``None`` when nothing can board."""
     k = space.n_depots
     n_i = space.n_interchanges
     e_from, e_to, e_dt, e_wait = _ride_pairs(space)
-    empty = _Options(
-        *(np.zeros(0, dtype=np.int64),) * 2,
-        *(np.zeros(0),) * 3,
-        np.zeros(0, dtype=np.int64),
-        0,
-        0,
-        {},
-    )
     if must.size == 0 or n_i == 0 or e_from.size == 0:
-        return empty
+        return None
     # wait classes: one per (boarding interchange, wait); a zero wait occupies nothing
     keep = e_wait > 0
     e_from, e_to, e_dt, e_wait = e_from[keep], e_to[keep], e_dt[keep], e_wait[keep]
     if e_from.size == 0:
-        return empty
+        return None
     cls_key, e_cls = np.unique(np.stack([e_from, e_wait], axis=1), axis=0, return_inverse=True)
     e_cls = e_cls.reshape(-1)
     c_inter = cls_key[:, 0].astype(np.int64)
@@ -583,14 +594,52 @@ def _options(
     else:
         t_out = np.full((n_i, n_f), -math.inf)
         t_back = np.full((_BUDGET_STEPS + 1, n_i), -math.inf)
-    rem_out = np.maximum(rem_out, t_out[c_inter].T - c_wait[None, :])
-    rem_out += back[forced_pkgs][:, None]
+    to_pkg = np.maximum(rem_out, t_out[c_inter].T - c_wait[None, :])
+    rem_out = to_pkg + back[forced_pkgs][:, None]
     exact = np.where(
         bucket >= 1, t_back[np.maximum(bucket, 0), c_inter[None, :]] - c_wait[None, :], math.inf
     )
     rem_back = np.maximum(rem_back, exact)
     lo_out = np.broadcast_to(fd[c_inter][None, :], rem_out.shape)
     lo_back = arrive[forced_pkgs][:, None] + fly_back
+    return _Windows(
+        pkgs=forced_pkgs,
+        inter=c_inter,
+        wait=c_wait,
+        lo_out=np.ascontiguousarray(lo_out),
+        rem_out=rem_out,
+        to_pkg=to_pkg,
+        lo_back=lo_back,
+        rem_back=rem_back,
+        fly_back=fly_back,
+        arrive=arrive[forced_pkgs],
+        per_leg=per_leg,
+    )
+
+
+def _options(
+    space: SearchSpace,
+    arrive: np.ndarray,
+    back: np.ndarray,
+    must: np.ndarray,
+    *,
+    budget_aware: bool = True,
+) -> _Options:
+    """The forced demands and their first-boarding options (module docstring)."""
+    empty = _Options(
+        *(np.zeros(0, dtype=np.int64),) * 2,
+        *(np.zeros(0),) * 3,
+        np.zeros(0, dtype=np.int64),
+        0,
+        0,
+        {},
+    )
+    win = _windows(space, arrive, back, must, budget_aware=budget_aware)
+    if win is None:
+        return empty
+    forced_pkgs, c_inter, c_wait, per_leg = win.pkgs, win.inter, win.wait, win.per_leg
+    lo_out, rem_out, lo_back, rem_back = win.lo_out, win.rem_out, win.lo_back, win.rem_back
+    n_f = forced_pkgs.size
     sides = [(lo_out, rem_out), (lo_back, rem_back)]
     d_list: list[int] = []
     o_dem: list[np.ndarray] = []
