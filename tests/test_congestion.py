@@ -78,6 +78,12 @@ def test_tight_on_a_queue_with_a_known_optimum(k: int, capacity: int) -> None:
     assert optimum - 1e-3 <= b.integral_bound_s == b.bound_s <= optimum
     alone = congestion_bound(space, tol=1e-3, integral=False)
     assert alone.bound_s == alone.lp_bound_s == alone.integral_bound_s == b.lp_bound_s
+    # the linked LP starts from those bounds and stays below the optimum on any grid
+    for grid in (1.0, 7.0):
+        lk = congestion_bound(space, tol=1e-3, linked=True, linked_grid=grid, upper=optimum)
+        assert lk.integral_bound_s <= lk.linked_bound_s == lk.bound_s <= optimum
+        assert lk.bound_s >= b.bound_s - 1e-3
+    assert b.linked_bound_s == b.integral_bound_s  # not run unless asked
     assert b.layer1_bound_s == pytest.approx(380.0)  # one round trip: 190 s each way
     assert b.demand == {0: k, 1: k}
     if k > capacity:
@@ -202,10 +208,10 @@ def test_packages_restrict_the_demand_and_the_result_is_deterministic() -> None:
 def test_never_above_a_verified_plan(
     seed: int, n_packages: int, n_uavs: int, capacity: int, mode: str, planner: str
 ) -> None:
-    """Validity: on random congested instances (:func:`far_space`) the bound is never
-    above the makespan of a verified plan that delivers the same packages, from any
-    planner and after the feedback; never below Layer 1's bound; the flow and the HiGHS
-    LP agree."""
+    """Validity: on random congested instances (:func:`far_space`) the bound (with the
+    linked LP) is never above the makespan of a verified plan that delivers the same
+    packages, from any planner (CBS among them) and after the feedback; never below
+    Layer 1's bound; the flow and the HiGHS LP agree."""
     space = far_space(seed, n_packages=n_packages, n_uavs=n_uavs, capacity=capacity, mode=mode)
     spec = resolve_planner(planner)
     options = PlannerOptions(cbs_max_nodes=200, cbs_time_limit=60.0)
@@ -219,9 +225,12 @@ def test_never_above_a_verified_plan(
         delivered = sorted(
             int(s.package[1:]) for u in plan.uavs for s in u.subtasks if s.package is not None
         )
-        b = congestion_bound(space, times, packages=delivered, upper=plan.metrics["makespan"])
+        b = congestion_bound(
+            space, times, packages=delivered, upper=plan.metrics["makespan"], linked=True
+        )
         assert b.bound_s <= plan.metrics["makespan"] + 1e-6
         assert b.bound_s >= b.layer1_bound_s
+        assert b.linked_bound_s >= max(b.lp_bound_s, b.integral_bound_s)
     lp = congestion_bound(space, times, packages=delivered, solver="lp")
     assert abs(lp.lp_bound_s - b.lp_bound_s) <= 2.0  # both within tol = 1 s of one threshold
 
@@ -245,9 +254,35 @@ def test_proves_more_than_layer1_on_random_congested_instances() -> None:
     assert stronger >= 2
 
 
+@pytest.mark.parametrize("seed", [7, 10, 41])
+def test_the_linked_lp_proves_more_where_out_legs_queue(seed: int) -> None:
+    """Coupling each package's back boarding to its out leg's (and keeping boardings
+    whole) proves more than the LP and the MILP on these seeds, and stays below the
+    verified plan; on a finer grid no less (every grid point of 2 s is one of 1 s)."""
+    space = far_space(seed, n_packages=6, n_uavs=6)
+    times = passage_times(space)
+    result = plan_tours(space, random_tours(seed, space, 6), planner=CABPS)
+    assert verify_plan(result.plan) == []
+    makespan = result.plan.metrics["makespan"]
+    delivered = sorted(
+        int(s.package[1:]) for u in result.plan.uavs for s in u.subtasks if s.package is not None
+    )
+    kw = {"packages": delivered, "upper": makespan, "linked": True}
+    fine = congestion_bound(space, times, linked_grid=1.0, **kw)
+    coarse = congestion_bound(space, times, linked_grid=2.0, **kw)
+    assert fine.linked_bound_s > max(fine.lp_bound_s, fine.integral_bound_s) + 10.0
+    assert fine.bound_s == fine.linked_bound_s <= makespan + 1e-6
+    assert coarse.linked_bound_s <= fine.linked_bound_s + 1.0  # within tol = 1 s
+    assert "linked" in fine.summary() and fine.to_dict()["linked_bound_s"] == fine.bound_s
+    rt = far_space(seed, n_packages=6, n_uavs=6, mode="round_trip")
+    skipped = congestion_bound(rt, linked=True)  # per_leg only: round_trip is left as is
+    assert skipped.linked_bound_s == max(skipped.lp_bound_s, skipped.integral_bound_s)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
+        ({"linked_grid": 0.0}, "linked_grid must be a finite number > 0"),
         ({"tol": 0.0}, "tol must be a finite number > 0"),
         ({"tol": math.nan}, "tol must be a finite number > 0"),
         ({"upper": math.nan}, "upper must be a finite number"),
@@ -327,6 +362,10 @@ def test_cli_reports_the_bound(tmp_path: Path, capsys) -> None:
     assert "bound       congestion lower bound" in capsys.readouterr().out
     assert main([*args, "--json"]) == 0
     assert "congestion_lower_bound_s" not in json.loads(capsys.readouterr().out)
+    assert main([*args, "--json", "--congestion-linked"]) == 0  # implies the bound
+    linked = json.loads(capsys.readouterr().out)["congestion_bound"]
+    assert bound <= linked["bound_s"] <= report["makespan_s"] + 1e-6
+    assert linked["linked_bound_s"] >= linked["integral_bound_s"]
 
 
 def test_cli_refuses_the_bound_with_online(capsys) -> None:

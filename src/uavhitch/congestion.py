@@ -78,6 +78,36 @@ integer point, so an infeasible MILP is a proof (trusted to HiGHS, with the righ
 sides widened by ``1e-7`` relative against its tolerances); a MILP that hits its time
 limit proves nothing. The same binary search runs from the LP's bound.
 
+The linked LP (``linked``, off by default; ``per_leg`` mode)
+------------------------------------------------------------
+The models above treat a package's two legs apart: its back leg may board as early as
+if its out leg had never queued. The linked LP couples them and keeps each first
+boarding in one piece, on a time grid of ``linked_grid`` = δ seconds. Variables
+``x[leg, option, g] >= 0``: the leg's first boarding at the option's interchange starts
+in ``[g δ, (g + 1) δ)``, for ``floor(lo / δ) <= g <= floor((T - w - rem) / δ)``; and
+``a_p`` in ``[0, T]``, package ``p``'s arrival. Rows:
+
+* ``sum x <= 1`` per leg, and the LP maximises ``sum x`` (every leg at 1: feasible);
+* capacity: at every interchange and grid point ``g``, the boardings there that start
+  in ``(g - s, g]`` grid steps, ``s = floor(w / δ)`` (``w`` less the verifier's
+  tolerance), at most C̄: each of them has started before ``(g + 1) δ`` and lasts to
+  at least ``(g + 1) δ`` (it started at or after its own grid point and occupies at
+  least ``s δ``), so they all hold the interchange at one instant;
+* the out link ``sum (g δ + w + on) x <= a_p`` over the out leg's options: the UAV
+  departs the interchange at least ``w`` after boarding, then needs at least ``on``
+  (the out leg's part of ``rem``, before Layer 1's back leg is added) to reach the
+  package;
+* the back link ``a_p <= sum (g δ - fly) x + δ`` over the back leg's options: the back
+  leg starts at the package after ``a_p`` and flies straight (``fly``) to its first
+  boarding, which starts before ``(g + 1) δ``.
+
+Any plan with makespan ``<= T`` gives an integer point (its first boardings' grid
+starts and its arrivals), so an infeasible LP proves that none exists. It is solved by
+HiGHS with a checked certificate: with HiGHS's duals clipped to ``y >= 0``, weak
+duality gives ``sum x <= b.y + ub.max(c - A^T y, 0)``, recomputed here; below the legs'
+count it proves the bound. Binary-searched from the bounds above up to ``upper`` (or
+doubling). The grid costs at most δ on each back link.
+
 What is relaxed (all keep the bound valid): later boardings of a leg, waits
 before boarding and holds, the budget beyond the filters above, the sequence of a
 UAV's subtasks (their windows are those of a UAV that does nothing else), the
@@ -159,6 +189,10 @@ class CongestionBound:
         LPs solved.
     seconds
         Wall-clock seconds of the whole computation.
+    linked_bound_s
+        The largest makespan the linked LP (:func:`congestion_bound`'s ``linked``)
+        proved infeasible, at least ``max(lp_bound_s, integral_bound_s)`` (equal to it
+        when not run).
     """
 
     bound_s: float
@@ -173,6 +207,7 @@ class CongestionBound:
     binding: tuple[int, ...] = ()
     lp_solves: int = 0
     seconds: float = 0.0
+    linked_bound_s: float = 0.0
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready numbers (interchanges as ``"i<index>"``)."""
@@ -182,6 +217,7 @@ class CongestionBound:
             "lp_bound_s": self.lp_bound_s,
             "lp_feasible_s": self.lp_feasible_s if math.isfinite(self.lp_feasible_s) else None,
             "integral_bound_s": self.integral_bound_s,
+            "linked_bound_s": self.linked_bound_s,
             "forced_legs": self.forced_legs,
             "forced_packages": self.forced_packages,
             "demand": {f"i{i}": n for i, n in self.demand.items()},
@@ -193,13 +229,20 @@ class CongestionBound:
 
     def summary(self) -> str:
         """One line: the bound and where it comes from."""
-        lp = max(self.lp_bound_s, self.integral_bound_s) > self.layer1_bound_s
+        best = max(self.lp_bound_s, self.integral_bound_s, self.linked_bound_s)
+        lp = best > self.layer1_bound_s
         where = f", binding {', '.join(f'i{i}' for i in self.binding[:6])}" if lp else ""
         return (
             f"congestion lower bound {self.bound_s:,.1f} s (from "
             f"{'the capacity LP' if lp else 'Layer 1'}; Layer 1 {self.layer1_bound_s:,.1f} s,"
             f" the capacity LP {self.lp_bound_s:,.1f} s, integral"
-            f" {self.integral_bound_s:,.1f} s: {self.forced_legs} forced boardings"
+            f" {self.integral_bound_s:,.1f} s"
+            + (
+                f", linked {self.linked_bound_s:,.1f} s"
+                if self.linked_bound_s > max(self.lp_bound_s, self.integral_bound_s)
+                else ""
+            )
+            + f": {self.forced_legs} forced boardings"
             f" of {self.forced_packages} packages{where}; {self.lp_solves} LPs,"
             f" {self.seconds:.2f} s)"
         )
@@ -267,6 +310,8 @@ def congestion_bound(
     integral: bool = True,
     milp_seconds: float = 10.0,
     budget_aware: bool = True,
+    linked: bool = False,
+    linked_grid: float = 5.0,
 ) -> CongestionBound:
     """A lower bound on the makespan of every plan that delivers ``packages``.
 
@@ -312,6 +357,16 @@ def congestion_bound(
         Strengthen ``rem`` with Layer 1's estimate run from every candidate interchange
         (one label search each); skipped, with a log line, when (candidates + depots) x
         ride edges exceeds ``2e6`` (dense transit), leaving the static bounds.
+    linked
+        Then go on with the *linked* LP (``per_leg`` mode; off by default): the first
+        boardings of a package's out and back legs coupled through its arrival, each
+        boarding non-preemptive on a time grid (module docstring, "The linked LP"),
+        binary-searched from the largest bound so far (Layer 1's included) up to
+        ``upper``. HiGHS, tens of seconds per LP at 10,000 packages; a makespan whose
+        LP would have more than ``4e5`` variables or ``8e6`` nonzeros is left unproven
+        (the search goes lower).
+    linked_grid
+        The linked LP's time grid, seconds (> 0): finer is stronger and larger.
 
     Returns
     -------
@@ -346,6 +401,7 @@ def congestion_bound(
         raise InvalidInputError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
     tol = _check_number("tol", tol, positive=True)
     milp_seconds = _check_number("milp_seconds", milp_seconds, positive=True)
+    linked_grid = _check_number("linked_grid", linked_grid, positive=True)
     if upper is not None:
         upper = _check_number("upper", upper)
     if layer1_bound is not None:
@@ -380,7 +436,8 @@ def congestion_bound(
             )
     if layer1_bound is None:
         layer1_bound = _layer1_bound(space, times, must)
-    opts = _options(space, arrive, back, must, budget_aware=budget_aware)
+    win = _windows(space, arrive, back, must, budget_aware=budget_aware)
+    opts = _merge(win)
     logger.info(
         "congestion bound: %d forced demands of %d packages, %d options (%d merged demands)",
         opts.n_legs,
@@ -436,13 +493,24 @@ def congestion_bound(
     if integral:
         int_t, n_milp = _integral_search(opts, space.capacity, lo_t, hi_t, tol, milp_seconds)
         lp.solves += n_milp
-    bound = max(float(layer1_bound), lo_t, int_t)
+    link_t = max(lo_t, int_t)
+    if linked and win is not None and win.per_leg:
+        # only makespans above every bound so far are worth proving
+        start = max(link_t, float(layer1_bound))
+        top = max(upper if upper is not None else 0.0, hi_t, start + tol)
+        found, n_lin = _linked_search(win, space.capacity, start, top, tol, linked_grid)
+        link_t = found if found > start else link_t
+        lp.solves += n_lin
+    elif linked:
+        logger.info("congestion bound: the linked LP needs per_leg mode; skipped")
+    bound = max(float(layer1_bound), lo_t, int_t, link_t)
     out = CongestionBound(
         bound_s=bound,
         layer1_bound_s=float(layer1_bound),
         lp_bound_s=lo_t,
         lp_feasible_s=hi_t,
         integral_bound_s=int_t,
+        linked_bound_s=link_t,
         forced_legs=opts.n_legs,
         forced_packages=opts.n_packages,
         demand=dict(sorted(opts.demand_per_inter.items())),
@@ -617,15 +685,9 @@ def _windows(
     )
 
 
-def _options(
-    space: SearchSpace,
-    arrive: np.ndarray,
-    back: np.ndarray,
-    must: np.ndarray,
-    *,
-    budget_aware: bool = True,
-) -> _Options:
-    """The forced demands and their first-boarding options (module docstring)."""
+def _merge(win: _Windows | None) -> _Options:
+    """The forced demands of ``win`` and their options, demands with the same options
+    merged."""
     empty = _Options(
         *(np.zeros(0, dtype=np.int64),) * 2,
         *(np.zeros(0),) * 3,
@@ -634,7 +696,6 @@ def _options(
         0,
         {},
     )
-    win = _windows(space, arrive, back, must, budget_aware=budget_aware)
     if win is None:
         return empty
     forced_pkgs, c_inter, c_wait, per_leg = win.pkgs, win.inter, win.wait, win.per_leg
@@ -1111,3 +1172,163 @@ def _locate(bi: np.ndarray, bt: np.ndarray, inter: np.ndarray, t: np.ndarray) ->
         a, z = int(start[sel[0]]), int(end[sel[0]])
         out[sel] = a + np.searchsorted(bt[a:z], t[sel])
     return out
+
+
+#: Most variables (option, grid start) of the linked LP, and most nonzeros of its
+#: capacity rows (about variables x occupancy steps); beyond, that makespan is left
+#: unproven (10,000 packages on ``coquimbo-full`` near 1,800 s: 126,000 and 2.5 M).
+_MAX_LINKED_VARIABLES = 400_000
+_MAX_LINKED_NONZEROS = 8_000_000
+
+
+def _linked_model(
+    win: _Windows, capacity: int, t: float, grid: float
+) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """The linked time-indexed LP at makespan ``t`` (:func:`congestion_bound`'s
+    ``linked``) as ``max c.x`` s.t. ``A x <= b``, ``0 <= x <= ub``: returns ``(A, b, c,
+    ub, legs)``; ``None`` when a leg has no usable window (infeasible at once) or the
+    model is too large (``legs = -1``: nothing proven)."""
+    n_p = win.pkgs.size
+    var_opt: list[np.ndarray] = []
+    var_g: list[np.ndarray] = []
+    o_leg: list[int] = []
+    o_inter: list[int] = []
+    o_wait: list[float] = []
+    o_gain: list[float] = []  # out: w + time on to the package; back: -flight to i
+    total = nnz = 0
+    for p in range(n_p):
+        for side in (0, 1):
+            lo_s = win.lo_out if side == 0 else win.lo_back
+            rem_s = win.rem_out if side == 0 else win.rem_back
+            cls = np.flatnonzero(np.isfinite(rem_s[p]))
+            w = win.wait[cls]
+            g0 = np.floor(lo_s[p, cls] / grid).astype(np.int64)
+            # the window's end, by the same floor (a little wider: a relaxation)
+            g1 = np.floor((t - w - rem_s[p, cls]) / grid * (1 + 1e-12) + 1e-9).astype(np.int64)
+            ok = np.flatnonzero(g1 >= g0)
+            if ok.size == 0:
+                return None
+            leg = 2 * p + side
+            gain = w + win.to_pkg[p, cls] if side == 0 else -win.fly_back[p, cls]
+            for q in ok.tolist():
+                var_opt.append(np.full(int(g1[q] - g0[q] + 1), len(o_leg), dtype=np.int64))
+                var_g.append(np.arange(int(g0[q]), int(g1[q]) + 1, dtype=np.int64))
+                o_leg.append(leg)
+                o_inter.append(int(win.inter[cls[q]]))
+                o_wait.append(float(w[q]))
+                o_gain.append(float(gain[q]))
+                total += int(g1[q] - g0[q] + 1)
+                nnz += int(g1[q] - g0[q] + 1) * (1 + max(0, int(w[q] / grid)))
+            if total > _MAX_LINKED_VARIABLES or nnz > _MAX_LINKED_NONZEROS:
+                return sp.csr_matrix((0, 0)), np.zeros(0), np.zeros(0), np.zeros(0), -1
+    opt = np.concatenate(var_opt)
+    g = np.concatenate(var_g)
+    leg_of = np.asarray(o_leg, dtype=np.int64)[opt]
+    inter = np.asarray(o_inter, dtype=np.int64)[opt]
+    # whole grid steps of each occupancy, less the verifier's tolerance on waits
+    occ = np.asarray(o_wait)
+    span = np.floor((occ - _BUDGET_TOL * np.maximum(1.0, occ)) / grid).astype(np.int64)[opt]
+    gain = np.asarray(o_gain)[opt]
+    n_x = opt.size
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    rhs: list[np.ndarray] = []
+    n_rows = 0
+    # one first boarding per leg: sum x <= 1 (the objective asks for all of them)
+    rows.append(leg_of)
+    cols.append(np.arange(n_x))
+    vals.append(np.ones(n_x))
+    rhs.append(np.ones(2 * n_p))
+    n_rows = 2 * n_p
+    # capacity: the boardings that started in (g - span, g] all hold the interchange
+    # just before (g + 1) grid: at most C of them
+    by = np.lexsort((g, inter))
+    for i in np.unique(inter).tolist():
+        sel = by[inter[by] == i]
+        gs, sp_ = g[sel], span[sel]
+        for point in np.unique(gs).tolist():
+            live = sel[(gs <= point) & (gs + sp_ > point)]
+            if live.size <= capacity:
+                continue
+            rows.append(np.full(live.size, n_rows, dtype=np.int64))
+            cols.append(live)
+            vals.append(np.ones(live.size))
+            rhs.append(np.array([float(capacity)]))
+            n_rows += 1
+    # links per package, arrival a_p (column n_x + p):
+    #   out: sum (g grid + w + on) x - a_p <= 0;  back: a_p - sum (g grid - fly) x <= grid
+    start = g * grid
+    side = leg_of % 2
+    pkg = leg_of // 2
+    out = np.flatnonzero(side == 0)
+    back = np.flatnonzero(side == 1)
+    arr = n_x + np.arange(n_p)
+    rows += [n_rows + pkg[out], n_rows + np.arange(n_p)]
+    cols += [out, arr]
+    vals += [start[out] + gain[out], -np.ones(n_p)]
+    rhs.append(np.zeros(n_p))
+    n_rows += n_p
+    rows += [n_rows + pkg[back], n_rows + np.arange(n_p)]
+    cols += [back, arr]
+    vals += [-(start[back] + gain[back]), np.ones(n_p)]
+    rhs.append(np.full(n_p, grid))
+    n_rows += n_p
+    a = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(n_rows, n_x + n_p),
+    )
+    c = np.concatenate([np.ones(n_x), np.zeros(n_p)])
+    ub = np.concatenate([np.ones(n_x), np.full(n_p, float(t))])
+    return a, np.concatenate(rhs), c, ub, 2 * n_p
+
+
+def _linked_infeasible(win: _Windows, capacity: int, t: float, grid: float) -> bool | None:
+    """Whether the linked LP proves that no plan ends by ``t`` (``None``: too large)."""
+    from scipy.optimize import linprog
+
+    built = _linked_model(win, capacity, t, grid)
+    if built is None:
+        return True
+    a, b, c, ub, legs = built
+    if legs < 0:
+        logger.info("congestion bound: the linked LP is too large at %.1f s; skipped", t)
+        return None
+    res = linprog(-c, A_ub=a, b_ub=b, bounds=np.stack([np.zeros(ub.size), ub], axis=1))
+    if res.status != 0:  # never expected (x = 0 is feasible, the objective bounded)
+        logger.warning("congestion linked LP at T = %.3f s: %s", t, res.message)
+        return False
+    if -float(res.fun) >= legs * (1.0 - _FEASIBLE_RTOL):
+        return False
+    # a certificate: any y >= 0 gives c.x <= b.y + ub.max(c - A^T y, 0) (weak duality,
+    # recomputed here): HiGHS's duals clipped to >= 0
+    y = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0)
+    dual = float(np.dot(b, y) + np.dot(ub, np.maximum(c - a.T @ y, 0.0)))
+    logger.debug(
+        "congestion linked LP at T = %.3f s: %d variables, max %.6f of %d (dual %.6f)",
+        t,
+        c.size,
+        -res.fun,
+        legs,
+        dual,
+    )
+    return dual < legs * (1.0 - _FEASIBLE_RTOL)
+
+
+def _linked_search(
+    win: _Windows, capacity: int, lo_t: float, hi_t: float, tol: float, grid: float
+) -> tuple[float, int]:
+    """Binary search with the linked LP between ``lo_t`` (proven) and ``hi_t``: the
+    largest makespan it proves infeasible (``lo_t`` at least) and the LPs solved."""
+    solves = 1
+    while _linked_infeasible(win, capacity, hi_t, grid) is True:  # (then no such plan)
+        lo_t, hi_t = hi_t, 2.0 * hi_t
+        solves += 1
+    while hi_t - lo_t > tol:
+        mid = 0.5 * (lo_t + hi_t)
+        solves += 1
+        if _linked_infeasible(win, capacity, mid, grid) is True:
+            lo_t = mid
+        else:
+            hi_t = mid
+    return lo_t, solves

@@ -229,7 +229,13 @@ class Solution:
         return dict(sorted(reasons.items()))
 
     def congestion_bound(
-        self, *, tol: float = 1.0, solver: str = "flow", integral: bool = True
+        self,
+        *,
+        tol: float = 1.0,
+        solver: str = "flow",
+        integral: bool = True,
+        linked: bool = False,
+        linked_grid: float = 5.0,
     ) -> CongestionBound:
         """A lower bound on the makespan of any plan that delivers what this one does.
 
@@ -248,6 +254,9 @@ class Solution:
             ``"flow"`` or ``"lp"`` (:data:`uavhitch.congestion.SOLVERS`).
         integral
             Go on with the integral assignment (a MILP) from the LP's bound.
+        linked, linked_grid
+            Go on with the linked LP (out and back boardings coupled, on a time grid of
+            ``linked_grid`` seconds; ``per_leg`` mode) up to this plan's makespan.
         """
         space = SearchSpace.from_scenario(self.scenario)
         delivered = np.asarray(
@@ -278,6 +287,8 @@ class Solution:
             tol=tol,
             solver=solver,
             integral=integral,
+            linked=linked,
+            linked_grid=linked_grid,
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -161,6 +161,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "report the plan's makespan against it",
     )
     out.add_argument(
+        "--congestion-linked",
+        action="store_true",
+        help="with --congestion-bound (implied): go on with the linked LP, which couples "
+        "each package's out and back boardings and keeps a boarding in one piece on a "
+        "5 s grid (stronger; minutes at 10,000 packages; per_leg mode)",
+    )
+    out.add_argument(
         "--progress",
         action="store_true",
         help="draw a progress bar on stderr during the long stages (only on a terminal)",
@@ -506,7 +513,7 @@ def run(args: argparse.Namespace) -> int:
         parse_duration(args.step)
     elif args.arrivals is not None:
         raise InvalidInputError("--arrivals needs --online")
-    if args.online and args.congestion_bound:
+    if args.online and (args.congestion_bound or args.congestion_linked):
         raise InvalidInputError("--congestion-bound cannot be combined with --online")
     if args.planner not in PLANNERS:
         raise InvalidInputError(
@@ -556,7 +563,8 @@ def run(args: argparse.Namespace) -> int:
         "solve": stages["total"],
         "total": time.perf_counter() - t0,
     }
-    bound = solution.congestion_bound() if args.congestion_bound else None
+    want_bound = args.congestion_bound or args.congestion_linked
+    bound = solution.congestion_bound(linked=args.congestion_linked) if want_bound else None
     if bound is not None:
         makespan = float(summary["makespan_s"])
         summary["congestion_lower_bound_s"] = bound.bound_s
