@@ -487,3 +487,81 @@ def test_the_lns_is_valid_never_worse_and_deterministic(seed: int, n: int, capac
     new = _int_ends(data, sel, got)
     assert (max(new), sum(new)) <= (max(ends), sum(ends))
     assert one[2] >= 1 and one[3] <= one[2]
+
+
+def three_corridors() -> SearchSpace:
+    """Depot d0 at the origin; three corridors east (entry e_j near d0, exit x_j near
+    x = 10,000), 200 s each way, W = 60 s everywhere, capacity 1, legs of 300 s.
+
+    * g0 = A at (10,000, 4,500): only corridor 0 (e0, x0) fits its legs;
+    * g1 = C at (10,000, -4,700): only corridor 1 (e1, x1);
+    * g2 = B at (14,000, 0): any corridor; per leg 275.4 s of flight through 0, 290.7 s
+      through 1, 295 s through 2.
+    """
+    entries = [[100.0, 0.0], [0.0, 300.0], [0.0, -150.0]]
+    exits = [[10_000.0, 500.0], [10_000.0, -700.0], [9_725.0, 0.0]]
+    routes = []
+    for j in range(3):
+        e, x = 2 * j, 2 * j + 1
+        routes.append(SpaceRoute(f"c{j}", (e, x), np.array([0.0, 200.0])))
+        routes.append(SpaceRoute(f"c{j}-back", (x, e), np.array([0.0, 200.0])))
+    xy = [p for j in range(3) for p in (entries[j], exits[j])]
+    return SearchSpace(
+        depot_xy=np.array([[0.0, 0.0]]),
+        package_xy=np.array([[10_000.0, 4_500.0], [10_000.0, -4_700.0], [14_000.0, 0.0]]),
+        interchange_xy=np.array(xy),
+        wait=np.full(6, W),
+        routes=tuple(routes),
+        uav_speed=V,
+        flight_budget=600.0,
+        budget_mode="per_leg",
+        capacity=1,
+        n_uavs=4,
+    )
+
+
+def test_every_interchange_finds_the_corridor_no_planner_way_uses() -> None:
+    """B's fastest way rides corridor 0 (A's only one), and with its interchanges barred
+    in turn corridor 1 (C's only one); corridor 2, 9.6 s slower per leg than corridor 0,
+    is no candidate of the planner's ways. Every schedule over those candidates ends at
+    1,126.7 s or later (B shares an entry with A or C, both there at once from d0: one
+    of them boards 60 s later; A alone takes 1,066.7 s, C 1,093.3 s, B through corridor
+    0 1,070.8 s), and the construction (B first) ends at 1,130.8 s: CP-SAT proves
+    nothing better over them. With ``every_interchange`` B rides corridor 2 both ways
+    and the schedule ends when B does, at 2 (295 + 260) = 1,110 s.
+    """
+    space = three_corridors()
+    times = passage_times(space)
+    greedy = schedule_rides(space, [2, 0, 1], times, planner=CABPS, iterations=0)
+    assert greedy is not None and greedy.makespan >= 1_126.6
+    old, old_report = optimise_rides(
+        space, greedy, times, planner=CABPS, effort=2.0, every_interchange=False
+    )
+    assert old_report.solver_status == "OPTIMAL" and old_report.status == "no better"
+    assert old.makespan >= 1_126.6
+    new, report = optimise_rides(
+        space, greedy, times, planner=CABPS, effort=2.0, every_interchange=True
+    )
+    assert report.status == "improved" and report.solver_status == "OPTIMAL"
+    assert report.ways > old_report.ways
+    assert new.makespan == pytest.approx(1_110.0)
+    b = new.paths[0]
+    assert [leg.a for leg in b.legs if leg.kind == "ride"] == [4, 5]
+    assert b.flight <= space.flight_budget + 1e-9
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    for p in new.paths:  # strict: raises on any overlap at an interchange
+        table.add_all(p.occupancy)
+    # the planner, given the others' paths, finds each way again (no later end)
+    for a, p in enumerate(new.paths):
+        others = ReservationTable(space.n_interchanges, space.capacity)
+        for q in new.paths[:a] + new.paths[a + 1 :]:
+            others.add_all(q.occupancy)
+        (again,) = CABPS(
+            space, [p.request], others, options=PlannerOptions(), counters=SearchCounters()
+        )
+        assert not isinstance(again, SubtaskFailure)
+        assert again.end <= p.end + 1e-9
+    same, _ = optimise_rides(
+        space, greedy, times, planner=CABPS, effort=2.0, every_interchange=True
+    )
+    assert [p.legs for p in same.paths] == [p.legs for p in new.paths]

@@ -35,7 +35,11 @@ starts, at its earliest free slot after its lag), which ends no later.
 The candidate ways of a package come from the plan's own planner on an empty
 reservation table, from its ``depot_choices`` nearest-time depots each way, with no
 interchange barred and then with each interchange of those ways barred in turn (the
-search's best way around it), and its way in the given schedule; a way dominated by
+search's best way around it), its way in the given schedule, and (``per_leg``,
+``every_interchange``, the default) its fastest single-ride way through *every*
+interchange on each leg (:func:`_single_ride_ways`: from or to the depot nearest that
+interchange; the planner's ways only ever go through a few, and a queue at those is
+what the schedule must get around); a way dominated by
 another with the same boardings (no lag and no tail shorter) is dropped, and so is a
 way that cannot end before the given schedule's makespan even with the other stage at
 its fastest. CP-SAT is started from the given schedule (``add_hint``, its order replayed
@@ -88,7 +92,7 @@ from uavhitch.planning import (
     SubtaskRequest,
 )
 from uavhitch.planning.reservations import ReservationTable
-from uavhitch.planning.search import PathLeg
+from uavhitch.planning.search import PathLeg, budget_limit
 from uavhitch.rides import _BARRED, RideSchedule
 
 __all__ = ["RideCpReport", "optimise_rides"]
@@ -260,6 +264,7 @@ class _Candidates:
         options: PlannerOptions,
         counters: SearchCounters,
         depot_choices: int,
+        every_interchange: bool = False,
     ) -> None:
         self.space, self.planner, self.options, self.counters = space, planner, options, counters
         dg, gd = np.asarray(times.dg), np.asarray(times.gd)
@@ -286,6 +291,9 @@ class _Candidates:
                             used |= {i for i, _, _ in p.occupancy}
                         for s, w in enumerate(_stages(space, p)):
                             found[s].append(w)
+            if every_interchange and len(found) == 2:
+                for s, ws in enumerate(_single_ride_ways(space, g)):
+                    found[s].extend(ws)
             fastest = [min(w.duration for w in ws) for ws in found]
             rest = sum(fastest)
             kept: list[list[_Way]] = []
@@ -305,6 +313,65 @@ class _Candidates:
         if isinstance(out, SubtaskFailure) or not out.end < _BARRED:
             return None
         return out
+
+
+def _single_ride_ways(space: SearchSpace, g: int) -> tuple[list[_Way], list[_Way]]:
+    """Package ``g``'s fastest single-ride way through every interchange, per leg
+    (``per_leg`` mode; module docstring, ``every_interchange``).
+
+    Out leg through ``i``: from the depot nearest to ``i`` in flight (the earliest at
+    ``i`` and the most flight left), at ``i`` the ride edge (the space's fastest ride
+    to each stop ``k``) after which the flight ``k -> g`` fits the leg's budget and
+    that reaches ``g`` first. Back leg through ``i``: straight from ``g`` to ``i``,
+    the ride edge whose stop ``k`` then reaches its nearest depot first within the
+    budget. One way per interchange and wait (the fastest); every number is the
+    search's own (flights from the space's matrices, the edge's wait and vehicle
+    time), so the planner's exact search finds each of them, or a faster one, on an
+    empty table.
+    """
+    n_i, n_k = space.n_interchanges, space.n_depots
+    if not n_i or not n_k or not space.ride_from.size:
+        return [], []
+    limit = budget_limit(space.leg_budgets()[0])
+    pg = space.package_point(g)
+    fly_g = space.fly_pi[pg]
+    near = space.fly_pi[:n_k].argmin(axis=0)  # per interchange, the nearest depot
+    near_t = space.fly_pi[near, np.arange(n_i)]
+    e_from, e_to = space.ride_from, space.ride_to
+    e_wait, e_dt, e_route = space.ride_wait, space.ride_dt, space.ride_route
+    node_g = n_i + pg
+
+    def best(before: np.ndarray, after: np.ndarray) -> dict[tuple[int, float], int]:
+        ok = before + after <= limit
+        total = e_wait + e_dt + after
+        pick: dict[tuple[int, float], int] = {}
+        for e in np.flatnonzero(ok).tolist():
+            key = (int(e_from[e]), float(e_wait[e]))
+            if key not in pick or total[e] < total[pick[key]]:
+                pick[key] = e
+        return pick
+
+    def legs(a: int, b: int, e: int, t: float) -> list[PathLeg]:
+        i, k = int(e_from[e]), int(e_to[e])
+        f1 = _flight(space, PathLeg("fly", a, i, 0.0, 0.0))
+        f2 = _flight(space, PathLeg("fly", k, b, 0.0, 0.0))
+        w, dt = float(e_wait[e]), float(e_dt[e])
+        t1 = t + f1
+        t2 = (t1 + w) + dt
+        return [
+            PathLeg("fly", a, i, t, t1),
+            PathLeg("ride", i, k, t1, t2, route=int(e_route[e]), board=t1, depart=t1 + w),
+            PathLeg("fly", k, b, t2, t2 + f2),
+        ]
+
+    outs, backs = [], []
+    for key, e in sorted(best(near_t[e_from], fly_g[e_to]).items()):
+        d = int(near[key[0]])
+        outs.append(_way(legs(n_i + space.depot_point(d), node_g, e, 0.0), 0.0, d, -1))
+    for _, e in sorted(best(fly_g[e_from], near_t[e_to]).items()):
+        d = int(near[int(e_to[e])])
+        backs.append(_way(legs(node_g, n_i + space.depot_point(d), e, 0.0), 0.0, -1, d))
+    return outs, backs
 
 
 def _prune(ways: Sequence[_Way], budget: float) -> list[_Way]:
@@ -752,6 +819,7 @@ def optimise_rides(
     deadline: float = math.inf,
     seed: int = 0,
     lns: float = 0.0,
+    every_interchange: bool = True,
 ) -> tuple[RideSchedule, RideCpReport]:
     """A strictly earlier schedule of ``schedule``'s packages, or ``schedule`` itself.
 
@@ -782,6 +850,11 @@ def optimise_rides(
         Deterministic time of the large-neighbourhood search around the model
         (:func:`_lns`, after the whole model's solve; ``0``, the default: off). With
         ``effort = 0`` it starts from the given schedule.
+    every_interchange
+        Add each package's fastest single-ride way through every interchange, per leg
+        (``per_leg`` only; module docstring). ``True`` by default: the model only gains
+        candidates (at 10,000 × 1,000 × 30: 1,561 ways instead of 1,204, and with
+        ``lns = 100`` a ride schedule ending at 1,903.7 s instead of 1,931.3 s).
 
     Returns
     -------
@@ -795,7 +868,9 @@ def optimise_rides(
         return schedule, RideCpReport("skipped", makespan_before=before, makespan_after=before)
     options = options or PlannerOptions()
     counters = counters if counters is not None else SearchCounters()
-    cands = _Candidates(space, schedule, times, planner, options, counters, depot_choices)
+    cands = _Candidates(
+        space, schedule, times, planner, options, counters, depot_choices, every_interchange
+    )
     ways = cands.ways
     n_ways = sum(len(ws) for per in ways for ws in per)
     # the hint: the given schedule's ways (index 0) in its order, on integer times
