@@ -23,7 +23,7 @@ from uavhitch.planning import (
     resolve_planner,
 )
 from uavhitch.planning.reservations import ReservationTable
-from uavhitch.rides import schedule_rides
+from uavhitch.rides import RideSchedule, schedule_rides
 from uavhitch.rides_cp import optimise_rides
 from uavhitch.verify import verify_plan
 
@@ -75,6 +75,24 @@ TOURS = [[(0, 1, 0)], [(0, 2, 0)], [(0, 3, 0), (0, 4, 0)]]
 #: The optimum: B flies the second corridor both ways, 120 + W + 200 + 33.3 s out and
 #: as much back (see the proof in the test).
 OPTIMUM = 2 * (1_800 / V + W + 200.0 + 500 / V)
+
+
+def assert_replannable(space: SearchSpace, schedule: RideSchedule) -> None:
+    """``schedule``'s paths are conflict-free on a strict reservation table, and the
+    planner, given the others' paths, finds each again or one that ends no later (the
+    ride stage re-plans every ride UAV against the others)."""
+    table = ReservationTable(space.n_interchanges, space.capacity)
+    for p in schedule.paths:  # strict: raises on any overlap at an interchange
+        table.add_all(p.occupancy)
+    for a, p in enumerate(schedule.paths):
+        others = ReservationTable(space.n_interchanges, space.capacity)
+        for q in schedule.paths[:a] + schedule.paths[a + 1 :]:
+            others.add_all(q.occupancy)
+        (again,) = CABPS(
+            space, [p.request], others, options=PlannerOptions(), counters=SearchCounters()
+        )
+        assert not isinstance(again, SubtaskFailure)
+        assert again.end <= p.end + 1e-9
 
 
 def test_the_stage_reaches_the_proven_optimum_that_greedy_misses() -> None:
@@ -152,20 +170,7 @@ def test_the_exact_model_reaches_the_proven_optimum_from_the_construction() -> N
     # the rounded-up model's optimum: at most a second per rounded number above it
     assert OPTIMUM <= report.model_bound <= OPTIMUM + 6
     assert [p.legs for p in one.paths] == [p.legs for p in two.paths]
-    table = ReservationTable(space.n_interchanges, space.capacity)
-    for p in one.paths:  # strict: raises on any overlap at an interchange
-        table.add_all(p.occupancy)
-    # the planner, given the others' paths, finds each way again (no later end): the
-    # ride stage re-plans every ride UAV against the others
-    for a, p in enumerate(one.paths):
-        others = ReservationTable(space.n_interchanges, space.capacity)
-        for q in one.paths[:a] + one.paths[a + 1 :]:
-            others.add_all(q.occupancy)
-        (again,) = CABPS(
-            space, [p.request], others, options=PlannerOptions(), counters=SearchCounters()
-        )
-        assert not isinstance(again, SubtaskFailure)
-        assert again.end <= p.end + 1e-9
+    assert_replannable(space, one)
     b = one.paths[0]
     assert [leg.route for leg in b.legs if leg.kind == "ride"] == [2, 3]
     assert b.flight <= space.flight_budget + 1e-9
@@ -548,19 +553,7 @@ def test_every_interchange_finds_the_corridor_no_planner_way_uses() -> None:
     b = new.paths[0]
     assert [leg.a for leg in b.legs if leg.kind == "ride"] == [4, 5]
     assert b.flight <= space.flight_budget + 1e-9
-    table = ReservationTable(space.n_interchanges, space.capacity)
-    for p in new.paths:  # strict: raises on any overlap at an interchange
-        table.add_all(p.occupancy)
-    # the planner, given the others' paths, finds each way again (no later end)
-    for a, p in enumerate(new.paths):
-        others = ReservationTable(space.n_interchanges, space.capacity)
-        for q in new.paths[:a] + new.paths[a + 1 :]:
-            others.add_all(q.occupancy)
-        (again,) = CABPS(
-            space, [p.request], others, options=PlannerOptions(), counters=SearchCounters()
-        )
-        assert not isinstance(again, SubtaskFailure)
-        assert again.end <= p.end + 1e-9
+    assert_replannable(space, new)
     same, _ = optimise_rides(
         space, greedy, times, planner=CABPS, effort=2.0, every_interchange=True
     )

@@ -123,7 +123,7 @@ import dataclasses
 import logging
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -842,13 +842,24 @@ def _integral_search(
             break
         lo_t, step = top, 2.0 * step
         top = lo_t + step
-    while top - lo_t > tol:
-        mid = 0.5 * (lo_t + top)
+    lo_t, more = _bisect(lambda t: _integral_infeasible(opts, capacity, t, seconds), lo_t, top, tol)
+    return lo_t, solves + more
+
+
+def _bisect(
+    infeasible: Callable[[float], bool | None], lo_t: float, hi_t: float, tol: float
+) -> tuple[float, int]:
+    """Bisection between ``lo_t`` (proven infeasible) and ``hi_t`` (not proven) down to
+    ``tol``: the largest makespan ``infeasible`` proves (``True``; ``False`` or ``None``
+    prove nothing), and the number of calls."""
+    solves = 0
+    while hi_t - lo_t > tol:
+        mid = 0.5 * (lo_t + hi_t)
         solves += 1
-        if _integral_infeasible(opts, capacity, mid, seconds) is True:
+        if infeasible(mid) is True:
             lo_t = mid
         else:
-            top = mid
+            hi_t = mid
     return lo_t, solves
 
 
@@ -1324,11 +1335,5 @@ def _linked_search(
     while _linked_infeasible(win, capacity, hi_t, grid) is True:  # (then no such plan)
         lo_t, hi_t = hi_t, 2.0 * hi_t
         solves += 1
-    while hi_t - lo_t > tol:
-        mid = 0.5 * (lo_t + hi_t)
-        solves += 1
-        if _linked_infeasible(win, capacity, mid, grid) is True:
-            lo_t = mid
-        else:
-            hi_t = mid
-    return lo_t, solves
+    lo_t, more = _bisect(lambda t: _linked_infeasible(win, capacity, t, grid), lo_t, hi_t, tol)
+    return lo_t, solves + more
