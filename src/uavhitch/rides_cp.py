@@ -264,7 +264,7 @@ class _Candidates:
         options: PlannerOptions,
         counters: SearchCounters,
         depot_choices: int,
-        every_interchange: bool = False,
+        every_interchange: bool,
     ) -> None:
         self.space, self.planner, self.options, self.counters = space, planner, options, counters
         dg, gd = np.asarray(times.dg), np.asarray(times.gd)
