@@ -17,6 +17,7 @@ MODULES = [
     "uavhitch.planning.search",
     "uavhitch.pricing",
     "uavhitch.pricing.interchanges",
+    "uavhitch.queues",
     "uavhitch.scenario",
     "uavhitch.scenario.build",
     "uavhitch.solver",

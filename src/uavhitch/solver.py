@@ -63,6 +63,7 @@ from uavhitch.planning import (
 from uavhitch.planning import passage_times as planning_passage_times
 from uavhitch.planning.estimate import passage_times_for
 from uavhitch.pricing import expected_payment_per_hitch
+from uavhitch.queues import interchange_load
 from uavhitch.scenario import Scenario
 from uavhitch.types import ESTIMATES, Estimate
 
@@ -70,6 +71,8 @@ __all__ = ["DeliveryStatus", "Solution", "StageSeconds", "passage_times", "solve
 
 logger = logging.getLogger(__name__)
 
+_BUSIEST = 5
+"""Interchanges listed in :meth:`Solution.to_dict` (``busiest_interchanges``)."""
 
 REASON_UNREACHABLE = (
     "unreachable: no depot-package-depot way within the flight budget "
@@ -329,6 +332,7 @@ class Solution:
             "compute_s_per_subtask_median": float(np.median(sec)) if sec.size else 0.0,
             "compute_s_per_subtask_mean": float(np.mean(sec)) if sec.size else 0.0,
             "feedback": None if self.feedback is None else self.feedback.to_dict(),
+            "busiest_interchanges": [q.to_dict() for q in interchange_load(self.plan)[:_BUSIEST]],
             "compute_s": self.seconds.to_dict(),
         }
 
@@ -358,11 +362,23 @@ class Solution:
             f" riding {_fmt(s['ride_time_s'], ' s', 0)}, waiting for vehicles"
             f" {_fmt(s['wait_time_s'], ' s', 0)}, holding {_fmt(s['hold_time_s'], ' s', 0)}",
             f"payment     {_fmt(s['expected_payment'], '', 2)} expected to vehicles",
+            *_queue_line(s["busiest_interchanges"]),
             *_feedback_line(self.feedback),
             f"compute     {s['compute_s']['total']:.2f} s total, median"
             f" {s['compute_s_per_subtask_median'] * 1e3:.2f} ms per subtask",
         ]
         return "\n".join(lines)
+
+
+def _queue_line(busiest: list[dict[str, Any]]) -> list[str]:
+    if not busiest:
+        return []
+    parts = [
+        f"{q['interchange']} {q['saturation']:.0%} busy ({q['boardings']} boardings,"
+        f" {q['occupied_s']:,.0f} s, {q['held_s']:,.0f} s held before it)"
+        for q in busiest[:3]
+    ]
+    return ["queues      " + "; ".join(parts)]
 
 
 def _feedback_line(report: FeedbackReport | None) -> list[str]:
