@@ -375,7 +375,7 @@ def _queue_line(busiest: list[dict[str, Any]]) -> list[str]:
         return []
     parts = [
         f"{q['interchange']} {q['saturation']:.0%} busy ({q['boardings']} boardings,"
-        f" {q['occupied_s']:,.0f} s, {q['held_s']:,.0f} s held before it)"
+        f" {q['held_s']:,.0f} s held)"
         for q in busiest[:3]
     ]
     return ["queues      " + "; ".join(parts)]
