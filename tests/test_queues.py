@@ -168,3 +168,39 @@ def test_plan_json_lists_the_busiest(tmp_path, capsys: pytest.CaptureFixture[str
     assert report["busiest_interchanges"] == [
         q.to_dict() for q in interchange_load(read_plan(out))[:5]
     ]
+
+
+def test_verify_lists_the_busiest_of_a_plan_file(
+    congested: uh.Solution, tmp_path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "plan.json"
+    write_plan(congested.plan, path)
+    loads = interchange_load(congested.plan)
+    assert main(["verify", str(path), "--queues", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("valid: ") and lines[1] == "queues: the 2 busiest interchanges"
+    assert [line.split()[0] for line in lines[2:]] == [q.interchange for q in loads[:2]]
+    assert f"{loads[0].saturation:.1%} busy" in lines[2]
+    assert main(["verify", str(path), "--queues", "100", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["valid"] and out["busiest_interchanges"] == [q.to_dict() for q in loads]
+    assert main(["verify", str(path), "--json"]) == 0  # not asked: not there
+    assert "busiest_interchanges" not in json.loads(capsys.readouterr().out)
+    with pytest.raises(SystemExit) as exc:
+        main(["verify", str(path), "--queues", "-1"])
+    assert exc.value.code == 2
+    assert "expected an integer >= 0, got -1" in capsys.readouterr().err
+
+
+def test_verify_lists_no_queues_of_an_invalid_plan(
+    tmp_path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # u1 boards i while u0 still occupies it (capacity 1): invalid
+    plan = _plan(
+        [UavSchedule("u0", (_trip(0.0, 0.0),)), UavSchedule("u1", (_trip(0.0, 0.0, 5.0, "h"),))]
+    )
+    path = tmp_path / "bad.json"
+    write_plan(plan, path)
+    assert main(["verify", str(path), "--queues", "3"]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("invalid: ") and "capacity" in out and "busiest" not in out
