@@ -31,7 +31,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "_libm",
     ),  # atomic writes; input limits; types; geometry rules; CPU-independent math
     ("plan", "pricing", "passage"),  # the plan file; Stage I's mathematics; Layer 1 times
-    ("network", "verify"),  # multimodal network (W_i from pricing); the plan checker
+    # multimodal network (W_i from pricing); the plan checker; where a plan queues
+    ("network", "verify", "queues"),
     ("scenario", "geometry", "export"),  # a problem; a plan's map; GIS exports
     ("allocation", "planning", "viewer"),  # Layer 1; Layer 2; the HTML viewer
     # the ride subtasks' joint schedule (LNS on dedicated UAVs); the capacity lower
