@@ -26,6 +26,7 @@ ride packages of the default plan, ``schedule_rides`` on UAVs of their own, then
 from __future__ import annotations
 
 import argparse
+import pickle
 import time
 from collections import defaultdict
 
@@ -209,6 +210,7 @@ def main() -> None:
     ap.add_argument("--lns", type=float, default=100.0, help="optimise_rides(lns=...)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--responses", type=int, default=12, help="latest packages probed")
+    ap.add_argument("--save", metavar="PATH", help="pickle the optimised RideSchedule there")
     args = ap.parse_args()
     t0 = time.perf_counter()
     net = build_network("coquimbo-full", seed=0)
@@ -234,6 +236,9 @@ def main() -> None:
         f"optimise_rides(effort=0, lns={args.lns:g}, seed={args.seed}): {sched.makespan:,.1f} s"
         f" over {rep.ways} ways ({time.perf_counter() - t0:,.0f} s so far)"
     )
+    if args.save:
+        with open(args.save, "wb") as fh:
+            pickle.dump(sched, fh)
     print("saturation (occupied s, interchange, boardings, share of its span in use):")
     for busy, i, n, sat in _saturation(space, sched)[:8]:
         print(f"  i{i:<4} {n:>3} boardings {busy:>8,.1f} s  {sat:6.1%}")
