@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -83,6 +84,9 @@ def test_tight_on_a_queue_with_a_known_optimum(k: int, capacity: int) -> None:
         lk = congestion_bound(space, tol=1e-3, linked=True, linked_grid=grid, upper=optimum)
         assert lk.integral_bound_s <= lk.linked_bound_s == lk.bound_s <= optimum
         assert lk.bound_s >= b.bound_s - 1e-3
+        assert lk.pairs_bound_s == lk.linked_bound_s  # not run unless asked
+        pr = congestion_bound(space, tol=1e-3, pairs=True, linked_grid=grid, upper=optimum)
+        assert lk.linked_bound_s <= pr.pairs_bound_s == pr.bound_s <= optimum
     assert b.linked_bound_s == b.integral_bound_s  # not run unless asked
     assert b.layer1_bound_s == pytest.approx(380.0)  # one round trip: 190 s each way
     assert b.demand == {0: k, 1: k}
@@ -226,11 +230,11 @@ def test_never_above_a_verified_plan(
             int(s.package[1:]) for u in plan.uavs for s in u.subtasks if s.package is not None
         )
         b = congestion_bound(
-            space, times, packages=delivered, upper=plan.metrics["makespan"], linked=True
+            space, times, packages=delivered, upper=plan.metrics["makespan"], pairs=True
         )
         assert b.bound_s <= plan.metrics["makespan"] + 1e-6
         assert b.bound_s >= b.layer1_bound_s
-        assert b.linked_bound_s >= max(b.lp_bound_s, b.integral_bound_s)
+        assert b.pairs_bound_s >= b.linked_bound_s >= max(b.lp_bound_s, b.integral_bound_s)
     lp = congestion_bound(space, times, packages=delivered, solver="lp")
     assert abs(lp.lp_bound_s - b.lp_bound_s) <= 2.0  # both within tol = 1 s of one threshold
 
@@ -277,6 +281,68 @@ def test_the_linked_lp_proves_more_where_out_legs_queue(seed: int) -> None:
     rt = far_space(seed, n_packages=6, n_uavs=6, mode="round_trip")
     skipped = congestion_bound(rt, linked=True)  # per_leg only: round_trip is left as is
     assert skipped.linked_bound_s == max(skipped.lp_bound_s, skipped.integral_bound_s)
+
+
+def _congestion_windows(space: SearchSpace):
+    from uavhitch import congestion as cb
+
+    times = passage_times(space)
+    arrive, back = times.dg.min(axis=0), times.gd.min(axis=1)
+    must = np.flatnonzero(np.isfinite(arrive) & np.isfinite(back))
+    return cb._windows(space, arrive, back, must, budget_aware=True)
+
+
+@pytest.mark.parametrize("seed", [0, 4, 7, 10])
+def test_the_pairs_model_agrees_with_every_pair_enumerated(seed: int) -> None:
+    """Cross-check of the column generation (OR-Tools GLOP, priced by prefix minima)
+    against the whole Dantzig–Wolfe LP with *every* compatible pair of first boardings
+    as a column, solved by HiGHS: at makespans around the pairs bound both give the
+    same verdict; and the pricing equals a brute-force minimum over all pairs."""
+    from scipy.optimize import linprog
+
+    from uavhitch import congestion as cb
+
+    space = far_space(seed, n_packages=6, n_uavs=6)
+    win = _congestion_windows(space)
+    assert win is not None and win.pkgs.size >= 2
+    grid = 20.0
+    found = congestion_bound(space, tol=0.5, pairs=True, linked_grid=grid)
+    rng = np.random.default_rng(seed)
+    verdicts: list[bool] = []
+    for t in (found.pairs_bound_s - 30.0, found.pairs_bound_s, found.pairs_bound_s + 30.0):
+        built = cb._linked_model(win, 1, t, grid)
+        if built is None:  # some leg has no window: infeasible at once
+            assert cb._pairs_infeasible(win, 1, t, grid) is True
+            continue
+        a, b, c, _, legs = built
+        pr = cb._Pairs(a, b, int(c.sum()), legs, t, grid)
+        cols = [
+            (p, o, k)
+            for p in range(pr.n_p)
+            for o in pr.outs[p].tolist()
+            for k in pr.backs[p].tolist()
+            if pr.when[o] <= pr.when[k]
+        ]
+        # pricing: the cheapest compatible pair under random costs, by brute force
+        cost = rng.uniform(0.0, 1.0, pr.cap.shape[1])
+        for p in range(pr.n_p):
+            mine = [cost[o] + cost[k] for q, o, k in cols if q == p]
+            got = pr.price(cost, p, 1)
+            assert (got[0][0] if got else math.inf) == pytest.approx(min(mine, default=math.inf))
+        n = len(cols)
+        pk, jo, jb = (np.array([col[i] for col in cols], dtype=np.int64) for i in range(3))
+        served = sp.csr_matrix((np.ones(n), (pk, np.arange(n))), shape=(pr.n_p, n))
+        res = linprog(
+            -np.ones(n),
+            A_ub=sp.vstack([served, pr.cap[:, jo] + pr.cap[:, jb]]).tocsr(),
+            b_ub=np.r_[np.ones(pr.n_p), pr.b],
+            bounds=(0, None),
+        )
+        assert res.status == 0
+        whole = -res.fun < pr.n_p - 1e-6
+        assert cb._pairs_infeasible(win, 1, t, grid) is whole
+        verdicts.append(whole)
+    assert True in verdicts and False in verdicts  # both sides checked
 
 
 @pytest.mark.parametrize(
@@ -366,6 +432,10 @@ def test_cli_reports_the_bound(tmp_path: Path, capsys) -> None:
     linked = json.loads(capsys.readouterr().out)["congestion_bound"]
     assert bound <= linked["bound_s"] <= report["makespan_s"] + 1e-6
     assert linked["linked_bound_s"] >= linked["integral_bound_s"]
+    assert main([*args, "--json", "--congestion-pairs"]) == 0  # implies the linked LP
+    pairs = json.loads(capsys.readouterr().out)["congestion_bound"]
+    assert linked["linked_bound_s"] <= pairs["pairs_bound_s"] <= pairs["bound_s"]
+    assert linked["bound_s"] <= pairs["bound_s"] <= report["makespan_s"] + 1e-6
 
 
 def test_cli_refuses_the_bound_with_online(capsys) -> None:

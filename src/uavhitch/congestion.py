@@ -108,6 +108,27 @@ duality gives ``sum x <= b.y + ub.max(c - A^T y, 0)``, recomputed here; below th
 count it proves the bound. Binary-searched from the bounds above up to ``upper`` (or
 doubling). The grid costs at most δ on each back link.
 
+Pairs (``pairs``, off by default; ``per_leg`` mode)
+----------------------------------------------------
+The linked LP keeps the link between a package's legs only on average: a leg may split
+its first boarding into an early and a late part, and the out leg's early part pays
+for the back leg's early part. The *pairs* model (a Dantzig–Wolfe reformulation of the
+same rows) makes the link exact within each column: a column is one package's pair of
+first boardings, an out option and grid start and a back one that some arrival ``a``
+in ``[0, T]`` allows together (``g δ + w + on <= a <= g' δ - fly + δ``); the master
+keeps the capacity rows and ``sum λ <= 1`` per package, and maximises the packages
+served. Any plan with makespan ``<= T`` gives an integer point (each package's pair of
+first boardings). Columns are generated (OR-Tools GLOP, which keeps its basis as
+columns are added): for the master's duals ``y >= 0`` on the capacity rows, each
+package's cheapest compatible pairs (their ``y``-cost) are found exactly, a prefix
+minimum over its out options sorted by their time. The same pricing gives the
+certificate: for any ``y >= 0``, Lagrangian relaxation of the capacity rows bounds the
+packages served by ``b.y + sum_p max(0, 1 - v_p(y))`` (``v_p``: the package's least
+``y``-cost), recomputed here; below the package count it proves that no plan ends by
+``T``. A package may still be split over several pairs. Binary-searched from the linked
+LP's bound up to ``upper``. At 10,000 packages on a 10 s grid the linked LP proves
+nothing at 1,750 s where the pairs prove 1,775 s (BENCHMARKS.md, "Session 10").
+
 What is relaxed (all keep the bound valid): later boardings of a leg, waits
 before boarding and holds, the budget beyond the filters above, the sequence of a
 UAV's subtasks (their windows are those of a UAV that does nothing else), the
@@ -193,6 +214,9 @@ class CongestionBound:
         The largest makespan the linked LP (:func:`congestion_bound`'s ``linked``)
         proved infeasible, at least ``max(lp_bound_s, integral_bound_s)`` (equal to it
         when not run).
+    pairs_bound_s
+        The largest makespan the pairs model (:func:`congestion_bound`'s ``pairs``)
+        proved infeasible, at least ``linked_bound_s`` (equal to it when not run).
     """
 
     bound_s: float
@@ -208,6 +232,7 @@ class CongestionBound:
     lp_solves: int = 0
     seconds: float = 0.0
     linked_bound_s: float = 0.0
+    pairs_bound_s: float = 0.0
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready numbers (interchanges as ``"i<index>"``)."""
@@ -218,6 +243,7 @@ class CongestionBound:
             "lp_feasible_s": self.lp_feasible_s if math.isfinite(self.lp_feasible_s) else None,
             "integral_bound_s": self.integral_bound_s,
             "linked_bound_s": self.linked_bound_s,
+            "pairs_bound_s": self.pairs_bound_s,
             "forced_legs": self.forced_legs,
             "forced_packages": self.forced_packages,
             "demand": {f"i{i}": n for i, n in self.demand.items()},
@@ -229,7 +255,7 @@ class CongestionBound:
 
     def summary(self) -> str:
         """One line: the bound and where it comes from."""
-        best = max(self.lp_bound_s, self.integral_bound_s, self.linked_bound_s)
+        best = max(self.lp_bound_s, self.integral_bound_s, self.linked_bound_s, self.pairs_bound_s)
         lp = best > self.layer1_bound_s
         where = f", binding {', '.join(f'i{i}' for i in self.binding[:6])}" if lp else ""
         return (
@@ -240,6 +266,11 @@ class CongestionBound:
             + (
                 f", linked {self.linked_bound_s:,.1f} s"
                 if self.linked_bound_s > max(self.lp_bound_s, self.integral_bound_s)
+                else ""
+            )
+            + (
+                f", pairs {self.pairs_bound_s:,.1f} s"
+                if self.pairs_bound_s > self.linked_bound_s
                 else ""
             )
             + f": {self.forced_legs} forced boardings"
@@ -312,6 +343,7 @@ def congestion_bound(
     budget_aware: bool = True,
     linked: bool = False,
     linked_grid: float = 5.0,
+    pairs: bool = False,
 ) -> CongestionBound:
     """A lower bound on the makespan of every plan that delivers ``packages``.
 
@@ -367,6 +399,14 @@ def congestion_bound(
         (the search goes lower).
     linked_grid
         The linked LP's time grid, seconds (> 0): finer is stronger and larger.
+    pairs
+        Then go on with the *pairs* model (implies ``linked``; ``per_leg`` mode; off by
+        default): the linked LP's Dantzig–Wolfe reformulation, each package's two first
+        boardings one column whose link holds exactly (module docstring, "Pairs"), by
+        column generation with a checked Lagrangian certificate, binary-searched from
+        the linked LP's bound up to ``upper``, on the same grid. Seconds per makespan
+        at 10,000 packages; a model that does not converge in 2,000 rounds proves
+        nothing at that makespan.
 
     Returns
     -------
@@ -402,6 +442,7 @@ def congestion_bound(
     tol = _check_number("tol", tol, positive=True)
     milp_seconds = _check_number("milp_seconds", milp_seconds, positive=True)
     linked_grid = _check_number("linked_grid", linked_grid, positive=True)
+    linked = bool(linked or pairs)
     if upper is not None:
         upper = _check_number("upper", upper)
     if layer1_bound is not None:
@@ -503,7 +544,16 @@ def congestion_bound(
         lp.solves += n_lin
     elif linked:
         logger.info("congestion bound: the linked LP needs per_leg mode; skipped")
-    bound = max(float(layer1_bound), lo_t, int_t, link_t)
+    pair_t = link_t
+    if pairs and win is not None and win.per_leg:
+        start = max(link_t, float(layer1_bound))
+        top = max(upper if upper is not None else 0.0, hi_t, start + tol)
+        found, n_pairs = _linked_search(
+            win, space.capacity, start, top, tol, linked_grid, infeasible=_pairs_infeasible
+        )
+        pair_t = found if found > start else link_t
+        lp.solves += n_pairs
+    bound = max(float(layer1_bound), lo_t, int_t, link_t, pair_t)
     out = CongestionBound(
         bound_s=bound,
         layer1_bound_s=float(layer1_bound),
@@ -511,6 +561,7 @@ def congestion_bound(
         lp_feasible_s=hi_t,
         integral_bound_s=int_t,
         linked_bound_s=link_t,
+        pairs_bound_s=pair_t,
         forced_legs=opts.n_legs,
         forced_packages=opts.n_packages,
         demand=dict(sorted(opts.demand_per_inter.items())),
@@ -1327,13 +1378,149 @@ def _linked_infeasible(win: _Windows, capacity: int, t: float, grid: float) -> b
 
 
 def _linked_search(
-    win: _Windows, capacity: int, lo_t: float, hi_t: float, tol: float, grid: float
+    win: _Windows,
+    capacity: int,
+    lo_t: float,
+    hi_t: float,
+    tol: float,
+    grid: float,
+    infeasible: Callable[[_Windows, int, float, float], bool | None] | None = None,
 ) -> tuple[float, int]:
-    """Binary search with the linked LP between ``lo_t`` (proven) and ``hi_t``: the
-    largest makespan it proves infeasible (``lo_t`` at least) and the LPs solved."""
+    """Binary search with the linked LP (or ``infeasible``: the pairs model) between
+    ``lo_t`` (proven) and ``hi_t``: the largest makespan it proves infeasible (``lo_t``
+    at least) and the LPs solved."""
+    test = infeasible or _linked_infeasible
     solves = 1
-    while _linked_infeasible(win, capacity, hi_t, grid) is True:  # (then no such plan)
+    while test(win, capacity, hi_t, grid) is True:  # (then no such plan)
         lo_t, hi_t = hi_t, 2.0 * hi_t
         solves += 1
-    lo_t, more = _bisect(lambda t: _linked_infeasible(win, capacity, t, grid), lo_t, hi_t, tol)
+    lo_t, more = _bisect(lambda t: test(win, capacity, t, grid), lo_t, hi_t, tol)
     return lo_t, solves + more
+
+
+#: Column-generation rounds of one pairs model before it gives up (proves nothing).
+_PAIRS_ROUNDS = 2000
+#: The cheapest pairs of each package that may join the master in one round.
+_PAIRS_PER_ROUND = 5
+
+
+class _Pairs:
+    """The linked model at one makespan regrouped per package for the pairs master:
+    its capacity rows, and per package its out columns (sorted by the earliest arrival
+    they allow) and back columns (with the latest arrival they allow)."""
+
+    def __init__(
+        self, a: sp.csr_matrix, b: np.ndarray, n_x: int, legs: int, t: float, grid: float
+    ) -> None:
+        self.n_p = n_p = legs // 2
+        a = a.tocsc()
+        n_cap = a.shape[0] - 4 * n_p  # rows: legs, capacity, out links, back links
+        self.cap = a[2 * n_p : 2 * n_p + n_cap, :n_x].tocsc()
+        self.cap_t = self.cap.T.tocsr()
+        self.b = b[2 * n_p : 2 * n_p + n_cap]
+        leg_of = np.asarray(a[: 2 * n_p, :n_x].argmax(axis=0)).ravel()
+        pkg = leg_of // 2
+        out = np.flatnonzero(leg_of % 2 == 0)
+        back = np.flatnonzero(leg_of % 2 == 1)
+        when = np.zeros(n_x)
+        when[out] = np.asarray(a[2 * n_p + n_cap + pkg[out], out]).ravel()
+        when[back] = grid - np.asarray(a[3 * n_p + n_cap + pkg[back], back]).ravel()
+        self.when = when
+        self.outs: list[np.ndarray] = []
+        self.backs: list[np.ndarray] = []
+        for p in range(n_p):
+            o = out[(pkg[out] == p) & (when[out] <= t)]  # an arrival a <= T
+            self.outs.append(o[np.argsort(when[o], kind="stable")])
+            self.backs.append(back[(pkg[back] == p) & (when[back] >= 0.0)])  # a >= 0
+
+    def price(self, cost: np.ndarray, p: int, k: int) -> list[tuple[float, int, int]]:
+        """Package ``p``'s ``k`` cheapest compatible pairs under the column costs
+        ``cost``: ``(cost, out column, back column)``, cheapest first."""
+        outs, backs = self.outs[p], self.backs[p]
+        if outs.size == 0 or backs.size == 0:
+            return []
+        co = cost[outs]
+        low = np.minimum.accumulate(co)
+        first_low = np.r_[True, co[1:] < low[:-1]]
+        arg = np.maximum.accumulate(np.where(first_low, np.arange(co.size), 0))
+        pos = np.searchsorted(self.when[outs], self.when[backs], side="right") - 1
+        total = np.where(pos >= 0, cost[backs] + low[np.maximum(pos, 0)], np.inf)
+        pick = np.argsort(total, kind="stable")[:k]
+        return [
+            (float(total[n]), int(outs[arg[pos[n]]]), int(backs[n]))
+            for n in pick.tolist()
+            if np.isfinite(total[n])
+        ]
+
+
+def _pairs_infeasible(win: _Windows, capacity: int, t: float, grid: float) -> bool | None:
+    """Whether the pairs model (module docstring, "Pairs") proves that no plan ends by
+    ``t`` (``None``: too large, or no answer within :data:`_PAIRS_ROUNDS` rounds)."""
+    from ortools.linear_solver import pywraplp
+
+    built = _linked_model(win, capacity, t, grid)
+    if built is None:
+        return True
+    a, b, c, _, legs = built
+    if legs < 0:
+        logger.info("congestion bound: the pairs model is too large at %.1f s; skipped", t)
+        return None
+    pr = _Pairs(a, b, int(c.sum()), legs, t, grid)
+    n_p, n_cap = pr.n_p, pr.b.size
+    lp = pywraplp.Solver.CreateSolver("GLOP")
+    inf = lp.infinity()
+    objective = lp.Objective()
+    objective.SetMaximization()
+    served = [lp.Constraint(-inf, 1.0) for _ in range(n_p)]
+    rows: dict[int, pywraplp.Constraint] = {}  # capacity rows, made when first touched
+    seen: set[tuple[int, int, int]] = set()
+
+    def add(p: int, o: int, k: int) -> None:
+        seen.add((p, o, k))
+        v = lp.NumVar(0.0, inf, "")
+        objective.SetCoefficient(v, 1.0)
+        served[p].SetCoefficient(v, 1.0)
+        col = pr.cap[:, o] + pr.cap[:, k]
+        for r, val in zip(col.indices.tolist(), col.data.tolist(), strict=True):
+            if r not in rows:
+                rows[r] = lp.Constraint(-inf, float(pr.b[r]))
+            rows[r].SetCoefficient(v, val)
+
+    for p in range(n_p):
+        for _, o, k in pr.price(np.zeros(pr.cap.shape[1]), p, 3):
+            add(p, o, k)
+    for rnd in range(_PAIRS_ROUNDS):
+        if lp.Solve() != pywraplp.Solver.OPTIMAL:  # never expected (0 is feasible)
+            logger.warning("congestion pairs LP at T = %.3f s: no optimum", t)
+            return None
+        if objective.Value() >= n_p * (1.0 - _FEASIBLE_RTOL):
+            return False  # these columns already serve every package
+        y = np.zeros(n_cap)
+        for r, row in rows.items():
+            y[r] = max(0.0, row.dual_value())  # rows never touched: y = 0
+        u = [max(0.0, row.dual_value()) for row in served]
+        cost = pr.cap_t @ y
+        # the certificate, for any y >= 0: served <= b.y + sum_p max(0, 1 - v_p(y))
+        bound = float(np.dot(pr.b, y))
+        added = 0
+        for p in range(n_p):
+            found = pr.price(cost, p, _PAIRS_PER_ROUND)
+            bound += max(0.0, 1.0 - found[0][0]) if found else 0.0
+            for val, o, k in found:
+                if 1.0 - u[p] - val > 1e-9 and (p, o, k) not in seen:
+                    add(p, o, k)
+                    added += 1
+        if bound < n_p * (1.0 - _FEASIBLE_RTOL):
+            logger.debug(
+                "congestion pairs at T = %.3f s: proven (%.6f of %d, round %d, %d columns)",
+                t,
+                bound,
+                n_p,
+                rnd,
+                len(seen),
+            )
+            return True
+        if added == 0:  # optimal over every column, the certificate not below: no proof
+            return False
+    logger.info("congestion bound: the pairs model did not converge at %.1f s", t)
+    return None

@@ -239,6 +239,7 @@ class Solution:
         integral: bool = True,
         linked: bool = False,
         linked_grid: float = 5.0,
+        pairs: bool = False,
     ) -> CongestionBound:
         """A lower bound on the makespan of any plan that delivers what this one does.
 
@@ -260,6 +261,9 @@ class Solution:
         linked, linked_grid
             Go on with the linked LP (out and back boardings coupled, on a time grid of
             ``linked_grid`` seconds; ``per_leg`` mode) up to this plan's makespan.
+        pairs
+            Then the pairs model (implies ``linked``): each package's two first
+            boardings one column, the link exact within it (stronger).
         """
         space = SearchSpace.from_scenario(self.scenario)
         delivered = np.asarray(
@@ -292,6 +296,7 @@ class Solution:
             integral=integral,
             linked=linked,
             linked_grid=linked_grid,
+            pairs=pairs,
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -168,6 +168,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "5 s grid (stronger; minutes at 10,000 packages; per_leg mode)",
     )
     out.add_argument(
+        "--congestion-pairs",
+        action="store_true",
+        help="with --congestion-linked (implied): go on with the pairs model, which "
+        "keeps each package's out and back boardings together as one column so that "
+        "the link holds exactly (stronger still; per_leg mode)",
+    )
+    out.add_argument(
         "--progress",
         action="store_true",
         help="draw a progress bar on stderr during the long stages (only on a terminal)",
@@ -513,7 +520,7 @@ def run(args: argparse.Namespace) -> int:
         parse_duration(args.step)
     elif args.arrivals is not None:
         raise InvalidInputError("--arrivals needs --online")
-    if args.online and (args.congestion_bound or args.congestion_linked):
+    if args.online and (args.congestion_bound or args.congestion_linked or args.congestion_pairs):
         raise InvalidInputError("--congestion-bound cannot be combined with --online")
     if args.planner not in PLANNERS:
         raise InvalidInputError(
@@ -563,8 +570,12 @@ def run(args: argparse.Namespace) -> int:
         "solve": stages["total"],
         "total": time.perf_counter() - t0,
     }
-    want_bound = args.congestion_bound or args.congestion_linked
-    bound = solution.congestion_bound(linked=args.congestion_linked) if want_bound else None
+    want_bound = args.congestion_bound or args.congestion_linked or args.congestion_pairs
+    bound = (
+        solution.congestion_bound(linked=args.congestion_linked, pairs=args.congestion_pairs)
+        if want_bound
+        else None
+    )
     if bound is not None:
         makespan = float(summary["makespan_s"])
         summary["congestion_lower_bound_s"] = bound.bound_s
