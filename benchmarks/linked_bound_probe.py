@@ -44,42 +44,25 @@ import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 import uavhitch.congestion as cb
+from ride_stage_probe import ten_k_scenario
 from uavhitch.planning import SearchSpace, passage_times
-from uavhitch.scenario import UavParams, build_network, make_scenario
 
 
 def _windows():  # the congestion bound's windows for the 10k case
-    net = build_network("coquimbo-full", seed=0)
-    scen = make_scenario(
-        net,
-        n_depots=30,
-        n_packages=10000,
-        n_uavs=1000,
-        uav=UavParams(flight_budget=600.0),
-        capacity=1,
-        seed=0,
-    )
-    space = SearchSpace.from_scenario(scen)
+    space = SearchSpace.from_scenario(ten_k_scenario())
     times = passage_times(space)
     arrive, back = times.dg.min(axis=0), times.gd.min(axis=1)
     must = np.flatnonzero(np.isfinite(arrive) & np.isfinite(back))
     return cb._windows(space, arrive, back, must, budget_aware=True)
 
 
-def _model(win, t: float, grid: float):
-    cb._MAX_LINKED_VARIABLES = 10**9  # this probe wants the model at any size
-    cb._MAX_LINKED_NONZEROS = 10**10
-    return cb._linked_model(win, 1, t, grid)
-
-
 def dantzig_wolfe(win, t: float, grid: float) -> str:
-    _model(win, t, grid)  # lifts the size guard
     found = cb._pairs_infeasible(win, 1, t, grid)
     return {True: "proven", False: "not proven", None: "undecided"}[found]
 
 
 def integral(win, t: float, grid: float, seconds: float) -> str:
-    built = _model(win, t, grid)
+    built = cb._linked_model(win, 1, t, grid)
     if built is None:
         return "proven: a leg has no window"
     a, b, c, ub, legs = built
@@ -111,11 +94,12 @@ def main() -> None:
     ap.add_argument("--grid", type=float, default=10.0, help="the linked model's grid, s")
     ap.add_argument("--seconds", type=float, default=600.0, help="the MILP's time limit")
     args = ap.parse_args()
+    cb._MAX_LINKED_VARIABLES = 10**9  # this probe wants the model at any size
+    cb._MAX_LINKED_NONZEROS = 10**10
     win = _windows()
     print(f"{win.pkgs.size} forced packages, {win.inter.size} wait classes", flush=True)
     for t in args.lp:  # the linked LP itself on the same grid, for comparison
         t0 = time.perf_counter()
-        _model(win, t, args.grid)  # lifts the size guard
         found = cb._linked_infeasible(win, 1, t, args.grid)
         out = "proven" if found else "not proven"
         print(f"linked LP at T = {t:,.0f} s: {out} ({time.perf_counter() - t0:,.0f} s)", flush=True)

@@ -203,6 +203,20 @@ def _candidate_bound(data) -> tuple[float, int]:
         cuts += new
 
 
+def ten_k_scenario():
+    """Issue 12's quality case: ``coquimbo-full``, 10,000 packages, 1,000 UAVs, 30
+    depots, T̄ = 600 s, capacity 1, seed 0 (``uavhitch plan``'s defaults otherwise)."""
+    return make_scenario(
+        build_network("coquimbo-full", seed=0),
+        n_depots=30,
+        n_packages=10000,
+        n_uavs=1000,
+        uav=UavParams(flight_budget=600.0),
+        capacity=1,
+        seed=0,
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -213,16 +227,7 @@ def main() -> None:
     ap.add_argument("--save", metavar="PATH", help="pickle the optimised RideSchedule there")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    net = build_network("coquimbo-full", seed=0)
-    scen = make_scenario(
-        net,
-        n_depots=30,
-        n_packages=10000,
-        n_uavs=1000,
-        uav=UavParams(flight_budget=600.0),
-        capacity=1,
-        seed=0,
-    )
+    scen = ten_k_scenario()
     space = SearchSpace.from_scenario(scen)
     times = passage_times(space)
     spec = resolve_planner("cabps")
